@@ -1,0 +1,2 @@
+add_executable(fracdem_bench_neighbors bench_neighbors.cpp)
+target_link_libraries(fracdem_bench_neighbors PRIVATE fracdem::core benchmark::benchmark fracdem_warnings)

@@ -1,0 +1,12 @@
+add_library(fracdem_core
+  bonds.cpp
+  cell_grid.cpp
+  gather_index.cpp
+  materials.cpp
+  neighbor_search.cpp
+  pairs.cpp
+  particles.cpp
+)
+add_library(fracdem::core ALIAS fracdem_core)
+target_include_directories(fracdem_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fracdem_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE fracdem_warnings)

@@ -1,0 +1,69 @@
+// Verlet neighbour search with skin, Morton reorder and contact-history carry-over (DESIGN §6).
+// A pair (i < j) is listed while d < R_i + R_j + skin; the list stays valid until some particle
+// has moved more than skin/2 since the build. At a rebuild, periodic coordinates are wrapped
+// into the box, particles are (optionally) reordered by the Morton key of their cell — the one
+// permutation is applied to every particle column and the bonds — and each new pair takes the
+// history its id pair had before.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/aligned.hpp"
+#include "core/bonds.hpp"
+#include "core/cell_grid.hpp"
+#include "core/domain.hpp"
+#include "core/pairs.hpp"
+#include "core/particles.hpp"
+
+namespace fracdem::core {
+
+enum class ReorderPolicy { every, every_kth, never };
+
+struct NeighborSettings {
+  double skin = 0.0;  // [m]
+  ReorderPolicy reorder = ReorderPolicy::every;
+  std::uint32_t reorder_interval = 1;  // with every_kth: reorder at rebuild 0, k, 2k, ...
+};
+
+struct RebuildStats {
+  std::size_t pairs = 0;
+  std::size_t histories_restored = 0;
+  bool reordered = false;
+};
+
+// Appends to `out` every pair (i < j) of binned particles with d < R_i + R_j + skin, in
+// ascending (i, j). Pure: depends only on positions, radii and the grid.
+void find_pairs(const ParticleStore& p, const Domain& d, const CellGrid& g, double skin,
+                PairList& out);
+
+// Largest radius over the real particles (0 when there are none).
+double max_radius(const ParticleStore& p);
+
+class NeighborSearch {
+ public:
+  explicit NeighborSearch(NeighborSettings s);
+
+  const NeighborSettings& settings() const { return s_; }
+  // True when never built, invalidated, or some particle moved more than skin/2 since the build.
+  bool needs_rebuild(const ParticleStore& p) const;
+  // Forces the next needs_rebuild() to be true (radii or particle set changed).
+  void invalidate() { valid_ = false; }
+  RebuildStats rebuild(ParticleStore& p, const Domain& d, PairList& pairs, BondList* bonds);
+  std::size_t rebuild_count() const { return builds_; }
+  const CellGrid& grid() const { return grid_; }
+  // The permutation applied at the last rebuild (empty if it did not reorder).
+  const std::vector<std::uint32_t>& last_permutation() const { return perm_; }
+
+ private:
+  NeighborSettings s_;
+  AlignedVector<double> x0_, y0_, z0_;
+  std::size_t builds_ = 0;
+  std::size_t n_built_ = 0;
+  bool valid_ = false;
+  CellGrid grid_;
+  HistoryArchive archive_;
+  std::vector<std::uint32_t> perm_;
+};
+
+}  // namespace fracdem::core
