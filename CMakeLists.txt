@@ -25,7 +25,7 @@ add_library(fracdem_warnings INTERFACE)
 target_compile_options(fracdem_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wno-unused-parameter)
 
 add_subdirectory(core)
-#KERNELS
+add_subdirectory(kernels)
 #APPS
 add_subdirectory(bench)
 if(BUILD_TESTING)

@@ -6,7 +6,9 @@ add_library(fracdem_core
   neighbor_search.cpp
   pairs.cpp
   particles.cpp
+  system.cpp
+  walls.cpp
 )
 add_library(fracdem::core ALIAS fracdem_core)
 target_include_directories(fracdem_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fracdem_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE fracdem_warnings)
+target_link_libraries(fracdem_core PUBLIC fracdem::kernels Eigen3::Eigen TBB::tbb PRIVATE fracdem_warnings)

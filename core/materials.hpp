@@ -79,11 +79,12 @@ struct MaterialTable {
   std::size_t find(const std::string& name) const;  // throws when absent
 };
 
-// Series combination of two springs; an infinite spring leaves the other.
+// Series combination of two springs; an infinite spring leaves the other, a zero one gives 0.
 inline double series(double a, double b) {
   if (a == k_inf) return b;
   if (b == k_inf) return a;
-  return a * b / (a + b);
+  const double sum = a + b;
+  return sum > 0.0 ? a * b / sum : 0.0;
 }
 
 }  // namespace fracdem::core

@@ -5,6 +5,7 @@ add_executable(fracdem_tests
   test_particles.cpp
   test_neighbors.cpp
   test_history.cpp
+  test_impact.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 gtest_discover_tests(fracdem_tests DISCOVERY_TIMEOUT 60)

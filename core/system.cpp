@@ -1,0 +1,410 @@
+#include "core/system.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <set>
+#include <stdexcept>
+
+#include "kernels/forces_scalar.hpp"
+#include "kernels/integrate_scalar.hpp"
+
+namespace fracdem::core {
+
+namespace {
+
+constexpr std::uint32_t k_not_free = k_fixed | k_prescribed_velocity | k_padding;
+
+kernels::ParticleView particle_view(const ParticleStore& p) {
+  const std::size_t n = p.size();
+  auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
+  return {c(p.x),
+          c(p.y),
+          c(p.z),
+          c(p.vx),
+          c(p.vy),
+          c(p.vz),
+          c(p.wx),
+          c(p.wy),
+          c(p.wz),
+          c(p.radius),
+          std::span<const std::uint32_t>(p.material.data(), n)};
+}
+
+kernels::ItemOut item_out(ItemForces& f) {
+  return {f.fx, f.fy, f.fz, f.tix, f.tiy, f.tiz, f.tjx, f.tjy, f.tjz};
+}
+
+kernels::DynamicsView dynamics_view(ParticleStore& p) {
+  const std::size_t n = p.size();
+  auto m = [n](AlignedVector<double>& v) { return kernels::mspan(v.data(), n); };
+  auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
+  return {m(p.vx),
+          m(p.vy),
+          m(p.vz),
+          m(p.wx),
+          m(p.wy),
+          m(p.wz),
+          m(p.fx),
+          m(p.fy),
+          m(p.fz),
+          m(p.tx),
+          m(p.ty),
+          m(p.tz),
+          c(p.inv_mass),
+          c(p.inv_inertia),
+          std::span<const std::uint32_t>(p.flags.data(), n),
+          std::span<const std::uint32_t>(p.material.data(), n)};
+}
+
+struct PairSprings {
+  double kn, ks;
+};
+
+PairSprings pair_springs(const System& s, std::uint32_t i, std::uint32_t j) {
+  const auto& p = s.particles;
+  const std::uint32_t mi = p.material[i], mj = p.material[j];
+  return {series(s.kn_const[mi] + s.kn_per_r[mi] * p.radius[i],
+                 s.kn_const[mj] + s.kn_per_r[mj] * p.radius[j]),
+          series(s.ks_const[mi] + s.ks_per_r[mi] * p.radius[i],
+                 s.ks_const[mj] + s.ks_per_r[mj] * p.radius[j])};
+}
+
+// Vector from i to the image of j.
+std::array<double, 3> separation(const System& s, std::uint32_t i, std::uint32_t j, int sx,
+                                 int sy) {
+  const auto& p = s.particles;
+  return {p.x[j] + sx * s.domain.length(0) - p.x[i], p.y[j] + sy * s.domain.length(1) - p.y[i],
+          p.z[j] - p.z[i]};
+}
+
+double bond_energy(const kernels::BondParams<double>& bp, double n, double sx, double sy, double sz,
+                   double t, double bx, double by, double bz) {
+  double e = 0.0;
+  if (bp.kn_a > 0) e += 0.5 * n * n / bp.kn_a;
+  if (bp.ks_a > 0) e += 0.5 * (sx * sx + sy * sy + sz * sz) / bp.ks_a;
+  if (bp.ks_j > 0) e += 0.5 * t * t / bp.ks_j;
+  if (bp.kn_i > 0) e += 0.5 * (bx * bx + by * by + bz * bz) / bp.kn_i;
+  return e;
+}
+
+}  // namespace
+
+void ItemForces::resize(std::size_t n) {
+  for (auto* c : {&fx, &fy, &fz, &tix, &tiy, &tiz, &tjx, &tjy, &tjz}) c->resize(n);
+}
+
+void System::prepare() {
+  materials.finalize();
+  const std::size_t nm = materials.n;
+  kn_const.assign(nm, 0);
+  kn_per_r.assign(nm, 0);
+  ks_const.assign(nm, 0);
+  ks_per_r.assign(nm, 0);
+  damping.assign(nm, 0);
+  for (std::size_t m = 0; m < nm; ++m) {
+    const Material& mat = materials.materials[m];
+    if (mat.youngs_modulus > 0) {
+      kn_per_r[m] = 2.0 * mat.youngs_modulus;
+      ks_per_r[m] = 2.0 * mat.youngs_modulus / mat.stiffness_ratio;
+    } else {
+      kn_const[m] = mat.kn;
+      ks_const[m] = mat.ks;
+    }
+    damping[m] = mat.damping;
+  }
+  for (std::size_t k = 0; k < particles.size(); ++k)
+    if (particles.material[k] >= nm)
+      throw std::invalid_argument("particle " + std::to_string(particles.id[k]) +
+                                  " names material " + std::to_string(particles.material[k]) +
+                                  ", but only " + std::to_string(nm) + " exist");
+  for (auto& w : walls) {
+    const double len = std::sqrt(w.normal[0] * w.normal[0] + w.normal[1] * w.normal[1] +
+                                 w.normal[2] * w.normal[2]);
+    if (!(len > 0)) throw std::invalid_argument("wall '" + w.name + "' has a zero normal");
+    for (auto& c : w.normal) c /= len;
+  }
+  neighbors.invalidate();
+  rebuild_neighbors();
+  compute_forces();
+  const std::size_t n = particles.size();
+  for (auto* c : {&dfx, &dfy, &dfz, &dtx, &dty, &dtz}) c->assign(n, 0.0);
+  kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  kernels::damp_scalar(dynamics_view(particles), damping, d);
+  prepared_ = true;
+}
+
+bool System::walls_need_rebuild() const {
+  const double limit = 0.25 * neighbors.settings().skin * neighbors.settings().skin;
+  for (const auto& w : walls) {
+    const auto& m = w.moved_since_build;
+    if (m[0] * m[0] + m[1] * m[1] + m[2] * m[2] > limit) return true;
+  }
+  return false;
+}
+
+void System::rebuild_neighbors() {
+  neighbors.rebuild(particles, domain, pairs, &bonds);
+  rebuild_wall_contacts(walls, particles, neighbors.settings().skin);
+  pair_out.resize(pairs.size());
+}
+
+void System::compute_forces() {
+  ParticleStore& p = particles;
+  const std::size_t n = p.size();
+  for (auto* c : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz}) std::fill(c->begin(), c->end(), 0.0);
+  const kernels::ParticleView pv = particle_view(p);
+  const double lx = domain.length(0), ly = domain.length(1);
+  const kernels::ContactTables tables{kn_const,
+                                      kn_per_r,
+                                      ks_const,
+                                      ks_per_r,
+                                      materials.friction,
+                                      materials.yield_stress,
+                                      materials.hardening,
+                                      materials.n};
+  const kernels::PairView pairs_view{pairs.i,    pairs.j,    pairs.sx,  pairs.sy,    pairs.fs_x,
+                                     pairs.fs_y, pairs.fs_z, pairs.u_p, pairs.active};
+  const kernels::ContactStats cs =
+      kernels::contact_forces_scalar(pv, pairs_view, item_out(pair_out), tables, lx, ly, dt);
+  counters.contacts = cs.in_contact;
+  counters.sliding = cs.sliding;
+  energy.friction += cs.slip_work;
+  energy.plastic += cs.plastic_work;
+  kernels::gather_scalar(pairs.csr_start, pairs.csr_entry, item_out(pair_out), p.fx, p.fy, p.fz,
+                         p.tx, p.ty, p.tz);
+
+  counters.bonds_broken_step = 0;
+  if (bonds.size() > 0) {
+    bond_out.resize(bonds.size());
+    bond_broken.assign(bonds.size(), 0);
+    const kernels::BondView bv{bonds.i,        bonds.j,       bonds.sx,  bonds.sy,  bonds.model,
+                               bonds.rbar,     bonds.n_force, bonds.s_x, bonds.s_y, bonds.s_z,
+                               bonds.t_moment, bonds.b_x,     bonds.b_y, bonds.b_z, bonds.up_n,
+                               bonds.up_s,     bond_broken};
+    const kernels::BondStats bs =
+        kernels::bond_forces_scalar(pv, bv, item_out(bond_out), materials.bond_models, lx, ly, dt);
+    energy.plastic += bs.plastic_work;
+    kernels::gather_scalar(bonds.csr_start, bonds.csr_entry, item_out(bond_out), p.fx, p.fy, p.fz,
+                           p.tx, p.ty, p.tz);
+    if (bs.broken > 0) {
+      AlignedVector<std::uint8_t> keep(bonds.size());
+      for (std::size_t k = 0; k < bonds.size(); ++k) {
+        keep[k] = bond_broken[k] == 0;
+        if (keep[k]) continue;
+        const std::uint32_t i = bonds.i[k], j = bonds.j[k];
+        const auto dx = separation(*this, i, j, bonds.sx[k], bonds.sy[k]);
+        const double d = std::sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]);
+        const double li = p.radius[i] - 0.5 * (p.radius[i] + p.radius[j] - d);
+        Crack c{time + dt,
+                {p.x[i] + li * dx[0] / d, p.y[i] + li * dx[1] / d, p.z[i] + li * dx[2] / d},
+                static_cast<CrackMode>(bond_broken[k]),
+                bonds.id_i[k],
+                bonds.id_j[k]};
+        cracks.push_back(c);
+        const auto bp = kernels::bond_params(materials.bond_models[bonds.model[k]], bonds.rbar[k],
+                                             p.radius[i], p.radius[j]);
+        // The state of a broken bond is still that of the step before: its stored energy is
+        // released.
+        energy.bond_break +=
+            bond_energy(bp, bonds.n_force[k], bonds.s_x[k], bonds.s_y[k], bonds.s_z[k],
+                        bonds.t_moment[k], bonds.b_x[k], bonds.b_y[k], bonds.b_z[k]);
+      }
+      bonds.compact(keep);
+      bonds.build_csr(n);
+      bonds_broken += bs.broken;
+      counters.bonds_broken_step = bs.broken;
+    }
+  }
+
+  if (!walls.empty()) {
+    const WallStats ws = wall_forces(walls, p, materials, dt);
+    energy.friction += ws.slip_work;
+    energy.work_walls += ws.work;
+  }
+}
+
+void System::advance() {
+  if (!prepared_) throw std::logic_error("System::prepare() must run before advance()");
+  ParticleStore& p = particles;
+  const double h = 0.5 * dt;
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+
+  auto boundary_work = [&]() {
+    // Prescribed-velocity particles push the rest with -F: work -F . v over the half step.
+    double w = 0.0;
+    for (std::size_t k = 0; k < p.size(); ++k)
+      if ((p.flags[k] & (k_prescribed_velocity | k_fixed)) == k_prescribed_velocity)
+        w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k] + p.tx[k] * p.wx[k] +
+                  p.ty[k] * p.wy[k] + p.tz[k] * p.wz[k]);
+    return w;
+  };
+
+  kernels::KickWork w1 = kernels::kick_scalar(dynamics_view(p), h, g, d, track_energy);
+  if (track_energy) energy.work_boundary += boundary_work();
+  const std::size_t n = p.size();
+  kernels::drift_scalar(kernels::mspan(p.x.data(), n), kernels::mspan(p.y.data(), n),
+                        kernels::mspan(p.z.data(), n), kernels::cspan(p.vx.data(), n),
+                        kernels::cspan(p.vy.data(), n), kernels::cspan(p.vz.data(), n),
+                        std::span<const std::uint32_t>(p.flags.data(), n), dt);
+  move_walls(walls, dt);
+  if (neighbors.needs_rebuild(p) || walls_need_rebuild()) rebuild_neighbors();
+  compute_forces();
+  kernels::damp_scalar(dynamics_view(p), damping, d);
+  kernels::KickWork w2 = kernels::kick_scalar(dynamics_view(p), h, g, d, track_energy);
+  if (track_energy) {
+    energy.work_boundary += boundary_work();
+    energy.work_gravity += w1.gravity + w2.gravity;
+    energy.damping += w1.damping + w2.damping;
+  }
+  time += dt;
+  ++step;
+}
+
+void System::update_energy() {
+  const ParticleStore& p = particles;
+  double ke = 0.0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (p.flags[k] & k_fixed) continue;
+    ke += 0.5 / p.inv_mass[k] * (p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+    ke += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
+  }
+  energy.kinetic = ke;
+  double ec = 0.0;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (!pairs.active[k]) continue;
+    const std::uint32_t i = pairs.i[k], j = pairs.j[k];
+    const auto dx = separation(*this, i, j, pairs.sx[k], pairs.sy[k]);
+    const double un =
+        p.radius[i] + p.radius[j] - std::sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]);
+    const PairSprings k_ij = pair_springs(*this, i, j);
+    const double fn = std::max(0.0, k_ij.kn * (un - pairs.u_p[k]));
+    ec += 0.5 * fn * fn / k_ij.kn;
+    const double fs2 = pairs.fs_x[k] * pairs.fs_x[k] + pairs.fs_y[k] * pairs.fs_y[k] +
+                       pairs.fs_z[k] * pairs.fs_z[k];
+    if (k_ij.ks > 0) ec += 0.5 * fs2 / k_ij.ks;
+  }
+  energy.elastic_contact = ec;
+  double eb = 0.0;
+  for (std::size_t k = 0; k < bonds.size(); ++k) {
+    const auto bp = kernels::bond_params(materials.bond_models[bonds.model[k]], bonds.rbar[k],
+                                         p.radius[bonds.i[k]], p.radius[bonds.j[k]]);
+    eb += bond_energy(bp, bonds.n_force[k], bonds.s_x[k], bonds.s_y[k], bonds.s_z[k],
+                      bonds.t_moment[k], bonds.b_x[k], bonds.b_y[k], bonds.b_z[k]);
+  }
+  energy.elastic_bond = eb;
+  double ew = 0.0;
+  for (const auto& w : walls)
+    for (std::size_t c = 0; c < w.idx.size(); ++c) {
+      if (!w.active[c]) continue;
+      const std::uint32_t k = w.idx[c];
+      const Material& mat = materials.materials[p.material[k]];
+      const double r = p.radius[k];
+      const double un = r - w.distance(p.x[k], p.y[k], p.z[k]);
+      const double kn = series(w.kn, mat.kn_of(r)), ks = series(w.ks, mat.ks_of(r));
+      const double fn = std::max(0.0, kn * un);
+      ew += 0.5 * fn * fn / kn;
+      if (ks > 0)
+        ew += 0.5 * (w.fs_x[c] * w.fs_x[c] + w.fs_y[c] * w.fs_y[c] + w.fs_z[c] * w.fs_z[c]) / ks;
+    }
+  energy.elastic_wall = ew;
+}
+
+std::size_t install_bonds(System& s) {
+  s.materials.finalize();
+  if (s.materials.bond_models.empty()) return 0;
+  ParticleStore& p = s.particles;
+  double gtol = 0.0;
+  for (const auto& b : s.materials.bond_models) gtol = std::max(gtol, b.gap_tolerance);
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    s.domain.wrap(0, p.x[k]);
+    s.domain.wrap(1, p.y[k]);
+  }
+  const double reach = gtol * max_radius(p);
+  CellGrid grid = make_cell_grid(p, s.domain, 2.0 * max_radius(p) + reach);
+  bin_particles(p, grid);
+  PairList cand;
+  find_pairs(p, s.domain, grid, reach * (1.0 + 1e-12), cand);
+  std::set<std::uint64_t> existing;
+  for (std::size_t k = 0; k < s.bonds.size(); ++k)
+    existing.insert(pair_key(s.bonds.id_i[k], s.bonds.id_j[k]));
+  std::size_t added = 0;
+  for (std::size_t k = 0; k < cand.size(); ++k) {
+    const std::uint32_t i = cand.i[k], j = cand.j[k];
+    const std::int32_t model =
+        s.materials.bond_model[s.materials.pair(p.material[i], p.material[j])];
+    if (model < 0 || existing.count(pair_key(p.id[i], p.id[j]))) continue;
+    const BondModel& bm = s.materials.bond_models[model];
+    const auto dx = separation(s, i, j, cand.sx[k], cand.sy[k]);
+    const double gap =
+        std::sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]) - p.radius[i] - p.radius[j];
+    const double rmin = std::min(p.radius[i], p.radius[j]);
+    if (gap > bm.gap_tolerance * rmin) continue;
+    s.bonds.add(i, j, p, static_cast<std::uint32_t>(model), bm.radius_multiplier * rmin);
+    ++added;
+  }
+  s.bonds.update_shifts(p, s.domain);
+  s.bonds.build_csr(p.size());
+  s.neighbors.invalidate();
+  return added;
+}
+
+double critical_time_step(const System& s) {
+  const ParticleStore& p = s.particles;
+  const std::size_t n = p.size();
+  std::vector<double> lt(n, 0.0), lr(n, 0.0);
+  auto inv_m = [&](std::uint32_t k) { return (p.flags[k] & k_not_free) ? 0.0 : p.inv_mass[k]; };
+  auto inv_i = [&](std::uint32_t k) { return (p.flags[k] & k_not_free) ? 0.0 : p.inv_inertia[k]; };
+  // One spring system between i and j: k_max acts on translations, k_sh at lever arms li, lj
+  // couples translation and rotation, k_rot acts on rotations. Row sums of |M^-1/2 K M^-1/2|.
+  auto add = [&](std::uint32_t i, double mi, double ii, double mj, double ij, double k_max,
+                 double k_sh, double k_rot, double li, double lj) {
+    lt[i] += k_max * (mi + std::sqrt(mi * mj)) +
+             k_sh * (li * std::sqrt(mi * ii) + lj * std::sqrt(mi * ij));
+    lr[i] +=
+        k_sh * li * (li * ii + lj * std::sqrt(ii * ij) + std::sqrt(ii * mi) + std::sqrt(ii * mj)) +
+        k_rot * (ii + std::sqrt(ii * ij));
+  };
+  auto pair_term = [&](std::uint32_t i, std::uint32_t j, double k_max, double k_sh, double k_rot) {
+    const double li = p.radius[i], lj = p.radius[j];
+    add(i, inv_m(i), inv_i(i), inv_m(j), inv_i(j), k_max, k_sh, k_rot, li, lj);
+    add(j, inv_m(j), inv_i(j), inv_m(i), inv_i(i), k_max, k_sh, k_rot, lj, li);
+  };
+  std::set<std::uint64_t> bonded;
+  for (std::size_t k = 0; k < s.bonds.size(); ++k) {
+    const std::uint32_t i = s.bonds.i[k], j = s.bonds.j[k];
+    const auto bp = kernels::bond_params(s.materials.bond_models[s.bonds.model[k]], s.bonds.rbar[k],
+                                         p.radius[i], p.radius[j]);
+    const PairSprings c = pair_springs(s, i, j);
+    // A bonded pair may also touch: its contact springs act in parallel.
+    pair_term(i, j, std::max(bp.kn_a + c.kn, bp.ks_a + c.ks), bp.ks_a + c.ks,
+              std::max(bp.kn_i, bp.ks_j));
+    bonded.insert(pair_key(p.id[i], p.id[j]));
+  }
+  for (std::size_t k = 0; k < s.pairs.size(); ++k) {
+    const std::uint32_t i = s.pairs.i[k], j = s.pairs.j[k];
+    if (bonded.count(pair_key(p.id[i], p.id[j]))) continue;
+    const PairSprings c = pair_springs(s, i, j);
+    pair_term(i, j, std::max(c.kn, c.ks), c.ks, 0.0);
+  }
+  for (const auto& w : s.walls)
+    for (std::uint32_t k : w.idx) {
+      const Material& mat = s.materials.materials[p.material[k]];
+      const double kn = series(w.kn, mat.kn_of(p.radius[k])),
+                   ks = series(w.ks, mat.ks_of(p.radius[k]));
+      add(k, inv_m(k), inv_i(k), 0.0, 0.0, std::max(kn, ks), ks, 0.0, p.radius[k], 0.0);
+    }
+  double worst = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    // A free particle with no partner yet may meet one of its own kind.
+    const PairSprings self =
+        pair_springs(s, static_cast<std::uint32_t>(k), static_cast<std::uint32_t>(k));
+    const double m = inv_m(static_cast<std::uint32_t>(k));
+    worst = std::max({worst, lt[k], lr[k], 2.0 * std::max(self.kn, self.ks) * m});
+  }
+  if (!(worst > 0.0)) return k_inf;
+  return 2.0 / std::sqrt(worst);
+}
+
+}  // namespace fracdem::core

@@ -1,0 +1,99 @@
+// The whole simulated state and the time-step loop (DESIGN §3.6, §6): particles, pair list
+// with contact history, bonds, walls, materials, and the running energy account.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "core/aligned.hpp"
+#include "core/bonds.hpp"
+#include "core/domain.hpp"
+#include "core/materials.hpp"
+#include "core/neighbor_search.hpp"
+#include "core/pairs.hpp"
+#include "core/particles.hpp"
+#include "core/walls.hpp"
+
+namespace fracdem::core {
+
+enum class CrackMode : std::uint8_t { tensile = 1, shear = 2, ductile = 3 };
+
+struct Crack {
+  double time;
+  std::array<double, 3> position;  // bond centre at the break
+  CrackMode mode;
+  ParticleId id_i, id_j;
+};
+
+// Running energy account [J]. Balance: initial total + work_in = total + dissipated.
+struct Energy {
+  double kinetic = 0, elastic_contact = 0, elastic_bond = 0, elastic_wall = 0;
+  double work_gravity = 0, work_walls = 0, work_boundary = 0;
+  double damping = 0, friction = 0, plastic = 0, bond_break = 0;
+
+  double total() const { return kinetic + elastic_contact + elastic_bond + elastic_wall; }
+  double work_in() const { return work_gravity + work_walls + work_boundary; }
+  double dissipated() const { return damping + friction + plastic + bond_break; }
+};
+
+// Per-item outputs of the force kernels (force on j, torques on i and j).
+struct ItemForces {
+  AlignedVector<double> fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+  void resize(std::size_t n);
+};
+
+struct StepCounters {
+  std::size_t contacts = 0, sliding = 0, bonds_broken_step = 0;
+};
+
+struct System {
+  Domain domain;
+  ParticleStore particles;
+  MaterialTable materials;
+  BondList bonds;
+  PairList pairs;
+  std::vector<Wall> walls;
+  NeighborSearch neighbors{NeighborSettings{}};
+  std::array<double, 3> gravity{0, 0, 0};
+  double dt = 0.0;
+  double time = 0.0;
+  std::uint64_t step = 0;
+  bool track_energy = true;
+  Energy energy;
+  std::vector<Crack> cracks;
+  std::size_t bonds_broken = 0;
+  StepCounters counters;
+
+  // Per-material tables derived from `materials` for the kernels.
+  std::vector<double> kn_const, kn_per_r, ks_const, ks_per_r, damping;
+
+  // Scratch outputs, sized by prepare()/step().
+  ItemForces pair_out, bond_out;
+  AlignedVector<std::uint8_t> bond_broken;
+  AlignedVector<double> dfx, dfy, dfz, dtx, dty, dtz;
+
+  // Finalizes materials, derives the kernel tables, builds neighbours and computes the first
+  // forces, so that step() can start with a half-kick. Call after the scene is assembled.
+  void prepare();
+  // One velocity-Verlet step (DESIGN §3.6).
+  void advance();
+  // Recomputes kinetic and elastic energies into `energy` from the current state.
+  void update_energy();
+
+ private:
+  void compute_forces();
+  void rebuild_neighbors();
+  bool walls_need_rebuild() const;
+  bool prepared_ = false;
+};
+
+// Installs bonds between particle pairs whose materials have a bond model and whose gap is at
+// most g_tol * min(R_i, R_j) (DESIGN §3.3). Returns the number installed.
+std::size_t install_bonds(System& s);
+
+// Critical time step by Gershgorin's bound on the mass-scaled stiffness (DESIGN §3.7),
+// over contacts currently in the pair list (touching or within the skin), bonds and walls.
+double critical_time_step(const System& s);
+
+}  // namespace fracdem::core

@@ -1,0 +1,33 @@
+// Scalar reference kernels: the oracle for the SIMD variants (STYLE.md 3). Each loops once
+// around its force law and writes per-item outputs, so the loops have no write conflicts.
+#pragma once
+
+#include <span>
+#include <vector>
+
+#include "core/materials.hpp"
+#include "kernels/bond_law.hpp"
+#include "kernels/views.hpp"
+
+namespace fracdem::kernels {
+
+// Per-bond constants of bond_law from the bond model, the bond radius and the particle radii.
+BondParams<double> bond_params(const core::BondModel& m, double rbar, double ri, double rj);
+
+// Contact forces for every pair of `pairs`; updates the history in place (DESIGN §3.1–3.2).
+// Periodic images: x_j + sx * lx, y_j + sy * ly.
+ContactStats contact_forces_scalar(const ParticleView& p, const PairView& pairs, const ItemOut& out,
+                                   const ContactTables& t, double lx, double ly, double dt);
+
+// Bond forces; a bond that breaks this step gets broken[k] != 0 and zero output (DESIGN §3.3).
+BondStats bond_forces_scalar(const ParticleView& p, const BondView& bonds, const ItemOut& out,
+                             std::span<const core::BondModel> models, double lx, double ly,
+                             double dt);
+
+// Fixed-order gather of per-item outputs into particle force and torque (DESIGN §6):
+// f[q] += sum over items (side 0: -f_item, side 1: +f_item), t[q] += t_i or t_j.
+void gather_scalar(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
+                   const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty,
+                   mspan tz);
+
+}  // namespace fracdem::kernels

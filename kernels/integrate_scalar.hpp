@@ -1,0 +1,45 @@
+// Velocity-Verlet half-kick, drift and local damping (DESIGN §3.5, §3.6).
+// Fixed particles skip everything; prescribed-velocity particles only drift.
+// Cost per particle: kick ~20 flops, damping ~18 flops, drift 6 flops.
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+#include "kernels/views.hpp"
+
+namespace fracdem::kernels {
+
+struct DynamicsView {
+  mspan vx, vy, vz, wx, wy, wz;
+  mspan fx, fy, fz, tx, ty, tz;
+  cspan inv_mass, inv_inertia;
+  std::span<const std::uint32_t> flags, material;
+};
+
+// Damping forces of the last damp_scalar call, per degree of freedom; kept so that the kick
+// can book the energy they remove.
+struct DampingView {
+  mspan fx, fy, fz, tx, ty, tz;
+};
+
+struct KickWork {
+  double gravity = 0;  // work done by gravity
+  double damping = 0;  // energy removed by local damping (>= 0)
+};
+
+// F_k <- F_k - alpha |F_k| sign(v_k) per degree of freedom, alpha = damping[material]; the
+// removed part is written to `d` (when d is non-empty).
+void damp_scalar(const DynamicsView& s, cspan damping, const DampingView& d);
+
+// v += h (F/m + g), w += h T/I for free particles. With track_energy, returns the work of
+// gravity and of the damping forces in `d` over this half-kick (exact for a half-kick:
+// h F . (v_before + v_after)/2).
+KickWork kick_scalar(const DynamicsView& s, double h, const double g[3], const DampingView& d,
+                     bool track_energy);
+
+// x += dt v for every particle that is not fixed.
+void drift_scalar(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
+                  std::span<const std::uint32_t> flags, double dt);
+
+}  // namespace fracdem::kernels

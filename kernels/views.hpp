@@ -1,0 +1,58 @@
+// Span views of the SoA columns that the force and integration kernels read and write
+// (STYLE.md 2: kernels see spans, never containers).
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+#include "core/materials.hpp"
+
+namespace fracdem::kernels {
+
+using cspan = std::span<const double>;
+using mspan = std::span<double>;
+
+struct ParticleView {
+  cspan x, y, z, vx, vy, vz, wx, wy, wz, radius;
+  std::span<const std::uint32_t> material;
+};
+
+struct PairView {
+  std::span<const std::uint32_t> i, j;
+  std::span<const std::int8_t> sx, sy;
+  mspan fs_x, fs_y, fs_z, u_p;
+  std::span<std::uint8_t> active;
+};
+
+// Per-item force and moment outputs (pairs or bonds): force on j, torques on i and j.
+struct ItemOut {
+  mspan fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+};
+
+// Per-material stiffness (k = k_const + k_per_r * R) and per-pair mixed constants.
+struct ContactTables {
+  cspan kn_const, kn_per_r, ks_const, ks_per_r;
+  cspan friction, yield_stress, hardening;  // n_mat x n_mat
+  std::size_t n_mat = 1;
+};
+
+struct BondView {
+  std::span<const std::uint32_t> i, j;
+  std::span<const std::int8_t> sx, sy;
+  std::span<const std::uint32_t> model;
+  cspan rbar;
+  mspan n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z, up_n, up_s;
+  std::span<std::uint8_t> broken;  // out: BondBreak code per bond
+};
+
+struct ContactStats {
+  double slip_work = 0, plastic_work = 0;
+  std::size_t in_contact = 0, sliding = 0;
+};
+
+struct BondStats {
+  double plastic_work = 0;
+  std::size_t broken = 0;
+};
+
+}  // namespace fracdem::kernels
