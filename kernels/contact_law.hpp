@@ -46,8 +46,10 @@ inline ContactOutput<T> contact_law(const ContactInput<T>& in, const ContactHist
   const T zero(0), half(0.5);
   const T d = sqrt(norm2(in.dx));
   const T un = in.ri + in.rj - d;
-  // A contact exists while the overlap exceeds the permanent dent (U_p = 0 when elastic).
-  if (!(un > old.up)) {
+  // The pair carries history while it overlaps geometrically. Between U_p and 0 (a dent left
+  // by plastic loading) it transmits no force but remembers U_p, so reloading resumes from the
+  // dent instead of forgetting it (DESIGN §3.2: the contact "ends" at U_n <= U_p).
+  if (!(un > zero)) {
     // Separation: the stored shear energy is released (dissipated), the history dropped.
     out.slip_work = old.active && in.ks > zero ? half * norm2(old.fs) / in.ks : zero;
     out.hist = {{zero, zero, zero}, zero, false};
@@ -87,7 +89,7 @@ inline ContactOutput<T> contact_law(const ContactInput<T>& in, const ContactHist
   if (fs2 > cap * cap) {
     const T m = sqrt(fs2);
     const T scale = cap / m;
-    // Slip length (m - cap)/K_s travelled against the sliding force cap.
+    // The sliding force cap acts over the slip length (m - cap) / K_s.
     out.slip_work = in.ks > zero ? cap * (m - cap) / in.ks : zero;
     fs = scale * fs;
     out.slipped = true;
