@@ -26,7 +26,7 @@ target_compile_options(fracdem_warnings INTERFACE -Wall -Wextra -Wpedantic -Wsha
 
 add_subdirectory(core)
 add_subdirectory(kernels)
-#APPS
+add_subdirectory(apps)
 add_subdirectory(bench)
 if(BUILD_TESTING)
   add_subdirectory(tests)

@@ -1,0 +1,513 @@
+// The fracdem driver: `run` a case in stages with progress and a summary, `check` a case
+// without running it, `info` about the build. Bad input exits with status 1 and the message
+// on stderr, a run stopped by a guard with status 3; nothing here lets an exception escape.
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/version.h>
+#include <toml++/toml.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <Eigen/Core>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+#include <xsimd/config/xsimd_config.hpp>
+
+#include "core/case_file.hpp"
+#include "core/input_error.hpp"
+#include "core/stage_runner.hpp"
+
+namespace fs = std::filesystem;
+using namespace fracdem;
+
+namespace {
+
+constexpr int k_exit_input = 1;
+constexpr int k_exit_run = 3;
+constexpr int k_exit_internal = 4;
+constexpr const char* k_version = "0.1.0";
+
+std::string fmt(double v, int precision = 4) {
+  std::ostringstream os;
+  os.precision(precision);
+  os << v;
+  return os.str();
+}
+
+std::string duration_text(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "?";
+  const auto s = static_cast<long>(std::llround(seconds));
+  char buf[32];
+  if (s >= 3600)
+    std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, s / 60 % 60);
+  else if (s >= 60)
+    std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%lds", s);
+  return buf;
+}
+
+std::string bytes_text(std::size_t b) {
+  const double v = static_cast<double>(b);
+  if (v >= 1e9) return fmt(v / 1e9, 3) + " GB";
+  if (v >= 1e6) return fmt(v / 1e6, 3) + " MB";
+  return fmt(v / 1e3, 3) + " kB";
+}
+
+std::string simd_level() {
+#if defined(__AVX512F__)
+  return "AVX-512";
+#elif defined(__AVX2__)
+  return "AVX2";
+#elif defined(__AVX__)
+  return "AVX";
+#elif defined(__SSE4_2__)
+  return "SSE4.2";
+#elif defined(__ARM_NEON)
+  return "NEON";
+#else
+  return "none";
+#endif
+}
+
+// ---------------------------------------------------------------- JSON and files
+
+std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (const char c : s) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          out += buf;
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out + "\"";
+}
+
+std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";  // JSON has no inf/nan
+  std::ostringstream os;
+  os.precision(17);
+  os << v;
+  return os.str();
+}
+
+// Writes `text` to path.tmp and renames it, so a reader never sees a partial file.
+void write_atomically(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error("cannot write " + tmp.string());
+    out << text;
+    out.flush();
+    if (!out) throw std::runtime_error("writing " + tmp.string() + " failed");
+  }
+  fs::rename(tmp, path);
+}
+
+// ---------------------------------------------------------------- series
+
+struct Series {
+  std::vector<std::string> columns;
+  std::ostringstream rows;
+
+  void record(core::System& s, const core::CaseSpec& spec, std::size_t stage) {
+    std::vector<std::pair<std::string, double>> row;
+    row.reserve(16 + 3 * s.walls.size());
+    row.emplace_back("step", static_cast<double>(s.step));
+    row.emplace_back("time", s.time);
+    row.emplace_back("stage", static_cast<double>(stage));
+    row.emplace_back("dt", s.dt);
+    if (spec.measure.energy) {
+      s.update_energy();
+      const auto& e = s.energy;
+      row.emplace_back("kinetic", e.kinetic);
+      row.emplace_back("elastic_contact", e.elastic_contact);
+      row.emplace_back("elastic_bond", e.elastic_bond);
+      row.emplace_back("elastic_wall", e.elastic_wall);
+      row.emplace_back("work_in", e.work_in());
+      row.emplace_back("dissipated", e.dissipated());
+    }
+    row.emplace_back("contacts", static_cast<double>(s.counters.contacts));
+    row.emplace_back("bonds", static_cast<double>(s.bonds.size()));
+    row.emplace_back("bonds_broken", static_cast<double>(s.bonds_broken));
+    if (spec.measure.unbalanced_force)
+      row.emplace_back("unbalanced_ratio", core::unbalanced_force_ratio(s));
+    for (const auto& w : s.walls) {
+      const auto& m = spec.measure.walls;
+      if (!m.empty() && std::find(m.begin(), m.end(), w.name) == m.end()) continue;
+      row.emplace_back(w.name + "_stress", w.stress);
+      row.emplace_back(w.name + "_force_n", -(w.force[0] * w.normal[0] + w.force[1] * w.normal[1] +
+                                              w.force[2] * w.normal[2]));
+      row.emplace_back(w.name + "_disp_n", w.displacement[0] * w.normal[0] +
+                                               w.displacement[1] * w.normal[1] +
+                                               w.displacement[2] * w.normal[2]);
+    }
+    if (columns.empty())
+      for (const auto& [name, v] : row) columns.push_back(name);
+    for (std::size_t k = 0; k < row.size(); ++k) {
+      rows.precision(10);
+      rows << (k ? "," : "") << row[k].second;
+    }
+    rows << '\n';
+  }
+
+  std::string csv() const {
+    std::string out;
+    for (std::size_t k = 0; k < columns.size(); ++k) out += (k ? "," : "") + columns[k];
+    return out + "\n" + rows.str();
+  }
+};
+
+// ---------------------------------------------------------------- progress
+
+class Progress {
+ public:
+  Progress(const core::CaseSpec& spec, bool terminal)
+      : spec_(spec),
+        terminal_(terminal),
+        interval_(terminal ? std::min(0.25, std::max(0.05, spec.output.progress_interval))
+                           : spec.output.progress_interval) {
+    start_ = last_ = Clock::now();
+  }
+
+  void stage_started() {
+    stage_start_ = Clock::now();
+    stage_steps0_ = total_steps_;
+  }
+
+  void update(const core::System& s, const core::StageProgress& p) {
+    ++total_steps_;
+    const auto now = Clock::now();
+    const double since = std::chrono::duration<double>(now - last_).count();
+    if (since < interval_ && p.fraction < 1.0) return;
+    last_ = now;
+    const double stage_elapsed = std::chrono::duration<double>(now - stage_start_).count();
+    const double rate =
+        stage_elapsed > 0 ? static_cast<double>(total_steps_ - stage_steps0_) / stage_elapsed : 0.0;
+    const double eta = p.fraction > 0 ? stage_elapsed * (1.0 - p.fraction) / p.fraction : NAN;
+    double ke = 0.0;
+    for (std::size_t k = 0; k < s.particles.size(); ++k) {
+      if (s.particles.flags[k] & core::k_fixed) continue;
+      const double v2 = s.particles.vx[k] * s.particles.vx[k] +
+                        s.particles.vy[k] * s.particles.vy[k] +
+                        s.particles.vz[k] * s.particles.vz[k];
+      ke += 0.5 / s.particles.inv_mass[k] * v2;
+    }
+    const auto& st = spec_.stages[p.stage];
+    char line[256];
+    std::snprintf(
+        line, sizeof line,
+        "[%zu/%zu %s] step %llu/%llu  t=%.4g s  %.0f steps/s  ETA %s  KE=%.3g J  broken=%zu",
+        p.stage + 1, spec_.stages.size(), st.name.c_str(),
+        static_cast<unsigned long long>(p.stage_step),
+        static_cast<unsigned long long>(p.step_bound), s.time, rate, duration_text(eta).c_str(), ke,
+        s.bonds_broken);
+    if (terminal_) {
+      std::printf("\r\x1b[2K%s", line);
+      std::fflush(stdout);
+      dirty_ = true;
+    } else if (p.fraction < 1.0) {
+      std::printf("%s\n", line);
+      std::fflush(stdout);
+    }
+  }
+
+  void end_line() {
+    if (terminal_ && dirty_) std::printf("\n");
+    dirty_ = false;
+  }
+
+  double elapsed() const { return std::chrono::duration<double>(Clock::now() - start_).count(); }
+  std::uint64_t total_steps() const { return total_steps_; }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  const core::CaseSpec& spec_;
+  bool terminal_;
+  double interval_;
+  Clock::time_point start_, last_, stage_start_;
+  std::uint64_t total_steps_ = 0, stage_steps0_ = 0;
+  bool dirty_ = false;
+};
+
+// ---------------------------------------------------------------- commands
+
+void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep) {
+  std::printf("case        %s (%s)\n", spec.simulation.name.c_str(), spec.file.c_str());
+  for (std::size_t k = 0; k < spec.generate.size(); ++k) {
+    const auto& g = spec.generate[k];
+    const char* kind = g.kind == core::GenerateKind::lattice  ? "lattice"
+                       : g.kind == core::GenerateKind::random ? "random"
+                                                              : "sphere";
+    std::printf("generate %zu  %-8s %-10s %zu particles\n", k + 1, kind, g.material.c_str(),
+                rep.particles_per_generate[k]);
+  }
+  std::printf("particles   %zu\n", rep.particles);
+  std::printf("bonds       %zu (%.2f per particle)\n", rep.bonds, rep.bonds_per_particle);
+  std::printf("walls       %zu\n", spec.walls.size());
+  std::printf("pairs       %zu (skin %.3g m)\n", rep.pairs, rep.skin);
+  std::printf("dt_crit     %.4g s\n", rep.dt_critical);
+  std::printf("dt          %.4g s (%s)\n", rep.dt,
+              spec.simulation.dt > 0 ? "fixed" : ("safety " + fmt(spec.simulation.safety)).c_str());
+  std::uint64_t bound = 0;
+  bool time_bounded = false;
+  for (const auto& st : spec.stages) {
+    std::uint64_t b = st.steps;
+    if (st.duration > 0) {
+      const auto t = static_cast<std::uint64_t>(std::ceil(st.duration / rep.dt));
+      b = b == 0 ? t : std::min(b, t);
+      time_bounded = true;
+    }
+    bound += b;
+  }
+  std::printf("stages      %zu, at most %llu steps%s\n", spec.stages.size(),
+              static_cast<unsigned long long>(bound),
+              time_bounded ? " (time bounds at the initial dt)" : "");
+  std::printf("kernel      %s, %s precision\n",
+              spec.simulation.kernel == "auto" ? "scalar (auto)" : spec.simulation.kernel.c_str(),
+              spec.simulation.precision.c_str());
+  std::printf("memory      about %s (machine: %s)\n", bytes_text(rep.memory_bytes).c_str(),
+              bytes_text(core::physical_memory()).c_str());
+  if (rep.dt_exceeds_critical)
+    std::fprintf(
+        stderr,
+        "warning: dt = %.4g s exceeds the critical time step %.4g s; the run may go unstable\n",
+        rep.dt, rep.dt_critical);
+}
+
+int command_check(const std::string& case_path, const std::vector<std::string>& sets) {
+  const core::CaseSpec spec = core::read_case_file(case_path, sets);
+  core::System s;
+  const core::BuildReport rep = core::build_system(spec, s);
+  print_scene(spec, rep);
+  std::printf("ok\n");
+  return 0;
+}
+
+std::string summary_json(const core::CaseSpec& spec, const core::BuildReport& rep,
+                         const core::System& s, const std::vector<core::StageResult>& stages,
+                         double wall_seconds, std::uint64_t steps, const std::string& status) {
+  std::size_t tensile = 0, shear = 0, ductile = 0;
+  for (const auto& c : s.cracks) {
+    tensile += c.mode == core::CrackMode::tensile;
+    shear += c.mode == core::CrackMode::shear;
+    ductile += c.mode == core::CrackMode::ductile;
+  }
+  std::ostringstream j;
+  j << "{\n";
+  j << "  \"case\": " << json_string(spec.simulation.name) << ",\n";
+  j << "  \"case_file\": " << json_string(spec.file) << ",\n";
+  j << "  \"fracdem_version\": " << json_string(k_version) << ",\n";
+  j << "  \"status\": " << json_string(status) << ",\n";
+  j << "  \"particles\": " << rep.particles << ",\n";
+  j << "  \"bonds_initial\": " << rep.bonds << ",\n";
+  j << "  \"bonds_remaining\": " << s.bonds.size() << ",\n";
+  j << "  \"bonds_broken\": " << s.bonds_broken << ",\n";
+  j << "  \"cracks\": {\"tensile\": " << tensile << ", \"shear\": " << shear
+    << ", \"ductile\": " << ductile << "},\n";
+  j << "  \"dt_critical_initial\": " << json_number(rep.dt_critical) << ",\n";
+  j << "  \"dt_final\": " << json_number(s.dt) << ",\n";
+  j << "  \"steps\": " << steps << ",\n";
+  j << "  \"simulated_time\": " << json_number(s.time) << ",\n";
+  j << "  \"wall_clock_seconds\": " << json_number(wall_seconds) << ",\n";
+  j << "  \"steps_per_second\": "
+    << json_number(wall_seconds > 0 ? static_cast<double>(steps) / wall_seconds : 0.0) << ",\n";
+  const auto& e = s.energy;
+  j << "  \"energy\": {\"kinetic\": " << json_number(e.kinetic)
+    << ", \"elastic_contact\": " << json_number(e.elastic_contact)
+    << ", \"elastic_bond\": " << json_number(e.elastic_bond)
+    << ", \"elastic_wall\": " << json_number(e.elastic_wall)
+    << ", \"work_in\": " << json_number(e.work_in())
+    << ", \"dissipated\": " << json_number(e.dissipated()) << "},\n";
+  j << "  \"walls\": [";
+  for (std::size_t k = 0; k < s.walls.size(); ++k) {
+    const auto& w = s.walls[k];
+    j << (k ? ", " : "") << "{\"name\": " << json_string(w.name)
+      << ", \"stress\": " << json_number(w.stress) << ", \"displacement\": ["
+      << json_number(w.displacement[0]) << ", " << json_number(w.displacement[1]) << ", "
+      << json_number(w.displacement[2]) << "]}";
+  }
+  j << "],\n";
+  j << "  \"stages\": [";
+  for (std::size_t k = 0; k < stages.size(); ++k) {
+    const auto& r = stages[k];
+    j << (k ? "," : "") << "\n    {\"name\": " << json_string(r.name)
+      << ", \"end_reason\": " << json_string(r.end_reason) << ", \"steps\": " << r.steps
+      << ", \"start_time\": " << json_number(r.start_time)
+      << ", \"duration\": " << json_number(r.duration) << ", \"bonds_broken\": " << r.bonds_broken
+      << ", \"unbalanced_ratio\": " << json_number(r.unbalanced_ratio)
+      << ", \"kinetic_energy\": " << json_number(r.kinetic_energy) << "}";
+  }
+  j << (stages.empty() ? "" : "\n  ") << "]\n}\n";
+  return j.str();
+}
+
+void print_summary(const core::CaseSpec& spec, const core::System& s,
+                   const std::vector<core::StageResult>& stages, double wall_seconds,
+                   std::uint64_t steps, const fs::path& out) {
+  std::printf("\n%-20s %10s %12s %-14s %8s %12s\n", "stage", "steps", "time [s]", "ended by",
+              "broken", "unbal. ratio");
+  for (const auto& r : stages)
+    std::printf("%-20s %10llu %12.4g %-14s %8zu %12.3g\n", r.name.c_str(),
+                static_cast<unsigned long long>(r.steps), r.duration, r.end_reason.c_str(),
+                r.bonds_broken, r.unbalanced_ratio);
+  std::printf("\n");
+  for (const auto& w : s.walls)
+    std::printf("wall %-12s stress %12.4g Pa   displacement (%.4g, %.4g, %.4g) m\n", w.name.c_str(),
+                w.stress, w.displacement[0], w.displacement[1], w.displacement[2]);
+  const auto& e = s.energy;
+  std::printf("energy      kinetic %.4g J, elastic %.4g J, work in %.4g J, dissipated %.4g J\n",
+              e.kinetic, e.elastic_contact + e.elastic_bond + e.elastic_wall, e.work_in(),
+              e.dissipated());
+  std::printf("bonds       %zu remaining, %zu broken\n", s.bonds.size(), s.bonds_broken);
+  std::printf("run         %llu steps, %.4g s simulated, %s wall clock (%.0f steps/s)\n",
+              static_cast<unsigned long long>(steps), s.time, duration_text(wall_seconds).c_str(),
+              wall_seconds > 0 ? static_cast<double>(steps) / wall_seconds : 0.0);
+  std::printf("output      %s\n", out.string().c_str());
+  (void)spec;
+}
+
+int command_run(const std::string& case_path, const std::string& out_opt, int threads,
+                const std::vector<std::string>& sets) {
+  const core::CaseSpec spec = core::read_case_file(case_path, sets);
+  const std::size_t n_threads = threads > 0 ? static_cast<std::size_t>(threads)
+                                : spec.simulation.threads > 0
+                                    ? spec.simulation.threads
+                                    : std::max(1u, std::thread::hardware_concurrency());
+  const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, n_threads);
+  core::System s;
+  const core::BuildReport rep = core::build_system(spec, s);
+  const fs::path out =
+      out_opt.empty() ? fs::path("runs") / spec.simulation.name : fs::path(out_opt);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec)
+    throw core::InputError("cannot create the output folder '" + out.string() +
+                           "': " + ec.message());
+  // A summary from an earlier run in this folder must not pass for this one's.
+  fs::remove(out / "summary.json", ec);
+  fs::remove(out / "series.csv", ec);
+
+  print_scene(spec, rep);
+  std::printf("threads     %zu\n\n", n_threads);
+  write_atomically(out / "case.toml", spec.text);
+
+  const bool terminal = isatty(STDOUT_FILENO) != 0;
+  Progress progress(spec, terminal);
+  Series series;
+  std::vector<core::StageResult> results;
+  std::string status = "completed";
+  int exit_code = 0;
+  series.record(s, spec, 0);
+  try {
+    for (std::size_t k = 0; k < spec.stages.size(); ++k) {
+      progress.stage_started();
+      const auto observe = [&](const core::System& sys, const core::StageProgress& p) {
+        progress.update(sys, p);
+        if (sys.step % spec.output.series_interval == 0) series.record(s, spec, k);
+      };
+      results.push_back(core::run_stage(s, spec, k, observe));
+      progress.end_line();
+      if (!terminal)
+        std::printf("stage %zu '%s' ended by %s after %llu steps\n", k + 1,
+                    results.back().name.c_str(), results.back().end_reason.c_str(),
+                    static_cast<unsigned long long>(results.back().steps));
+    }
+  } catch (const core::RunFailure& e) {
+    progress.end_line();
+    std::fprintf(stderr, "fracdem: run stopped: %s\n", e.what());
+    status = std::string("stopped: ") + e.what();
+    exit_code = k_exit_run;
+  }
+  s.update_energy();
+  series.record(s, spec, results.empty() ? 0 : results.size() - 1);
+  const double wall = progress.elapsed();
+  write_atomically(out / "series.csv", series.csv());
+  write_atomically(out / "summary.json",
+                   summary_json(spec, rep, s, results, wall, progress.total_steps(), status));
+  print_summary(spec, s, results, wall, progress.total_steps(), out);
+  return exit_code;
+}
+
+int command_info() {
+  std::printf("fracdem     %s\n", k_version);
+  std::printf("SIMD        %s (compiled for this CPU with -march=native)\n", simd_level().c_str());
+  std::printf("kernels     scalar\n");
+  std::printf("threads     %u hardware\n", std::thread::hardware_concurrency());
+  std::printf("memory      %s\n", bytes_text(core::physical_memory()).c_str());
+  std::printf("libraries   toml++ %d.%d.%d, CLI11 %s, TBB %s, Eigen %d.%d.%d, xsimd %d.%d.%d\n",
+              TOML_LIB_MAJOR, TOML_LIB_MINOR, TOML_LIB_PATCH, CLI11_VERSION, TBB_VERSION_STRING,
+              EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION, XSIMD_VERSION_MAJOR,
+              XSIMD_VERSION_MINOR, XSIMD_VERSION_PATCH);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"fracdem: DEM simulation of shale-proppant interaction"};
+  app.require_subcommand(1);
+  std::string case_path = "profiles/default.toml", out_dir;
+  int threads = 0;
+  std::vector<std::string> sets;
+
+  CLI::App* run = app.add_subcommand("run", "run a case file");
+  run->add_option("case", case_path, "case file (TOML)")->capture_default_str();
+  run->add_option("--out,-o", out_dir, "output folder (default runs/<case name>/)");
+  run->add_option("--threads,-t", threads,
+                  "worker threads (default: [simulation] threads, else all)")
+      ->check(CLI::NonNegativeNumber);
+  run->add_option("--set", sets, "override a case key, e.g. --set simulation.dt='\"1 us\"'")
+      ->expected(1)
+      ->take_all();
+
+  CLI::App* check =
+      app.add_subcommand("check", "validate a case and print its scene without running");
+  check->add_option("case", case_path, "case file (TOML)")->required();
+  check->add_option("--set", sets, "override a case key")->expected(1)->take_all();
+
+  app.add_subcommand("info", "build and machine information");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    if (run->parsed()) return command_run(case_path, out_dir, threads, sets);
+    if (check->parsed()) return command_check(case_path, sets);
+    return command_info();
+  } catch (const core::InputError& e) {
+    std::fprintf(stderr, "fracdem: error: %s\n", e.what());
+    return k_exit_input;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fracdem: internal error: %s\n", e.what());
+    return k_exit_internal;
+  }
+}

@@ -1,0 +1,154 @@
+// Case files (TOML) and the scene they describe (DESIGN §2, §4, §8). read_case_* turns the text
+// into a CaseSpec, refusing every bad input with an InputError that names the file, line, key,
+// the value and what was expected; unknown keys are errors with a did-you-mean suggestion.
+// build_system() then assembles a ready-to-run System from the spec. The key reference with
+// units and defaults is profiles/README.md.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/domain.hpp"
+#include "core/materials.hpp"
+#include "core/system.hpp"
+#include "core/walls.hpp"
+
+namespace fracdem::core {
+
+using Vec3d = std::array<double, 3>;
+
+struct SimulationSpec {
+  std::string name;             // case name; default the file's stem
+  double dt = 0.0;              // [s] fixed step; 0: safety * critical step
+  double safety = 0.2;          // s in dt = s * dt_crit
+  std::uint64_t seed = 1;       // random builders
+  std::uint32_t threads = 0;    // 0: all hardware threads
+  std::string kernel = "auto";  // auto | scalar
+  std::string precision = "double";
+  double skin = 0.0;                        // [m] neighbour skin; 0: 0.2 * largest radius
+  std::uint64_t dt_update_interval = 1000;  // steps between re-evaluations of dt_crit
+  Vec3d gravity{0, 0, 0};                   // [m/s^2] until a stage changes it
+  bool track_energy = true;
+};
+
+enum class GenerateKind { lattice, random, sphere };
+enum class LatticeKind { cubic, hcp };
+
+struct GenerateSpec {
+  GenerateKind kind = GenerateKind::lattice;
+  int line = 0;  // of the [[generate]] header, for geometry errors found at build time
+  std::size_t index = 0;
+  std::string material;
+  LatticeKind lattice = LatticeKind::cubic;
+  double radius = 0.0;                        // [m] lattice, sphere, random with one size
+  double radius_min = 0.0, radius_max = 0.0;  // [m] random: uniform radii
+  Vec3d lo{}, hi{};                           // [m] region (lattice, random)
+  double spacing = 0.0;                       // [m] lattice centre distance; 0: 2 * radius
+  std::size_t count = 0;                      // random: number of spheres
+  double solid_fraction = 0.0;                // random: alternative to count
+  Vec3d position{};                           // [m] sphere
+  Vec3d velocity{};                           // [m/s] initial, every generated particle
+  Vec3d angular_velocity{};                   // [rad/s]
+  bool fixed = false;
+};
+
+struct WallSpec {
+  Wall wall;
+  int line = 0;
+  bool area_given = false;
+  bool touch = false;  // moved along its normal at build time to touch the nearest particle
+};
+
+struct WallChange {
+  std::string wall;
+  int line = 0;
+  std::optional<WallMotion> motion;
+  std::optional<Vec3d> velocity;
+  std::optional<double> target_stress, max_speed;
+};
+
+struct StageSpec {
+  std::string name;
+  int line = 0;
+  std::optional<Vec3d> gravity;
+  std::optional<double> damping;  // local damping alpha for every material
+  std::vector<WallChange> walls;
+  // Ends on the first condition met; steps or time is always given as the upper bound.
+  std::uint64_t steps = 0;     // 0: not a condition
+  double duration = 0.0;       // [s], 0: not a condition
+  std::string strain_wall;     // with strain > 0
+  double strain = 0.0;         // wall displacement towards the particles / strain_length
+  double strain_length = 0.0;  // [m]; 0: the particles' extent along the wall normal
+  std::string stress_wall;     // with stress > 0
+  double stress = 0.0;         // [Pa], ends when the wall stress reaches it
+  bool quasi_static = false;
+  double quasi_static_ratio = 1e-3;    // mean unbalanced force / mean contact force
+  std::uint64_t check_interval = 100;  // steps between quasi-static and guard checks
+  std::uint64_t broken_bonds = 0;      // 0: not a condition
+};
+
+struct OutputSpec {
+  std::uint64_t series_interval = 100;  // steps
+  std::uint64_t frame_interval = 0;     // steps, 0: first and last frame only
+  double progress_interval = 1.0;       // [s] wall-clock between progress updates
+};
+
+struct MeasureSpec {
+  std::vector<std::string> walls;  // walls recorded in the series; empty: all
+  bool energy = true;
+  bool unbalanced_force = true;
+};
+
+struct CaseSpec {
+  std::string file;  // as given, for messages
+  std::string text;  // the case text as read (the HDF5 /case record)
+  SimulationSpec simulation;
+  Domain domain;
+  std::vector<Material> materials;
+  std::vector<BondModel> bond_models;  // material indices resolved
+  std::vector<GenerateSpec> generate;
+  std::vector<WallSpec> walls;
+  std::vector<StageSpec> stages;
+  OutputSpec output;
+  MeasureSpec measure;
+};
+
+// Parses and validates a case. `overrides` are "dotted.key=value" strings (--set): the value is
+// a TOML value (number, "string", [array], true) or, if it does not parse as one, a bare string.
+// Array-of-table entries are addressed by index or by their name: material.shale.density=2700,
+// stage.0.steps=100.
+CaseSpec read_case_text(std::string_view text, const std::string& file,
+                        const std::vector<std::string>& overrides = {});
+CaseSpec read_case_file(const std::filesystem::path& file,
+                        const std::vector<std::string>& overrides = {});
+
+struct BuildReport {
+  std::vector<std::size_t> particles_per_generate;
+  std::size_t particles = 0, bonds = 0;
+  double bonds_per_particle = 0.0;
+  double dt_critical = 0.0, dt = 0.0;
+  bool dt_exceeds_critical = false;
+  double skin = 0.0;
+  std::size_t pairs = 0;
+  std::size_t memory_bytes = 0;  // estimate of the run's resident state
+};
+
+// Assembles the scene: domain, materials, particles, walls, bonds, neighbour lists, first forces
+// and the time step. Geometry that cannot be built (particles larger than the region, a region
+// outside the box, too dense a random fill, particles behind a wall, memory beyond the machine)
+// throws InputError naming the case line.
+BuildReport build_system(const CaseSpec& spec, System& s);
+
+// Bytes the state of a run with these counts occupies (particles, pairs, bonds), a planning
+// estimate from the column layouts.
+std::size_t estimate_memory(std::size_t particles, std::size_t pairs, std::size_t bonds);
+
+// Physical memory of the machine [bytes], 0 when unknown.
+std::size_t physical_memory();
+
+}  // namespace fracdem::core

@@ -1,0 +1,242 @@
+#include "core/stage_runner.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace fracdem::core {
+
+namespace {
+
+std::string fmt(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
+template <class S>
+auto& wall_named(S& s, const std::string& name) {
+  for (auto& w : s.walls)
+    if (w.name == name) return w;
+  throw std::logic_error("stage names wall '" + name + "', which the validated case lacks");
+}
+
+double kinetic_energy(const System& s) {
+  const ParticleStore& p = s.particles;
+  double ke = 0.0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (p.flags[k] & k_fixed) continue;
+    ke += 0.5 / p.inv_mass[k] * (p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+    ke += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
+  }
+  return ke;
+}
+
+std::string hint(const CaseSpec& spec) {
+  return spec.simulation.dt > 0
+             ? "; the fixed dt = " + fmt(spec.simulation.dt) +
+                   " s may exceed the critical step: lower [simulation] dt or remove it"
+             : "; try a smaller [simulation] safety (now " + fmt(spec.simulation.safety) + ")";
+}
+
+// NaN/Inf and leaving the box, the first offending particle by storage order.
+void guard_state(const System& s, const CaseSpec& spec, const std::string& stage) {
+  const ParticleStore& p = s.particles;
+  const Domain& d = s.domain;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double c[3] = {p.x[k], p.y[k], p.z[k]};
+    const bool finite = std::isfinite(c[0]) && std::isfinite(c[1]) && std::isfinite(c[2]) &&
+                        std::isfinite(p.vx[k]) && std::isfinite(p.vy[k]) && std::isfinite(p.vz[k]);
+    if (!finite)
+      throw RunFailure("stage '" + stage + "', step " + std::to_string(s.step) +
+                       ", t = " + fmt(s.time) + " s: particle " + std::to_string(p.id[k]) +
+                       " has a non-finite position or velocity (the integration went unstable)" +
+                       hint(spec));
+    for (int a = 0; a < 3; ++a) {
+      if (d.periodic(a)) continue;
+      const double margin = p.radius[k];
+      if (c[a] < d.lo[a] - margin || c[a] > d.hi[a] + margin)
+        throw RunFailure("stage '" + stage + "', step " + std::to_string(s.step) +
+                         ", t = " + fmt(s.time) + " s: particle " + std::to_string(p.id[k]) +
+                         " left the [domain] box along axis " + std::to_string(a) + " at " +
+                         fmt(c[a]) + " m; close the box with walls or enlarge it" +
+                         (std::abs(s.particles.vx[k]) + std::abs(s.particles.vy[k]) +
+                                      std::abs(s.particles.vz[k]) >
+                                  1e3
+                              ? hint(spec)
+                              : ""));
+    }
+  }
+}
+
+}  // namespace
+
+void apply_stage(System& s, const StageSpec& stage) {
+  if (stage.gravity) s.gravity = *stage.gravity;
+  if (stage.damping) {
+    for (auto& m : s.materials.materials) m.damping = *stage.damping;
+    std::fill(s.damping.begin(), s.damping.end(), *stage.damping);
+  }
+  for (const WallChange& c : stage.walls) {
+    Wall& w = wall_named(s, c.wall);
+    if (c.motion) w.motion = *c.motion;
+    if (c.velocity) w.velocity = *c.velocity;
+    if (c.target_stress) w.target_stress = *c.target_stress;
+    if (c.max_speed) w.max_speed = *c.max_speed;
+    // A wall switched to fixed stops; one switched to servo starts from rest.
+    if (c.motion && *c.motion != WallMotion::velocity && !c.velocity) w.velocity = {0, 0, 0};
+  }
+}
+
+double unbalanced_force_ratio(const System& s) {
+  const ParticleStore& p = s.particles;
+  double unbalanced = 0.0;
+  std::size_t free = 0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (p.flags[k] & (k_fixed | k_prescribed_velocity)) continue;
+    const double m = 1.0 / p.inv_mass[k];
+    unbalanced += std::hypot(p.fx[k] + m * s.gravity[0], p.fy[k] + m * s.gravity[1],
+                             p.fz[k] + m * s.gravity[2]);
+    ++free;
+  }
+  double contact = 0.0;
+  std::size_t n = 0;
+  for (std::size_t k = 0; k < s.pairs.size() && k < s.pair_out.fx.size(); ++k) {
+    if (!s.pairs.active[k]) continue;
+    contact += std::hypot(s.pair_out.fx[k], s.pair_out.fy[k], s.pair_out.fz[k]);
+    ++n;
+  }
+  for (std::size_t k = 0; k < s.bonds.size() && k < s.bond_out.fx.size(); ++k) {
+    contact += std::hypot(s.bond_out.fx[k], s.bond_out.fy[k], s.bond_out.fz[k]);
+    ++n;
+  }
+  if (free == 0) return 0.0;
+  if (n == 0 || contact == 0.0) return k_inf;
+  return (unbalanced / static_cast<double>(free)) / (contact / static_cast<double>(n));
+}
+
+double extent_along(const ParticleStore& p, const std::array<double, 3>& n) {
+  double lo = k_inf, hi = -k_inf;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double c = p.x[k] * n[0] + p.y[k] * n[1] + p.z[k] * n[2];
+    lo = std::min(lo, c - p.radius[k]);
+    hi = std::max(hi, c + p.radius[k]);
+  }
+  return hi > lo ? hi - lo : 0.0;
+}
+
+StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
+                      const StepObserver& observe) {
+  const StageSpec& st = spec.stages[index];
+  apply_stage(s, st);
+  StageResult res;
+  res.name = st.name;
+  res.start_time = s.time;
+  const std::size_t broken0 = s.bonds_broken;
+
+  const Wall* strain_wall = st.strain > 0 ? &wall_named(s, st.strain_wall) : nullptr;
+  const Wall* stress_wall = st.stress > 0 ? &wall_named(s, st.stress_wall) : nullptr;
+  std::array<double, 3> disp0{};
+  double length0 = 0.0;
+  if (strain_wall) {
+    disp0 = strain_wall->displacement;
+    length0 =
+        st.strain_length > 0 ? st.strain_length : extent_along(s.particles, strain_wall->normal);
+    if (!(length0 > 0))
+      throw RunFailure("stage '" + st.name + "': the specimen has no extent along wall '" +
+                       st.strain_wall + "'");
+  }
+  auto strain_now = [&]() {
+    const auto& w = *strain_wall;
+    double d = 0.0;
+    for (int a = 0; a < 3; ++a) d += (w.displacement[a] - disp0[a]) * w.normal[a];
+    return d / length0;
+  };
+
+  const bool adaptive_dt = spec.simulation.dt <= 0;
+  if (adaptive_dt) s.dt = spec.simulation.safety * critical_time_step(s);
+  s.update_energy();
+  const double energy_budget0 = s.energy.total() - s.energy.work_in();
+
+  StageProgress prog;
+  prog.stage = index;
+  auto bound = [&]() {
+    std::uint64_t b = st.steps;
+    if (st.duration > 0) {
+      const auto by_time = static_cast<std::uint64_t>(std::ceil(st.duration / s.dt));
+      b = b == 0 ? by_time : std::min(b, by_time);
+    }
+    return b;
+  };
+  prog.step_bound = bound();
+
+  std::uint64_t n = 0;
+  while (true) {
+    s.advance();
+    ++n;
+    const double elapsed = s.time - res.start_time;
+    double f = 0.0;
+    std::string reason;
+    if (st.steps > 0) {
+      f = std::max(f, static_cast<double>(n) / static_cast<double>(st.steps));
+      if (n >= st.steps) reason = "steps";
+    }
+    if (st.duration > 0) {
+      f = std::max(f, elapsed / st.duration);
+      // Half a step of slack so that time = k * dt ends after k steps despite rounding.
+      if (reason.empty() && elapsed >= st.duration - 0.5 * s.dt) reason = "time";
+    }
+    if (strain_wall) {
+      const double e = strain_now();
+      f = std::max(f, e / st.strain);
+      if (reason.empty() && e >= st.strain) reason = "strain";
+    }
+    if (stress_wall) {
+      f = std::max(f, stress_wall->stress / st.stress);
+      if (reason.empty() && stress_wall->stress >= st.stress) reason = "stress";
+    }
+    if (st.broken_bonds > 0) {
+      const double b = static_cast<double>(s.bonds_broken - broken0);
+      f = std::max(f, b / static_cast<double>(st.broken_bonds));
+      if (reason.empty() && b >= static_cast<double>(st.broken_bonds)) reason = "broken bonds";
+    }
+    if (n % st.check_interval == 0) {
+      guard_state(s, spec, st.name);
+      if (s.track_energy) {
+        // Nothing can give the particles more kinetic energy than they had plus the work done on
+        // them; far beyond that the integration is unstable.
+        const double ke = kinetic_energy(s);
+        const double budget = std::max(0.0, energy_budget0 + s.energy.work_in());
+        if (ke > 10.0 * budget + 1e-30)
+          throw RunFailure("stage '" + st.name + "', step " + std::to_string(s.step) +
+                           ": kinetic energy " + fmt(ke) +
+                           " J exceeds ten times the energy put in (" + fmt(budget) +
+                           " J): the integration went unstable" + hint(spec));
+      }
+      if (st.quasi_static && reason.empty() && unbalanced_force_ratio(s) <= st.quasi_static_ratio)
+        reason = "quasi-static";
+    }
+    if (adaptive_dt && s.step % spec.simulation.dt_update_interval == 0) {
+      s.dt = spec.simulation.safety * critical_time_step(s);
+      prog.step_bound = std::max(n, bound());
+    }
+    prog.stage_step = n;
+    prog.fraction = std::clamp(f, 0.0, 1.0);
+    if (!reason.empty()) {
+      prog.fraction = 1.0;
+      if (observe) observe(s, prog);
+      res.end_reason = reason;
+      break;
+    }
+    if (observe) observe(s, prog);
+  }
+  guard_state(s, spec, st.name);
+  res.steps = n;
+  res.duration = s.time - res.start_time;
+  res.bonds_broken = s.bonds_broken - broken0;
+  res.unbalanced_ratio = unbalanced_force_ratio(s);
+  res.kinetic_energy = kinetic_energy(s);
+  return res;
+}
+
+}  // namespace fracdem::core

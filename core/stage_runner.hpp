@@ -1,0 +1,58 @@
+// Runs the ordered [[stage]] list of a case (DESIGN §3.8, §4, §8): each stage sets wall motions,
+// servo targets, gravity and damping, then steps until its first end condition holds (steps,
+// time, wall strain, wall stress, quasi-static, broken-bond count). Runtime guards stop a run
+// that goes unstable (NaN/Inf, kinetic-energy blow-up, a particle leaving the box) with the
+// step, the particle id and a hint.
+#pragma once
+
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "core/case_file.hpp"
+#include "core/system.hpp"
+
+namespace fracdem::core {
+
+// A run stopped by a guard; the message says what happened, when, to which particle, and what to
+// try.
+class RunFailure : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct StageProgress {
+  std::size_t stage = 0;         // index into CaseSpec::stages
+  std::uint64_t stage_step = 0;  // steps done in this stage
+  std::uint64_t step_bound = 0;  // the steps bound, or time / dt, of this stage
+  double fraction = 0.0;         // furthest progress towards any end condition, in [0, 1]
+};
+
+struct StageResult {
+  std::string name;
+  std::string end_reason;  // "steps", "time", "strain", "stress", "quasi-static", "broken bonds"
+  std::uint64_t steps = 0;
+  double start_time = 0.0, duration = 0.0;  // [s] simulated
+  std::size_t bonds_broken = 0;             // during the stage
+  double unbalanced_ratio = 0.0;            // at the end
+  double kinetic_energy = 0.0;              // [J] at the end
+};
+
+// Called after every step; cheap work only (the driver throttles its printing).
+using StepObserver = std::function<void(const System&, const StageProgress&)>;
+
+// Sets the stage's walls, gravity and damping on the system.
+void apply_stage(System& s, const StageSpec& stage);
+
+// Mean |sum of forces incl. gravity| over free particles divided by the mean contact and bond
+// force magnitude (DESIGN §4); infinity when nothing touches.
+double unbalanced_force_ratio(const System& s);
+
+// Extent of the particles along a unit direction: max(x.n + R) - min(x.n - R).
+double extent_along(const ParticleStore& p, const std::array<double, 3>& n);
+
+StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
+                      const StepObserver& observe);
+
+}  // namespace fracdem::core
