@@ -95,8 +95,11 @@ double unbalanced_force_ratio(const System& s) {
   for (std::size_t k = 0; k < p.size(); ++k) {
     if (p.flags[k] & (k_fixed | k_prescribed_velocity)) continue;
     const double m = 1.0 / p.inv_mass[k];
-    unbalanced += std::hypot(p.fx[k] + m * s.gravity[0], p.fy[k] + m * s.gravity[1],
-                             p.fz[k] + m * s.gravity[2]);
+    // The force columns hold the damped force; the damping part is kept beside them.
+    const bool damped = s.dfx.size() > k;
+    const double fx = p.fx[k] - (damped ? s.dfx[k] : 0.0), fy = p.fy[k] - (damped ? s.dfy[k] : 0.0),
+                 fz = p.fz[k] - (damped ? s.dfz[k] : 0.0);
+    unbalanced += std::hypot(fx + m * s.gravity[0], fy + m * s.gravity[1], fz + m * s.gravity[2]);
     ++free;
   }
   double contact = 0.0;
