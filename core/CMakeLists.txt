@@ -2,9 +2,12 @@ add_library(fracdem_core
   bonds.cpp
   case_file.cpp
   cell_grid.cpp
+  checkpoint.cpp
   gather_index.cpp
+  h5_util.cpp
   materials.cpp
   neighbor_search.cpp
+  output_h5.cpp
   pairs.cpp
   particles.cpp
   stage_runner.cpp
@@ -15,3 +18,10 @@ add_library(fracdem_core
 add_library(fracdem::core ALIAS fracdem_core)
 target_include_directories(fracdem_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fracdem_core PUBLIC fracdem::kernels Eigen3::Eigen TBB::tbb PRIVATE tomlplusplus::tomlplusplus fracdem_warnings)
+# Public: tests and tools read the result files with the HDF5 C API too.
+if(TARGET HDF5::HDF5)
+  target_link_libraries(fracdem_core PUBLIC HDF5::HDF5)
+else()
+  target_include_directories(fracdem_core SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
+  target_link_libraries(fracdem_core PUBLIC ${HDF5_C_LIBRARIES})
+endif()

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "core/aligned.hpp"
@@ -54,6 +55,25 @@ class NeighborSearch {
   const CellGrid& grid() const { return grid_; }
   // The permutation applied at the last rebuild (empty if it did not reorder).
   const std::vector<std::uint32_t>& last_permutation() const { return perm_; }
+
+  // What decides the next rebuild and reorder: positions at the last build, the build count
+  // (every_kth reorders) and validity. Checkpoints save and restore it so that a resumed run
+  // rebuilds on the same steps; the grid, history archive and permutation are remade at
+  // every rebuild and need no saving.
+  struct BuildState {
+    AlignedVector<double> x0, y0, z0;
+    std::size_t builds = 0, n_built = 0;
+    bool valid = false;
+  };
+  BuildState build_state() const { return {x0_, y0_, z0_, builds_, n_built_, valid_}; }
+  void restore_build_state(BuildState st) {
+    x0_ = std::move(st.x0);
+    y0_ = std::move(st.y0);
+    z0_ = std::move(st.z0);
+    builds_ = st.builds;
+    n_built_ = st.n_built;
+    valid_ = st.valid;
+  }
 
  private:
   NeighborSettings s_;

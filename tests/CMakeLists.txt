@@ -6,6 +6,7 @@ add_executable(fracdem_tests
   test_neighbors.cpp
   test_history.cpp
   test_impact.cpp
+  test_output.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 gtest_discover_tests(fracdem_tests DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,306 @@
+#include "core/h5_util.hpp"
+
+#include <stdexcept>
+#include <variant>
+
+namespace fracdem::io::h5 {
+
+Handle::Handle(hid_t id, Closer close, std::string_view what) : id_(id), close_(close) {
+  if (id < 0) fail(what);
+}
+
+Handle& Handle::operator=(Handle&& o) noexcept {
+  if (this != &o) {
+    reset();
+    id_ = o.id_;
+    close_ = o.close_;
+    o.id_ = -1;
+  }
+  return *this;
+}
+
+void Handle::reset() noexcept {
+  if (id_ >= 0 && close_) close_(id_);
+  id_ = -1;
+}
+
+void silence_errors() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
+
+namespace {
+
+// Collects the innermost two descriptions of the error stack: the innermost says what went
+// wrong at the bottom (e.g. "unable to open file"), the next one which call it came from.
+herr_t collect(unsigned n, const H5E_error2_t* e, void* out) {
+  auto& s = *static_cast<std::string*>(out);
+  if (n >= 2) return 0;
+  if (!s.empty()) s += "; ";
+  s += e->desc ? e->desc : "unknown error";
+  if (e->func_name) {
+    s += " (";
+    s += e->func_name;
+    s += ")";
+  }
+  return 0;
+}
+
+std::string error_stack() {
+  std::string msg;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, collect, &msg);
+  H5Eclear2(H5E_DEFAULT);
+  return msg;
+}
+
+Handle string_type(std::size_t len) {
+  Handle t(H5Tcopy(H5T_C_S1), H5Tclose, "copying the string type");
+  // HDF5 refuses a zero-size string type; an empty string is one NUL of padding.
+  check(H5Tset_size(t, len > 0 ? len : 1), "setting a string size");
+  check(H5Tset_strpad(t, H5T_STR_NULLPAD), "setting string padding");
+  check(H5Tset_cset(t, H5T_CSET_UTF8), "setting a string character set");
+  return t;
+}
+
+std::string read_string(hid_t obj, hid_t type, bool attribute) {
+  if (H5Tget_class(type) != H5T_STRING) fail("value is not a string");
+  if (H5Tis_variable_str(type) > 0) {
+    // Written by another tool (h5py writes variable-length strings by default).
+    Handle mem(H5Tcopy(H5T_C_S1), H5Tclose, "copying the string type");
+    check(H5Tset_size(mem, H5T_VARIABLE), "setting a variable string size");
+    char* p = nullptr;
+    check(attribute ? H5Aread(obj, mem, &p) : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, &p),
+          "reading a variable-length string");
+    std::string s = p ? p : "";
+    H5free_memory(p);
+    return s;
+  }
+  const std::size_t size = H5Tget_size(type);
+  std::string s(size, '\0');
+  Handle mem = string_type(size);
+  check(attribute ? H5Aread(obj, mem, s.data())
+                  : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, s.data()),
+        "reading a string");
+  s.resize(s.find_last_not_of('\0') + 1);
+  return s;
+}
+
+Handle open_attr(hid_t obj, const std::string& name) {
+  return Handle(H5Aopen(obj, name.c_str(), H5P_DEFAULT), H5Aclose,
+                "opening attribute '" + name + "'");
+}
+
+void write_attr_raw(hid_t obj, const std::string& name, hid_t type, const void* data, hsize_t count,
+                    bool scalar) {
+  if (H5Aexists(obj, name.c_str()) > 0) check(H5Adelete(obj, name.c_str()), "replacing " + name);
+  Handle space(scalar ? H5Screate(H5S_SCALAR) : H5Screate_simple(1, &count, nullptr), H5Sclose,
+               "creating a dataspace");
+  Handle a(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+           "creating attribute '" + name + "'");
+  check(H5Awrite(a, type, data), "writing attribute '" + name + "'");
+}
+
+hssize_t attr_elements(hid_t a, const std::string& name) {
+  Handle space(H5Aget_space(a), H5Sclose, "reading the shape of attribute '" + name + "'");
+  return H5Sget_simple_extent_npoints(space);
+}
+
+}  // namespace
+
+void fail(std::string_view what) {
+  const std::string reason = error_stack();
+  std::string msg(what);
+  if (!reason.empty()) msg += ": " + reason;
+  throw std::runtime_error(msg);
+}
+
+Handle create_file(const std::filesystem::path& path) {
+  silence_errors();
+  return Handle(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
+                "cannot create HDF5 file '" + path.string() + "'");
+}
+
+Handle open_file_readonly(const std::filesystem::path& path) {
+  silence_errors();
+  return Handle(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose,
+                "cannot open HDF5 file '" + path.string() + "'");
+}
+
+Handle create_group(hid_t loc, const std::string& name, bool track_attribute_order) {
+  Handle gcpl(H5Pcreate(H5P_GROUP_CREATE), H5Pclose, "creating a group property list");
+  if (track_attribute_order)
+    check(H5Pset_attr_creation_order(gcpl, H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED),
+          "asking for attribute creation order");
+  return Handle(H5Gcreate2(loc, name.c_str(), H5P_DEFAULT, gcpl, H5P_DEFAULT), H5Gclose,
+                "creating group '" + name + "'");
+}
+
+Handle open_group(hid_t loc, const std::string& name) {
+  return Handle(H5Gopen2(loc, name.c_str(), H5P_DEFAULT), H5Gclose, "opening group '" + name + "'");
+}
+
+Handle open_dataset(hid_t loc, const std::string& name) {
+  return Handle(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), H5Dclose,
+                "opening dataset '" + name + "'");
+}
+
+bool exists(hid_t loc, const std::string& name) {
+  const htri_t r = H5Lexists(loc, name.c_str(), H5P_DEFAULT);
+  if (r < 0) fail("looking up '" + name + "'");
+  return r > 0;
+}
+
+void write_raw(hid_t loc, const std::string& name, hid_t type, const void* data,
+               std::span<const hsize_t> dims) {
+  Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose,
+               "creating the dataspace of '" + name + "'");
+  Handle d(H5Dcreate2(loc, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+           H5Dclose, "creating dataset '" + name + "'");
+  hsize_t count = 1;
+  for (hsize_t n : dims) count *= n;
+  if (count > 0)
+    check(H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "writing dataset '" + name + "'");
+}
+
+std::vector<hsize_t> dataset_dims(hid_t loc, const std::string& name) {
+  Handle d = open_dataset(loc, name);
+  Handle space(H5Dget_space(d), H5Sclose, "reading the shape of '" + name + "'");
+  const int rank = H5Sget_simple_extent_ndims(space);
+  if (rank < 0) fail("reading the rank of '" + name + "'");
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
+  if (rank > 0) check(H5Sget_simple_extent_dims(space, dims.data(), nullptr), "reading dims");
+  return dims;
+}
+
+void read_raw(hid_t loc, const std::string& name, hid_t type, void* data) {
+  Handle d = open_dataset(loc, name);
+  check(H5Dread(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "reading dataset '" + name + "'");
+}
+
+void write_string_dataset(hid_t loc, const std::string& name, std::string_view text) {
+  Handle type = string_type(text.size());
+  Handle space(H5Screate(H5S_SCALAR), H5Sclose, "creating a scalar dataspace");
+  Handle d(H5Dcreate2(loc, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+           H5Dclose, "creating dataset '" + name + "'");
+  const std::string buf = text.empty() ? std::string(1, '\0') : std::string(text);
+  check(H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()),
+        "writing dataset '" + name + "'");
+}
+
+std::string read_string_dataset(hid_t loc, const std::string& name) {
+  Handle d = open_dataset(loc, name);
+  Handle type(H5Dget_type(d), H5Tclose, "reading the type of '" + name + "'");
+  return read_string(d, type, false);
+}
+
+void write_attr(hid_t obj, const std::string& name, double v) {
+  write_attr_raw(obj, name, H5T_NATIVE_DOUBLE, &v, 1, true);
+}
+
+void write_attr(hid_t obj, const std::string& name, std::int64_t v) {
+  write_attr_raw(obj, name, H5T_NATIVE_INT64, &v, 1, true);
+}
+
+void write_attr(hid_t obj, const std::string& name, std::string_view v) {
+  Handle type = string_type(v.size());
+  const std::string buf = v.empty() ? std::string(1, '\0') : std::string(v);
+  write_attr_raw(obj, name, type, buf.data(), 1, true);
+}
+
+void write_attr(hid_t obj, const std::string& name, std::span<const double> v) {
+  write_attr_raw(obj, name, H5T_NATIVE_DOUBLE, v.data(), v.size(), false);
+}
+
+double read_attr_double(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  if (attr_elements(a, name) != 1) fail("attribute '" + name + "' is not a single value");
+  double v = 0;
+  check(H5Aread(a, H5T_NATIVE_DOUBLE, &v), "reading attribute '" + name + "'");
+  return v;
+}
+
+std::int64_t read_attr_int(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  if (attr_elements(a, name) != 1) fail("attribute '" + name + "' is not a single value");
+  std::int64_t v = 0;
+  check(H5Aread(a, H5T_NATIVE_INT64, &v), "reading attribute '" + name + "'");
+  return v;
+}
+
+std::string read_attr_string(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  Handle type(H5Aget_type(a), H5Tclose, "reading the type of attribute '" + name + "'");
+  return read_string(a, type, true);
+}
+
+std::vector<double> read_attr_doubles(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  const hssize_t n = attr_elements(a, name);
+  if (n < 0) fail("reading the size of attribute '" + name + "'");
+  std::vector<double> v(static_cast<std::size_t>(n));
+  if (n > 0) check(H5Aread(a, H5T_NATIVE_DOUBLE, v.data()), "reading attribute '" + name + "'");
+  return v;
+}
+
+bool attr_exists(hid_t obj, const std::string& name) {
+  const htri_t r = H5Aexists(obj, name.c_str());
+  if (r < 0) fail("looking up attribute '" + name + "'");
+  return r > 0;
+}
+
+H5T_class_t attr_class(hid_t obj, const std::string& name) {
+  Handle a = open_attr(obj, name);
+  Handle type(H5Aget_type(a), H5Tclose, "reading the type of attribute '" + name + "'");
+  return H5Tget_class(type);
+}
+
+std::vector<std::string> attr_names(hid_t obj) {
+  H5O_info_t info;
+  check(H5Oget_info2(obj, &info, H5O_INFO_NUM_ATTRS), "counting attributes");
+  // Creation order is indexed only in groups made with track_attribute_order; elsewhere the
+  // names come in alphabetical order.
+  H5_index_t index = H5_INDEX_CRT_ORDER;
+  if (info.num_attrs > 0 &&
+      H5Aget_name_by_idx(obj, ".", index, H5_ITER_INC, 0, nullptr, 0, H5P_DEFAULT) < 0) {
+    H5Eclear2(H5E_DEFAULT);
+    index = H5_INDEX_NAME;
+  }
+  std::vector<std::string> names;
+  for (hsize_t k = 0; k < info.num_attrs; ++k) {
+    const ssize_t n = H5Aget_name_by_idx(obj, ".", index, H5_ITER_INC, k, nullptr, 0, H5P_DEFAULT);
+    if (n < 0) fail("reading an attribute name");
+    std::string s(static_cast<std::size_t>(n) + 1, '\0');
+    if (H5Aget_name_by_idx(obj, ".", index, H5_ITER_INC, k, s.data(), s.size(), H5P_DEFAULT) < 0)
+      fail("reading an attribute name");
+    s.resize(static_cast<std::size_t>(n));
+    names.push_back(std::move(s));
+  }
+  return names;
+}
+
+void write_attribute_list(hid_t obj, const AttributeList& list) {
+  for (const auto& [key, value] : list) {
+    if (key.empty()) throw std::invalid_argument("an attribute needs a non-empty name");
+    if (attr_exists(obj, key)) throw std::invalid_argument("attribute '" + key + "' given twice");
+    std::visit([&, &k = key](const auto& v) { write_attr(obj, k, v); }, value);
+  }
+}
+
+AttributeList read_attribute_list(hid_t obj) {
+  AttributeList list;
+  for (const std::string& name : attr_names(obj)) {
+    switch (attr_class(obj, name)) {
+      case H5T_STRING:
+        list.emplace_back(name, read_attr_string(obj, name));
+        break;
+      case H5T_INTEGER:
+        list.emplace_back(name, read_attr_int(obj, name));
+        break;
+      case H5T_FLOAT:
+        list.emplace_back(name, read_attr_double(obj, name));
+        break;
+      default:
+        throw std::runtime_error("attribute '" + name + "' is neither a string nor a number");
+    }
+  }
+  return list;
+}
+
+}  // namespace fracdem::io::h5

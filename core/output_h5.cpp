@@ -1,0 +1,340 @@
+#include "core/output_h5.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <fstream>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+#include <system_error>
+
+#include "core/h5_util.hpp"
+
+namespace fracdem::io {
+
+namespace {
+
+constexpr const char* k_h5_name = "result.h5";
+constexpr const char* k_xmf_name = "result.xmf";
+// Appending one row at a time to a dataset of one-value chunks would cost a chunk per row;
+// 1024 doubles (8 KiB) keeps small runs small and long ones cheap.
+constexpr hsize_t k_series_chunk = 1024;
+
+std::filesystem::path tmp_of(const std::filesystem::path& p) {
+  return std::filesystem::path(p.string() + ".tmp");
+}
+
+std::string frame_group(std::size_t index) {
+  char buf[24];  // room for any size_t
+  std::snprintf(buf, sizeof buf, "%06zu", index);
+  return buf;
+}
+
+// Shortest decimal that reads back to the same double.
+std::string exact(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+std::string wall_label(const core::Wall& w, std::size_t k) {
+  return w.name.empty() ? std::to_string(k) : w.name;
+}
+
+}  // namespace
+
+struct ResultWriter::Impl {
+  h5::Handle file, series, frames;
+  std::vector<h5::Handle> series_sets;
+};
+
+SeriesRow standard_series(const core::System& s) {
+  const core::Energy& e = s.energy;
+  SeriesRow row = {{"time", s.time},
+                   {"step", static_cast<double>(s.step)},
+                   {"energy_kinetic", e.kinetic},
+                   {"energy_elastic_contact", e.elastic_contact},
+                   {"energy_elastic_bond", e.elastic_bond},
+                   {"energy_elastic_wall", e.elastic_wall},
+                   {"energy_work_gravity", e.work_gravity},
+                   {"energy_work_walls", e.work_walls},
+                   {"energy_work_boundary", e.work_boundary},
+                   {"energy_damping", e.damping},
+                   {"energy_friction", e.friction},
+                   {"energy_plastic", e.plastic},
+                   {"energy_bond_break", e.bond_break}};
+  for (std::size_t k = 0; k < s.walls.size(); ++k) {
+    const core::Wall& w = s.walls[k];
+    const std::string p = "wall_" + wall_label(w, k) + "_";
+    row.insert(row.end(), {{p + "force_x", w.force[0]},
+                           {p + "force_y", w.force[1]},
+                           {p + "force_z", w.force[2]},
+                           {p + "stress", w.stress},
+                           {p + "disp_x", w.displacement[0]},
+                           {p + "disp_y", w.displacement[1]},
+                           {p + "disp_z", w.displacement[2]}});
+  }
+  row.insert(row.end(), {{"bonds", static_cast<double>(s.bonds.size())},
+                         {"bonds_broken", static_cast<double>(s.bonds_broken)},
+                         {"contacts", static_cast<double>(s.counters.contacts)},
+                         {"sliding", static_cast<double>(s.counters.sliding)}});
+  return row;
+}
+
+std::vector<std::uint8_t> plastic_flags(const core::System& s) {
+  std::vector<std::uint8_t> flag(s.particles.size(), 0);
+  const core::PairList& c = s.pairs;
+  for (std::size_t k = 0; k < c.size(); ++k)
+    if (c.u_p[k] > 0) flag[c.i[k]] = flag[c.j[k]] = 1;
+  const core::BondList& b = s.bonds;
+  for (std::size_t k = 0; k < b.size(); ++k)
+    if (b.up_n[k] != 0 || b.up_s[k] != 0) flag[b.i[k]] = flag[b.j[k]] = 1;
+  return flag;
+}
+
+std::vector<std::uint32_t> broken_bond_counts(const core::System& s) {
+  const core::ParticleStore& p = s.particles;
+  // Ids are dense (assigned in creation order), so a flat table maps id to index.
+  std::vector<std::uint32_t> index_of(p.next_id(), UINT32_MAX);
+  for (std::size_t k = 0; k < p.size(); ++k) index_of[p.id[k]] = static_cast<std::uint32_t>(k);
+  std::vector<std::uint32_t> count(p.size(), 0);
+  for (const core::Crack& c : s.cracks)
+    for (core::ParticleId id : {c.id_i, c.id_j})
+      if (id < index_of.size() && index_of[id] != UINT32_MAX) ++count[index_of[id]];
+  return count;
+}
+
+ResultWriter::ResultWriter(const std::filesystem::path& dir, std::string_view case_text,
+                           const RunMeta& meta)
+    : dir_(dir), impl_(std::make_unique<Impl>()) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir_, ec);
+  if (ec)
+    throw std::runtime_error("cannot create output directory '" + dir_.string() +
+                             "': " + ec.message());
+  for (const char* name : {k_h5_name, k_xmf_name}) {
+    std::filesystem::remove(dir_ / name, ec);
+    if (ec)
+      throw std::runtime_error("cannot remove the old '" + (dir_ / name).string() +
+                               "': " + ec.message());
+  }
+  Impl& m = *impl_;
+  m.file = h5::create_file(tmp_of(dir_ / k_h5_name));
+  h5::write_string_dataset(m.file, "case", case_text);
+  h5::Handle g = h5::create_group(m.file, "meta", true);
+  h5::write_attr(g, "version", meta.version);
+  h5::write_attr(g, "git_revision", meta.git_revision);
+  h5::write_attr(g, "kernel", meta.kernel);
+  h5::write_attr(g, "threads", meta.threads);
+  h5::write_attr(g, "dt", meta.dt);
+  h5::write_attr(g, "precision", meta.precision);
+  m.series = h5::create_group(m.file, "series");
+  m.frames = h5::create_group(m.file, "frames");
+}
+
+ResultWriter::~ResultWriter() {
+  if (!finished_) discard();
+}
+
+void ResultWriter::discard() noexcept {
+  impl_.reset();
+  std::error_code ec;
+  std::filesystem::remove(tmp_of(dir_ / k_h5_name), ec);
+  std::filesystem::remove(tmp_of(dir_ / k_xmf_name), ec);
+}
+
+void ResultWriter::require_open() const {
+  if (finished_) throw std::logic_error("ResultWriter used after finish()");
+}
+
+void ResultWriter::append_series(const SeriesRow& row) {
+  require_open();
+  Impl& m = *impl_;
+  if (rows_ == 0 && series_names_.empty()) {
+    for (const auto& [name, value] : row) {
+      if (name.empty() || name.find('/') != std::string::npos || name == ".")
+        throw std::invalid_argument("series name '" + name + "' is empty or contains '/'");
+      if (std::find(series_names_.begin(), series_names_.end(), name) != series_names_.end())
+        throw std::invalid_argument("series '" + name + "' appears twice in a row");
+      series_names_.push_back(name);
+    }
+    const hsize_t zero = 0, unlimited = H5S_UNLIMITED;
+    h5::Handle space(H5Screate_simple(1, &zero, &unlimited), H5Sclose, "creating a series space");
+    h5::Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "creating a property list");
+    h5::check(H5Pset_chunk(dcpl, 1, &k_series_chunk), "setting the series chunk size");
+    for (const std::string& name : series_names_)
+      m.series_sets.emplace_back(H5Dcreate2(m.series, name.c_str(), H5T_NATIVE_DOUBLE, space,
+                                            H5P_DEFAULT, dcpl, H5P_DEFAULT),
+                                 H5Dclose, "creating series '" + name + "'");
+  }
+  if (row.size() != series_names_.size())
+    throw std::invalid_argument("series row has " + std::to_string(row.size()) +
+                                " values, the first row had " +
+                                std::to_string(series_names_.size()));
+  for (std::size_t k = 0; k < row.size(); ++k)
+    if (row[k].first != series_names_[k])
+      throw std::invalid_argument("series row names '" + row[k].first + "' where '" +
+                                  series_names_[k] + "' was expected");
+  const hsize_t new_size = rows_ + 1, start = rows_, one = 1;
+  h5::Handle mem(H5Screate_simple(1, &one, nullptr), H5Sclose, "creating a dataspace");
+  for (std::size_t k = 0; k < row.size(); ++k) {
+    const std::string what = "appending to series '" + series_names_[k] + "'";
+    hid_t d = m.series_sets[k];
+    h5::check(H5Dset_extent(d, &new_size), what);
+    h5::Handle file_space(H5Dget_space(d), H5Sclose, what);
+    h5::check(H5Sselect_hyperslab(file_space, H5S_SELECT_SET, &start, nullptr, &one, nullptr),
+              what);
+    h5::check(H5Dwrite(d, H5T_NATIVE_DOUBLE, mem, file_space, H5P_DEFAULT, &row[k].second), what);
+  }
+  ++rows_;
+}
+
+void ResultWriter::write_frame(const core::System& s) {
+  require_open();
+  const core::ParticleStore& p = s.particles;
+  const std::size_t n = p.size();
+  std::vector<std::uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::sort(order.begin(), order.end(),
+            [&](std::uint32_t a, std::uint32_t b) { return p.id[a] < p.id[b]; });
+
+  const std::string name = frame_group(frames_.size());
+  h5::Handle g = h5::create_group(impl_->frames, name);
+  h5::write_attr(g, "time", s.time);
+  h5::write_attr(g, "step", static_cast<std::int64_t>(s.step));
+
+  auto vec3 = [&](const char* field, const auto& cx, const auto& cy, const auto& cz) {
+    std::vector<double> v(3 * n);
+    for (std::size_t k = 0; k < n; ++k) {
+      v[3 * k] = cx[order[k]];
+      v[3 * k + 1] = cy[order[k]];
+      v[3 * k + 2] = cz[order[k]];
+    }
+    const hsize_t dims[2] = {n, 3};
+    h5::write_array<double>(g, field, v, dims);
+  };
+  auto scalar = [&](const char* field, const auto& column) {
+    using T = std::decay_t<decltype(column[0])>;
+    std::vector<T> v(n);
+    for (std::size_t k = 0; k < n; ++k) v[k] = column[order[k]];
+    h5::write_column(g, field, v);
+  };
+  vec3("position", p.x, p.y, p.z);
+  scalar("radius", p.radius);
+  vec3("velocity", p.vx, p.vy, p.vz);
+  vec3("angular_velocity", p.wx, p.wy, p.wz);
+  scalar("material", p.material);
+  scalar("id", p.id);
+  scalar("plastic", plastic_flags(s));
+  scalar("broken_bonds", broken_bond_counts(s));
+  frames_.push_back({name, s.time, n});
+}
+
+void ResultWriter::flush() {
+  require_open();
+  h5::check(H5Fflush(impl_->file, H5F_SCOPE_GLOBAL), "flushing the result file");
+}
+
+void ResultWriter::finish(const core::System& s, const AttributeList& summary) {
+  require_open();
+  Impl& m = *impl_;
+  {
+    h5::Handle g = h5::create_group(m.file, "cracks");
+    h5::write_attr(g, "mode_codes", "1 tensile, 2 shear, 3 ductile");
+    const std::size_t nc = s.cracks.size();
+    std::vector<double> t(nc), pos(3 * nc);
+    std::vector<std::uint8_t> mode(nc);
+    std::vector<std::uint32_t> ii(nc), jj(nc);
+    for (std::size_t k = 0; k < nc; ++k) {
+      const core::Crack& c = s.cracks[k];
+      t[k] = c.time;
+      std::copy(c.position.begin(), c.position.end(), pos.begin() + 3 * k);
+      mode[k] = static_cast<std::uint8_t>(c.mode);
+      ii[k] = c.id_i;
+      jj[k] = c.id_j;
+    }
+    h5::write_column(g, "time", t);
+    const hsize_t dims[2] = {nc, 3};
+    h5::write_array<double>(g, "position", pos, dims);
+    h5::write_column(g, "mode", mode);
+    h5::write_column(g, "id_i", ii);
+    h5::write_column(g, "id_j", jj);
+  }
+  {
+    h5::Handle g = h5::create_group(m.file, "summary", true);
+    h5::write_attribute_list(g, summary);
+  }
+  m.series_sets.clear();
+  m.series.reset();
+  m.frames.reset();
+  // A failed close (full disk) would otherwise pass unseen in the destructor.
+  h5::check(H5Fclose(m.file.release()), "closing the result file");
+
+  const std::filesystem::path xmf_tmp = tmp_of(dir_ / k_xmf_name);
+  {
+    std::ofstream out(xmf_tmp, std::ios::trunc);
+    out << xdmf_text();
+    out.close();
+    if (!out) throw std::runtime_error("cannot write '" + xmf_tmp.string() + "'");
+  }
+  // The HDF5 file is renamed last: its presence marks a finished run.
+  std::error_code ec;
+  std::filesystem::rename(xmf_tmp, xdmf_path(), ec);
+  if (!ec) std::filesystem::rename(tmp_of(dir_ / k_h5_name), result_path(), ec);
+  if (ec)
+    throw std::runtime_error("cannot rename the result files in '" + dir_.string() +
+                             "': " + ec.message());
+  finished_ = true;
+  impl_.reset();
+}
+
+std::string ResultWriter::xdmf_text() const {
+  std::ostringstream x;
+  x << "<?xml version=\"1.0\" ?>\n"
+    << "<Xdmf Version=\"3.0\">\n"
+    << "  <Domain>\n"
+    << "    <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+  struct Field {
+    const char* name;
+    const char* type;  // Scalar or Vector
+    const char* number;
+    int precision;
+  };
+  static constexpr std::array<Field, 7> fields = {{{"radius", "Scalar", "Float", 8},
+                                                   {"velocity", "Vector", "Float", 8},
+                                                   {"angular_velocity", "Vector", "Float", 8},
+                                                   {"material", "Scalar", "UInt", 4},
+                                                   {"id", "Scalar", "UInt", 4},
+                                                   {"plastic", "Scalar", "UChar", 1},
+                                                   {"broken_bonds", "Scalar", "UInt", 4}}};
+  auto item = [&](const FrameInfo& f, const char* field, bool vector, const char* number,
+                  int precision) {
+    x << "          <DataItem Dimensions=\"" << f.particles << (vector ? " 3" : "")
+      << "\" NumberType=\"" << number << "\" Precision=\"" << precision << "\" Format=\"HDF\">"
+      << k_h5_name << ":/frames/" << f.group << "/" << field << "</DataItem>\n";
+  };
+  for (const FrameInfo& f : frames_) {
+    x << "      <Grid Name=\"frame_" << f.group << "\" GridType=\"Uniform\">\n"
+      << "        <Time Value=\"" << exact(f.time) << "\"/>\n"
+      << "        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << f.particles
+      << "\" NodesPerElement=\"1\"/>\n"
+      << "        <Geometry GeometryType=\"XYZ\">\n";
+    item(f, "position", true, "Float", 8);
+    x << "        </Geometry>\n";
+    for (const Field& fd : fields) {
+      const bool vector = std::string_view(fd.type) == "Vector";
+      x << "        <Attribute Name=\"" << fd.name << "\" AttributeType=\"" << fd.type
+        << "\" Center=\"Node\">\n";
+      item(f, fd.name, vector, fd.number, fd.precision);
+      x << "        </Attribute>\n";
+    }
+    x << "      </Grid>\n";
+  }
+  x << "    </Grid>\n"
+    << "  </Domain>\n"
+    << "</Xdmf>\n";
+  return x.str();
+}
+
+}  // namespace fracdem::io
