@@ -126,7 +126,13 @@ void System::prepare() {
   }
   neighbors.invalidate();
   rebuild_neighbors();
+  // The first forces belong to the initial positions: nothing has moved yet, so the incremental
+  // laws (bond N, S, T, B; contact and wall shear) must not add an increment v dt. Otherwise a
+  // bond with a prescribed velocity leads its displacement by one step for the whole run.
+  const double dt_run = dt;
+  dt = 0.0;
   compute_forces();
+  dt = dt_run;
   const std::size_t n = particles.size();
   for (auto* c : {&dfx, &dfy, &dfz, &dtx, &dty, &dtz}) c->assign(n, 0.0);
   kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
@@ -147,6 +153,16 @@ void System::rebuild_neighbors() {
   neighbors.rebuild(particles, domain, pairs, &bonds);
   rebuild_wall_contacts(walls, particles, neighbors.settings().skin);
   pair_out.resize(pairs.size());
+  index_of_id_.assign(particles.next_id(), 0xffffffffu);
+  for (std::size_t k = 0; k < particles.size(); ++k)
+    index_of_id_[particles.id[k]] = static_cast<std::uint32_t>(k);
+}
+
+std::uint32_t System::load_index(ParticleId id) const {
+  if (id >= index_of_id_.size() || index_of_id_[id] == 0xffffffffu)
+    throw std::invalid_argument("external load names particle id " + std::to_string(id) +
+                                ", which does not exist");
+  return index_of_id_[id];
 }
 
 void System::compute_forces() {
@@ -222,6 +238,16 @@ void System::compute_forces() {
     energy.friction += ws.slip_work;
     energy.work_walls += ws.work;
   }
+
+  for (const ExternalLoad& l : loads) {
+    const std::uint32_t k = load_index(l.id);
+    p.fx[k] += l.force[0];
+    p.fy[k] += l.force[1];
+    p.fz[k] += l.force[2];
+    p.tx[k] += l.moment[0];
+    p.ty[k] += l.moment[1];
+    p.tz[k] += l.moment[2];
+  }
 }
 
 void System::advance() {
@@ -242,7 +268,17 @@ void System::advance() {
   };
 
   kernels::KickWork w1 = kernels::kick_scalar(dynamics_view(p), h, g, d, track_energy);
-  if (track_energy) energy.work_boundary += boundary_work();
+  if (track_energy) {
+    energy.work_boundary += boundary_work();
+    // A constant load does work F . dx over the drift, dx = dt v with the half-step v.
+    for (const ExternalLoad& l : loads) {
+      const std::uint32_t k = load_index(l.id);
+      if (p.flags[k] & k_fixed) continue;
+      energy.work_boundary +=
+          dt * (l.force[0] * p.vx[k] + l.force[1] * p.vy[k] + l.force[2] * p.vz[k] +
+                l.moment[0] * p.wx[k] + l.moment[1] * p.wy[k] + l.moment[2] * p.wz[k]);
+    }
+  }
   const std::size_t n = p.size();
   kernels::drift_scalar(kernels::mspan(p.x.data(), n), kernels::mspan(p.y.data(), n),
                         kernels::mspan(p.z.data(), n), kernels::cspan(p.vx.data(), n),

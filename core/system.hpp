@@ -43,6 +43,15 @@ struct ItemForces {
   void resize(std::size_t n);
 };
 
+// A constant external force and moment on one particle, named by its stable id (indices change
+// at reorders). Added to the unbalanced force before damping, as a boundary load (e.g. a tip
+// load on a beam); its work is counted in Energy::work_boundary.
+struct ExternalLoad {
+  ParticleId id;
+  std::array<double, 3> force{0, 0, 0};
+  std::array<double, 3> moment{0, 0, 0};
+};
+
 struct StepCounters {
   std::size_t contacts = 0, sliding = 0, bonds_broken_step = 0;
 };
@@ -54,6 +63,7 @@ struct System {
   BondList bonds;
   PairList pairs;
   std::vector<Wall> walls;
+  std::vector<ExternalLoad> loads;
   NeighborSearch neighbors{NeighborSettings{}};
   std::array<double, 3> gravity{0, 0, 0};
   double dt = 0.0;
@@ -85,6 +95,9 @@ struct System {
   void compute_forces();
   void rebuild_neighbors();
   bool walls_need_rebuild() const;
+  // Index of each load's particle; refreshed at every neighbour rebuild (the only reorder).
+  std::uint32_t load_index(ParticleId id) const;
+  std::vector<std::uint32_t> index_of_id_;
   bool prepared_ = false;
 };
 

@@ -61,6 +61,36 @@ inline Vec3<T> rotate_into_plane(const Vec3<T>& v, const Vec3<T>& n, const T& sp
   return r - spin * cross(r, n);
 }
 
+// Return mapping of one side (tension or compression) of the bond's normal spring K: yield force
+// y0 + h max(p, 0), p the plastic displacement towards this side. With p < 0 (plastic
+// displacement left by the other side) the surface is flat at y0 until p reaches 0, so that part
+// of the flow is perfectly plastic; only the rest hardens. f > y0 + h max(p, 0) is the trial
+// force magnitude. Returns the plastic increment du >= 0 and its work.
+template <class T>
+struct PlasticFlow {
+  T du, work;
+};
+
+template <class T>
+inline PlasticFlow<T> normal_flow(T f, const T& k, const T& y0, const T& h, T p) {
+  const T zero(0);
+  PlasticFlow<T> r{zero, zero};
+  if (p < zero) {
+    const T flat = (f - y0) / k;
+    r.du = flat < -p ? flat : -p;
+    r.work = r.du * y0;
+    f = f - k * r.du;
+    p = p + r.du;
+  }
+  const T hp = p > zero ? h * p : zero;
+  if (f > y0 + hp) {
+    const T du = (f - y0 - hp) / (k + h);
+    r.work = r.work + du * (y0 + hp + T(0.5) * h * du);
+    r.du = r.du + du;
+  }
+  return r;
+}
+
 template <class T>
 inline BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
                               const BondState<T>& old) {
@@ -86,15 +116,15 @@ inline BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
   const T yt = p.yield_t + p.h_n * (st.up_n > zero ? st.up_n : zero);
   const T yc = p.yield_c + p.h_n * (st.up_n < zero ? -st.up_n : zero);
   if (st.n > yt) {
-    const T du = (st.n - yt) / (p.kn_a + p.h_n);
-    out.plastic_work = out.plastic_work + du * (yt + half * p.h_n * du);
-    st.up_n = st.up_n + du;
-    st.n = st.n - p.kn_a * du;
+    const PlasticFlow<T> fl = normal_flow(st.n, p.kn_a, p.yield_t, p.h_n, st.up_n);
+    out.plastic_work = out.plastic_work + fl.work;
+    st.up_n = st.up_n + fl.du;
+    st.n = st.n - p.kn_a * fl.du;
   } else if (st.n < -yc) {
-    const T du = (-st.n - yc) / (p.kn_a + p.h_n);
-    out.plastic_work = out.plastic_work + du * (yc + half * p.h_n * du);
-    st.up_n = st.up_n - du;
-    st.n = st.n + p.kn_a * du;
+    const PlasticFlow<T> fl = normal_flow(-st.n, p.kn_a, p.yield_c, p.h_n, -st.up_n);
+    out.plastic_work = out.plastic_work + fl.work;
+    st.up_n = st.up_n - fl.du;
+    st.n = st.n + p.kn_a * fl.du;
   }
   // Shear spring.
   st.s = rotate_into_plane(old.s, n, spin) - (p.ks_a * in.dt) * vt;

@@ -6,6 +6,8 @@ add_executable(fracdem_tests
   test_neighbors.cpp
   test_history.cpp
   test_impact.cpp
+  test_bonds.cpp
+  test_timestep.cpp
   test_output.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
