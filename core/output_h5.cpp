@@ -17,9 +17,9 @@ namespace {
 
 constexpr const char* k_h5_name = "result.h5";
 constexpr const char* k_xmf_name = "result.xmf";
-// Appending one row at a time to a dataset of one-value chunks would cost a chunk per row;
-// 1024 doubles (8 KiB) keeps small runs small and long ones cheap.
-constexpr hsize_t k_series_chunk = 1024;
+// Rows are appended one at a time, so a chunk of one value would cost a chunk (and its
+// index entry) per row; 256 doubles (2 KiB) keep short runs small and long ones cheap.
+constexpr hsize_t k_series_chunk = 256;
 
 std::filesystem::path tmp_of(const std::filesystem::path& p) {
   return std::filesystem::path(p.string() + ".tmp");
@@ -45,8 +45,9 @@ std::string wall_label(const core::Wall& w, std::size_t k) {
 }  // namespace
 
 struct ResultWriter::Impl {
-  h5::Handle file, series, frames;
+  h5::Handle file, series, frames, topology;
   std::vector<h5::Handle> series_sets;
+  std::vector<std::size_t> vertex_counts;  // sizes of the /topology/vertices_N written so far
 };
 
 SeriesRow standard_series(const core::System& s) {
@@ -228,6 +229,17 @@ void ResultWriter::write_frame(const core::System& s) {
   scalar("id", p.id);
   scalar("plastic", plastic_flags(s));
   scalar("broken_bonds", broken_bond_counts(s));
+  // XDMF readers differ on whether a Polyvertex topology may omit its connectivity; giving
+  // it explicitly, once per particle count, satisfies all of them at 4 bytes per particle.
+  Impl& m = *impl_;
+  if (std::find(m.vertex_counts.begin(), m.vertex_counts.end(), n) == m.vertex_counts.end()) {
+    if (!m.topology.valid()) m.topology = h5::create_group(m.file, "topology");
+    std::vector<std::uint32_t> v(n);
+    std::iota(v.begin(), v.end(), 0u);
+    const hsize_t dims[2] = {n, 1};
+    h5::write_array<std::uint32_t>(m.topology, "vertices_" + std::to_string(n), v, dims);
+    m.vertex_counts.push_back(n);
+  }
   frames_.push_back({name, s.time, n});
 }
 
@@ -268,6 +280,7 @@ void ResultWriter::finish(const core::System& s, const AttributeList& summary) {
   m.series_sets.clear();
   m.series.reset();
   m.frames.reset();
+  m.topology.reset();
   // A failed close (full disk) would otherwise pass unseen in the destructor.
   h5::check(H5Fclose(m.file.release()), "closing the result file");
 
@@ -318,7 +331,11 @@ std::string ResultWriter::xdmf_text() const {
     x << "      <Grid Name=\"frame_" << f.group << "\" GridType=\"Uniform\">\n"
       << "        <Time Value=\"" << exact(f.time) << "\"/>\n"
       << "        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << f.particles
-      << "\" NodesPerElement=\"1\"/>\n"
+      << "\" NodesPerElement=\"1\">\n"
+      << "          <DataItem Dimensions=\"" << f.particles
+      << " 1\" NumberType=\"UInt\" Precision=\"4\" Format=\"HDF\">" << k_h5_name
+      << ":/topology/vertices_" << f.particles << "</DataItem>\n"
+      << "        </Topology>\n"
       << "        <Geometry GeometryType=\"XYZ\">\n";
     item(f, "position", true, "Float", 8);
     x << "        </Geometry>\n";

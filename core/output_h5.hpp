@@ -5,6 +5,7 @@
 //   /frames/NNNNNN/       per-particle fields (in stable-id order), attributes time and step
 //   /cracks/              time, position (M x 3), mode, id_i, id_j of every broken bond
 //   /summary              attributes from a key/value list
+//   /topology/vertices_N  0..N-1 (N x 1), the Polyvertex connectivity the XDMF file names
 // and an XDMF 3 file beside it (a temporal collection of Polyvertex grids pointing into the
 // frames) so that ParaView opens the frames directly. Both are written under "*.tmp" names and
 // renamed by finish(); a writer destroyed without finish() deletes its temporaries, so an

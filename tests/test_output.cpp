@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 #include <random>
 #include <regex>
 #include <sstream>
@@ -319,8 +320,12 @@ TEST(Output, RoundTripIsExact) {
     EXPECT_EQ(dims_of(f.id, path), want) << path;
     ++items;
   }
-  // position, radius, velocity, angular velocity, material, id, plastic, broken_bonds.
-  EXPECT_EQ(items, 8 * frames.size());
+  // Connectivity, position, radius, velocity, angular velocity, material, id, plastic,
+  // broken_bonds.
+  EXPECT_EQ(items, 9 * frames.size());
+  std::vector<std::uint32_t> vertices(12);
+  std::iota(vertices.begin(), vertices.end(), 0u);
+  EXPECT_EQ(read_u32(f.id, "/topology/vertices_12"), vertices);
 }
 
 TEST(Output, InterruptedWriterLeavesNoCompleteLookingFile) {
@@ -372,7 +377,8 @@ TEST(Output, IoErrorsAreExceptionsThatNameTheFile) {
 
 // A periodic granular layer between a fixed floor and a servo-controlled roof, with friction,
 // local damping and gravity, moving grains, one strong bond and one weak bond that breaks
-// early (so the checkpoint carries a crack), and a stirrer with prescribed velocity. The skin is
+// early (so the checkpoint carries a crack), a stirrer with prescribed velocity and an
+// external load. The skin is
 // small so that the neighbour list is rebuilt (with Morton reorders) in both halves of the run.
 core::System resume_scene() {
   const double r = 0.5e-3, a = 1.998 * r;  // slightly overlapping: contacts from the start
@@ -419,6 +425,9 @@ core::System resume_scene() {
         }
       }
   s.gravity = {0, 0, -9.81};
+  // A load named by id: it reaches its particle through the System's id -> index map, which a
+  // resumed run must rebuild in the saved order.
+  s.loads.push_back({37, {2e-4, -1e-4, 0}, {0, 0, 1e-8}});
   core::Wall floor, roof;
   floor.name = "floor";
   floor.normal = {0, 0, 1};
@@ -559,6 +568,52 @@ TEST(Checkpoint, ResumedRunIsBitwiseIdentical) {
   for (int k = 0; k < n_half; ++k) resumed.advance();
   EXPECT_GT(resumed.neighbors.rebuild_count(), builds_at_checkpoint);
   expect_same_state(whole, resumed);
+}
+
+// A particle that crossed into another cell since the last build: the Morton order of its
+// current position differs from the saved order, and a resumed run must still apply a load
+// named by id to the right particle (the System's id -> index map is made at rebuilds only).
+TEST(Checkpoint, LoadsFollowTheSavedOrderAfterACellCrossing) {
+  ScratchDir dir("checkpoint_order");
+  const double r = 0.2e-3;
+  auto scene = [&] {
+    // Periodic x fixes the grid: 6 cells of 0.5 mm (2 R + skin).
+    core::System s = make_system({elastic_material(1e5, 5e4)}, 0.1e-3);
+    s.domain.lo = {0, -1e-3, -1e-3};
+    s.domain.hi = {3e-3, 1e-3, 1e-3};
+    s.domain.periodic_x = true;
+    s.particles.add(0.99e-3, 0, 0, r, 2650, 0);  // id 0, cell 1
+    s.particles.add(0.49e-3, 0, 0, r, 2650, 0);  // id 1, cell 0, 10 um from cell 1
+    s.particles.vx[1] = 0.2;
+    s.loads.push_back({1, {0, 1e-6, 0}, {0, 0, 0}});
+    return s;
+  };
+  auto run = [](core::System& s, int steps) {
+    for (int k = 0; k < steps; ++k) s.advance();
+  };
+  core::System whole = scene();
+  whole.prepare();
+  whole.dt = 5e-7;
+  run(whole, 450);
+  // No rebuild after prepare(): particle 1 moves 45 um < skin / 2.
+  ASSERT_EQ(whole.neighbors.rebuild_count(), 1u);
+
+  const fs::path ckpt = dir.path / "state.h5";
+  {
+    core::System first = scene();
+    first.prepare();
+    first.dt = 5e-7;
+    run(first, 150);
+    ASSERT_GT(first.particles.x[index_of(first, 1)], 0.5e-3);  // in cell 1 now
+    ASSERT_EQ(first.particles.id[0], 1u);                      // saved order: id 1 first
+    io::write_checkpoint(ckpt, first);
+  }
+  core::System resumed = scene();
+  io::read_checkpoint(ckpt, resumed);
+  run(resumed, 300);
+  expect_same_particles(whole.particles, resumed.particles);
+  EXPECT_GT(resumed.particles.vy[index_of(resumed, 1)], 0.0);
+  EXPECT_EQ(resumed.particles.vy[index_of(resumed, 0)], 0.0);
 }
 
 TEST(Checkpoint, RefusesADifferentCase) {
