@@ -1,2 +1,33 @@
 add_executable(fracdem fracdem.cpp)
 target_link_libraries(fracdem PRIVATE fracdem::core CLI11::CLI11 TBB::tbb fracdem_warnings)
+
+if(BUILD_TESTING)
+  set(cli_expect ${PROJECT_SOURCE_DIR}/tests/cli_expect.cmake)
+  set(bad_case ${PROJECT_SOURCE_DIR}/tests/data/bad_unit.toml)
+  set(cli_runs ${CMAKE_CURRENT_BINARY_DIR}/cli_runs)
+  # Bad input: status 1, the message names file:line and the key, on stderr.
+  add_test(NAME fracdem_cli.check_bad_case
+           COMMAND ${CMAKE_COMMAND} "-DCMD=$<TARGET_FILE:fracdem>;check;${bad_case}" -DEXPECT_RC=1
+                   "-DSTDERR_REGEX=bad_unit\\.toml:6:[0-9]+: .*key 'density'.*expected a density"
+                   -P ${cli_expect})
+  add_test(NAME fracdem_cli.run_bad_case
+           COMMAND ${CMAKE_COMMAND}
+                   "-DCMD=$<TARGET_FILE:fracdem>;run;${bad_case};--out;${cli_runs}/bad" -DEXPECT_RC=1
+                   "-DSTDERR_REGEX=bad_unit\\.toml:6:" -DABSENT_FILE=${cli_runs}/bad/summary.json
+                   -P ${cli_expect})
+  add_test(NAME fracdem_cli.bad_override
+           COMMAND ${CMAKE_COMMAND}
+                   "-DCMD=$<TARGET_FILE:fracdem>;check;${PROJECT_SOURCE_DIR}/profiles/impact.toml;--set;simulation.sefety=0.1"
+                   -DEXPECT_RC=1 "-DSTDERR_REGEX=unknown key 'sefety' \\(did you mean 'safety'\\?\\)"
+                   -P ${cli_expect})
+  add_test(NAME fracdem_cli.usage_error
+           COMMAND ${CMAKE_COMMAND} "-DCMD=$<TARGET_FILE:fracdem>;run;--no-such-option" -DEXPECT_RC=nonzero
+                   -P ${cli_expect})
+  add_test(NAME fracdem_cli.check_default COMMAND fracdem check ${PROJECT_SOURCE_DIR}/profiles/default.toml)
+  add_test(NAME fracdem_cli.info COMMAND fracdem info)
+  add_test(NAME fracdem_cli.run_impact
+           COMMAND ${CMAKE_COMMAND}
+                   "-DCMD=$<TARGET_FILE:fracdem>;run;${PROJECT_SOURCE_DIR}/profiles/impact.toml;--out;${cli_runs}/impact"
+                   -DEXPECT_RC=0 -DPRESENT_FILE=${cli_runs}/impact/summary.json
+                   "-DFILE_REGEX=\"status\": \"completed\".*\"end_reason\": \"time\"" -P ${cli_expect})
+endif()

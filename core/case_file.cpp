@@ -63,7 +63,8 @@ std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
 
 std::string location(const std::string& file, const toml::source_region& r) {
   const std::string f = r.path ? *r.path : file;
-  if (!r.begin) return f;
+  // A value from a --set option has no line worth naming: the option is the location.
+  if (!r.begin || f.starts_with("--set ")) return f;
   return f + ":" + std::to_string(r.begin.line) + ":" + std::to_string(r.begin.column);
 }
 
@@ -174,12 +175,16 @@ class Reader {
            std::string(element) + what + " as a number (SI) or a \"<number> <unit>\" string");
     }
     if (!r.contains(v)) {
-      std::string si = describe(d);
+      // Limits in the unit a person writes: degrees for angles, the SI unit otherwise.
+      const std::string si = describe(d);
       const auto open = si.find(" ("), close = si.rfind(')');
-      const std::string unit =
+      std::string unit =
           open == std::string::npos ? "" : " " + si.substr(open + 2, close - open - 2);
+      if (unit == " 1") unit.clear();
+      const bool angle = d == dim::angle;
       fail(key, n,
-           std::string(element) + "a value " + r.text(1.0, unit == " 1" ? "" : unit.c_str()));
+           std::string(element) + "a value " +
+               r.text(angle ? std::numbers::pi / 180.0 : 1.0, angle ? " deg" : unit.c_str()));
     }
     return v;
   }
@@ -603,6 +608,7 @@ StageSpec read_stage(Reader& r, std::size_t index, const std::vector<std::string
   s.name = r.string("name").value_or("stage " + std::to_string(index + 1));
   s.gravity = r.vec3("gravity", dim::acceleration);
   s.damping = r.quantity("damping", dim::dimensionless, k_unit_open);
+  s.friction = r.quantity("friction", dim::dimensionless, k_non_negative);
   if (const toml::table* t = r.table("walls")) {
     for (auto&& [k, v] : *t) {
       const std::string name(k.str());
@@ -732,7 +738,8 @@ void apply_override(toml::table& root, const std::string& o) {
     t = found;
   }
   // A node moved from `parsed` keeps its "--set ..." source, so errors point at the option.
-  t->insert_or_assign(parts.back(), std::move(*value));
+  const toml::source_region where = value->source();
+  t->insert_or_assign(toml::key{parts.back(), where}, std::move(*value));
 }
 
 }  // namespace

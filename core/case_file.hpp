@@ -76,7 +76,8 @@ struct StageSpec {
   std::string name;
   int line = 0;
   std::optional<Vec3d> gravity;
-  std::optional<double> damping;  // local damping alpha for every material
+  std::optional<double> damping;   // local damping alpha for every material
+  std::optional<double> friction;  // grain friction mu for every material ("friction on")
   std::vector<WallChange> walls;
   // Ends on the first condition met; steps or time is always given as the upper bound.
   std::uint64_t steps = 0;     // 0: not a condition
@@ -87,7 +88,7 @@ struct StageSpec {
   std::string stress_wall;     // with stress > 0
   double stress = 0.0;         // [Pa], ends when the wall stress reaches it
   bool quasi_static = false;
-  double quasi_static_ratio = 1e-3;    // mean unbalanced force / mean contact force
+  double quasi_static_ratio = 1e-3;  // bound on unbalanced/contact force and kinetic/elastic energy
   std::uint64_t check_interval = 100;  // steps between quasi-static and guard checks
   std::uint64_t broken_bonds = 0;      // 0: not a condition
 };

@@ -77,6 +77,11 @@ void apply_stage(System& s, const StageSpec& stage) {
     for (auto& m : s.materials.materials) m.damping = *stage.damping;
     std::fill(s.damping.begin(), s.damping.end(), *stage.damping);
   }
+  if (stage.friction) {
+    // The pair tables are mixed from the materials once; mixing again picks up the change.
+    for (auto& m : s.materials.materials) m.friction = *stage.friction;
+    s.materials.finalize();
+  }
   for (const WallChange& c : stage.walls) {
     Wall& w = wall_named(s, c.wall);
     if (c.motion) w.motion = *c.motion;
@@ -173,6 +178,8 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
   };
   prog.step_bound = bound();
 
+  bool low_before = false;
+  double ke_before = k_inf;
   std::uint64_t n = 0;
   while (true) {
     s.advance();
@@ -216,8 +223,21 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
                            " J exceeds ten times the energy put in (" + fmt(budget) +
                            " J): the integration went unstable" + hint(spec));
       }
-      if (st.quasi_static && reason.empty() && unbalanced_force_ratio(s) <= st.quasi_static_ratio)
-        reason = "quasi-static";
+      if (st.quasi_static) {
+        // Quasi-static (DESIGN §4): the force ratio is below the threshold at two checks in a row
+        // and the kinetic energy has not grown between them. The ratio alone is fooled by grains
+        // in free fall next to a few hard collisions, so the kinetic energy must also be small
+        // against the elastic energy stored, by the same ratio.
+        s.update_energy();
+        const Energy& e = s.energy;
+        const double ke = e.kinetic;
+        const double stored = e.elastic_contact + e.elastic_bond + e.elastic_wall;
+        const bool low = unbalanced_force_ratio(s) <= st.quasi_static_ratio &&
+                         ke <= st.quasi_static_ratio * stored;
+        if (reason.empty() && low && low_before && ke <= ke_before) reason = "quasi-static";
+        low_before = low;
+        ke_before = ke;
+      }
     }
     if (adaptive_dt && s.step % spec.simulation.dt_update_interval == 0) {
       s.dt = spec.simulation.safety * critical_time_step(s);

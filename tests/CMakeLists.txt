@@ -9,6 +9,7 @@ add_executable(fracdem_tests
   test_bonds.cpp
   test_timestep.cpp
   test_output.cpp
+  test_case_file.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 gtest_discover_tests(fracdem_tests DISCOVERY_TIMEOUT 60)
