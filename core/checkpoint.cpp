@@ -1,5 +1,6 @@
 #include "core/checkpoint.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cstdio>
 #include <cstring>
@@ -48,6 +49,11 @@ void scratch_columns(S& s, F&& f) {
   f("dfx", s.dfx), f("dfy", s.dfy), f("dfz", s.dfz), f("dtx", s.dtx), f("dty", s.dty),
       f("dtz", s.dtz);
 }
+
+// The System's damping columns, read before the System is touched.
+struct DampingScratch {
+  core::AlignedVector<double> dfx, dfy, dfz, dtx, dty, dtz;
+};
 
 template <class E, class F>
 void energy_fields(E& e, F&& f) {
@@ -358,6 +364,93 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
     h5::read_column(g, "z0", build.z0);
   }
 
+  // Everything is read and checked before `s` is touched, so a damaged file leaves the
+  // caller's system as it was (until prepare() below, which only fails on a bad case).
+  auto damaged = [&](const std::string& what) {
+    throw std::runtime_error("checkpoint '" + path.string() + "' is damaged: " + what);
+  };
+  auto indices_ok = [n](const auto& col) {
+    return std::all_of(col.begin(), col.end(), [n](std::uint32_t k) { return k < n; });
+  };
+  for (const core::Wall& w : walls)
+    if (!indices_ok(w.idx)) damaged("wall '" + w.name + "' names a particle beyond the store");
+  DampingScratch scratch;
+  {
+    h5::Handle g = h5::open_group(file, "scratch");
+    scratch_columns(scratch,
+                    [&](const char* name, auto& col) { read_sized(g, name, col, n, path); });
+  }
+  core::PairList pairs;
+  {
+    h5::Handle g = h5::open_group(file, "pairs");
+    pair_columns(pairs, [&](const char* name, auto& col) { h5::read_column(g, name, col); });
+    const std::size_t np = pairs.i.size();
+    for (std::size_t c :
+         {pairs.j.size(), pairs.sx.size(), pairs.sy.size(), pairs.fs_x.size(), pairs.fs_y.size(),
+          pairs.fs_z.size(), pairs.u_p.size(), pairs.active.size()})
+      if (c != np) damaged("pair columns have different lengths");
+    if (pairs.csr_start.size() != n + 1 || pairs.csr_entry.size() != 2 * np)
+      damaged("the pair gather index does not match the pairs");
+    if (!indices_ok(pairs.i) || !indices_ok(pairs.j)) damaged("a pair names a missing particle");
+  }
+  core::BondList bonds;
+  {
+    h5::Handle g = h5::open_group(file, "bonds");
+    bond_columns(bonds, [&](const char* name, auto& col) { h5::read_column(g, name, col); });
+    const std::size_t nb = bonds.i.size();
+    // A scene without bonds may never have built the bond index.
+    const bool start_ok = bonds.csr_start.size() == n + 1 || (nb == 0 && bonds.csr_start.empty());
+    if (!start_ok || bonds.csr_entry.size() != 2 * nb)
+      damaged("the bond gather index does not match the bonds");
+    bool columns_ok = true;
+    bonds.for_each_column([&](auto& c) { columns_ok = columns_ok && c.size() == nb; },
+                          [&](auto& c) { columns_ok = columns_ok && c.size() == nb; },
+                          [&](auto& c) { columns_ok = columns_ok && c.size() == nb; });
+    if (!columns_ok) damaged("bond columns have different lengths");
+    if (!indices_ok(bonds.i) || !indices_ok(bonds.j)) damaged("a bond names a missing particle");
+    for (std::uint32_t m : bonds.model)
+      if (m >= s.materials.bond_models.size()) damaged("a bond names a missing bond model");
+  }
+  core::Energy energy;
+  {
+    h5::Handle g = h5::open_group(file, "energy");
+    energy_fields(energy, [&](const char* name, double& v) { v = h5::read_attr_double(g, name); });
+  }
+  std::vector<core::Crack> cracks;
+  {
+    h5::Handle g = h5::open_group(file, "cracks");
+    std::vector<double> t, px, py, pz;
+    std::vector<std::uint8_t> mode;
+    std::vector<std::uint32_t> ii, jj;
+    h5::read_column(g, "time", t);
+    const std::size_t nc = t.size();
+    read_sized(g, "x", px, nc, path);
+    read_sized(g, "y", py, nc, path);
+    read_sized(g, "z", pz, nc, path);
+    read_sized(g, "mode", mode, nc, path);
+    read_sized(g, "id_i", ii, nc, path);
+    read_sized(g, "id_j", jj, nc, path);
+    for (std::size_t k = 0; k < nc; ++k)
+      cracks.push_back(
+          {t[k], {px[k], py[k], pz[k]}, static_cast<core::CrackMode>(mode[k]), ii[k], jj[k]});
+  }
+  const double time = h5::read_attr_double(file, "time");
+  const auto step = std::bit_cast<std::uint64_t>(h5::read_attr_int(file, "step"));
+  const double dt = h5::read_attr_double(file, "dt");
+  const std::array<double, 3> gravity = read_vec3(file, "gravity");
+  const bool track_energy = h5::read_attr_int(file, "track_energy") != 0;
+  const auto bonds_broken = static_cast<std::size_t>(h5::read_attr_int(file, "bonds_broken"));
+  core::StepCounters counters;
+  counters.contacts = static_cast<std::size_t>(h5::read_attr_int(file, "contacts"));
+  counters.sliding = static_cast<std::size_t>(h5::read_attr_int(file, "sliding"));
+  counters.bonds_broken_step =
+      static_cast<std::size_t>(h5::read_attr_int(file, "bonds_broken_step"));
+  AttributeList extras;
+  {
+    h5::Handle g = h5::open_group(file, "extras");
+    extras = h5::read_attribute_list(g);
+  }
+
   // prepare() derives the kernel tables and marks the system ready, but it also rebuilds the
   // neighbours, and the System's private id -> index map (for external loads) is made at that
   // rebuild. Run it on the positions of the saved build, with a build count that skips an
@@ -381,74 +474,26 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   s.particles = std::move(particles);
   s.walls = std::move(walls);
   s.neighbors.restore_build_state(std::move(build));
-  {
-    h5::Handle g = h5::open_group(file, "scratch");
-    scratch_columns(s, [&](const char* name, auto& col) { read_sized(g, name, col, n, path); });
-  }
-  {
-    h5::Handle g = h5::open_group(file, "pairs");
-    core::PairList pairs;
-    pair_columns(pairs, [&](const char* name, auto& col) { h5::read_column(g, name, col); });
-    const std::size_t np = pairs.i.size();
-    for (std::size_t c :
-         {pairs.j.size(), pairs.sx.size(), pairs.sy.size(), pairs.fs_x.size(), pairs.fs_y.size(),
-          pairs.fs_z.size(), pairs.u_p.size(), pairs.active.size()})
-      if (c != np)
-        throw std::runtime_error("checkpoint '" + path.string() +
-                                 "': pair columns have different lengths");
-    if (pairs.csr_start.size() != n + 1 || pairs.csr_entry.size() != 2 * np)
-      throw std::runtime_error("checkpoint '" + path.string() + "': pair gather index is damaged");
-    s.pairs = std::move(pairs);
-  }
-  {
-    h5::Handle g = h5::open_group(file, "bonds");
-    core::BondList bonds;
-    bond_columns(bonds, [&](const char* name, auto& col) { h5::read_column(g, name, col); });
-    const std::size_t nb = bonds.i.size();
-    // A scene without bonds may never have built the bond index.
-    const bool start_ok = bonds.csr_start.size() == n + 1 || (nb == 0 && bonds.csr_start.empty());
-    if (!start_ok || bonds.csr_entry.size() != 2 * nb)
-      throw std::runtime_error("checkpoint '" + path.string() + "': bond gather index is damaged");
-    s.bonds = std::move(bonds);
-  }
+  s.dfx = std::move(scratch.dfx);
+  s.dfy = std::move(scratch.dfy);
+  s.dfz = std::move(scratch.dfz);
+  s.dtx = std::move(scratch.dtx);
+  s.dty = std::move(scratch.dty);
+  s.dtz = std::move(scratch.dtz);
+  s.pairs = std::move(pairs);
+  s.bonds = std::move(bonds);
   s.pair_out.resize(s.pairs.size());
   s.bond_out.resize(s.bonds.size());
-  {
-    h5::Handle g = h5::open_group(file, "energy");
-    energy_fields(s.energy,
-                  [&](const char* name, double& v) { v = h5::read_attr_double(g, name); });
-  }
-  {
-    h5::Handle g = h5::open_group(file, "cracks");
-    std::vector<double> t, px, py, pz;
-    std::vector<std::uint8_t> mode;
-    std::vector<std::uint32_t> ii, jj;
-    h5::read_column(g, "time", t);
-    const std::size_t nc = t.size();
-    read_sized(g, "x", px, nc, path);
-    read_sized(g, "y", py, nc, path);
-    read_sized(g, "z", pz, nc, path);
-    read_sized(g, "mode", mode, nc, path);
-    read_sized(g, "id_i", ii, nc, path);
-    read_sized(g, "id_j", jj, nc, path);
-    s.cracks.clear();
-    for (std::size_t k = 0; k < nc; ++k)
-      s.cracks.push_back(
-          {t[k], {px[k], py[k], pz[k]}, static_cast<core::CrackMode>(mode[k]), ii[k], jj[k]});
-  }
-  s.time = h5::read_attr_double(file, "time");
-  s.step = std::bit_cast<std::uint64_t>(h5::read_attr_int(file, "step"));
-  s.dt = h5::read_attr_double(file, "dt");
-  s.gravity = read_vec3(file, "gravity");
-  s.track_energy = h5::read_attr_int(file, "track_energy") != 0;
-  s.bonds_broken = static_cast<std::size_t>(h5::read_attr_int(file, "bonds_broken"));
-  s.counters.contacts = static_cast<std::size_t>(h5::read_attr_int(file, "contacts"));
-  s.counters.sliding = static_cast<std::size_t>(h5::read_attr_int(file, "sliding"));
-  s.counters.bonds_broken_step =
-      static_cast<std::size_t>(h5::read_attr_int(file, "bonds_broken_step"));
-
-  h5::Handle g = h5::open_group(file, "extras");
-  return h5::read_attribute_list(g);
+  s.energy = energy;
+  s.cracks = std::move(cracks);
+  s.time = time;
+  s.step = step;
+  s.dt = dt;
+  s.gravity = gravity;
+  s.track_energy = track_energy;
+  s.bonds_broken = bonds_broken;
+  s.counters = counters;
+  return extras;
 }
 
 }  // namespace fracdem::io

@@ -153,13 +153,17 @@ void ResultWriter::append_series(const SeriesRow& row) {
   require_open();
   Impl& m = *impl_;
   if (rows_ == 0 && series_names_.empty()) {
+    // Names are checked in full before any is kept, so a refused first row leaves the writer
+    // waiting for a good one.
+    std::vector<std::string> names;
     for (const auto& [name, value] : row) {
       if (name.empty() || name.find('/') != std::string::npos || name == ".")
         throw std::invalid_argument("series name '" + name + "' is empty or contains '/'");
-      if (std::find(series_names_.begin(), series_names_.end(), name) != series_names_.end())
+      if (std::find(names.begin(), names.end(), name) != names.end())
         throw std::invalid_argument("series '" + name + "' appears twice in a row");
-      series_names_.push_back(name);
+      names.push_back(name);
     }
+    series_names_ = std::move(names);
     const hsize_t zero = 0, unlimited = H5S_UNLIMITED;
     h5::Handle space(H5Screate_simple(1, &zero, &unlimited), H5Sclose, "creating a series space");
     h5::Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "creating a property list");

@@ -202,6 +202,8 @@ TEST(Output, RoundTripIsExact) {
   std::vector<io::SeriesRow> rows;
   {
     io::ResultWriter w(dir.path, case_text, meta);
+    // A refused first row must not fix the names.
+    EXPECT_THROW(w.append_series({{"time", 0.0}, {"wall/top", 1.0}}), std::invalid_argument);
     for (int out = 0; out < 3; ++out) {
       s.dt = 1e-7;
       for (int k = 0; k < 5; ++k) s.advance();
@@ -450,6 +452,8 @@ void start(core::System& s) {
   s.dt = 0.3 * core::critical_time_step(s);
 }
 
+// Bit patterns, not values: a resume promises the same bits (-0.0 against 0.0 is a
+// difference), which is why clang-tidy's suspicious-memory-comparison is silenced here.
 template <class T, class A>
 bool same_bits(const std::vector<T, A>& a, const std::vector<T, A>& b) {
   return a.size() == b.size() &&
@@ -458,7 +462,7 @@ bool same_bits(const std::vector<T, A>& a, const std::vector<T, A>& b) {
 
 template <class T>
 bool same_bits(const T& a, const T& b) {
-  return std::memcmp(&a, &b, sizeof(T)) == 0;
+  return std::memcmp(&a, &b, sizeof(T)) == 0;  // NOLINT(bugprone-suspicious-memory-comparison)
 }
 
 // Every particle column (padding included), enumerated by the store itself so that a column
@@ -643,6 +647,39 @@ TEST(Checkpoint, RefusesADifferentCase) {
   core::System more = resume_scene();
   more.particles.add(0.001, 0.001, 0.01, 0.5e-3, 2650, 0);
   EXPECT_NE(message(more).find("particles"), std::string::npos) << message(more);
+}
+
+TEST(Checkpoint, RefusesADamagedFileAndLeavesTheSystemAlone) {
+  ScratchDir dir("checkpoint_damaged");
+  core::System s = resume_scene();
+  start(s);
+  for (int k = 0; k < 10; ++k) s.advance();
+  const fs::path ckpt = dir.path / "state.h5";
+  io::write_checkpoint(ckpt, s);
+  {
+    // A pair naming a particle beyond the store would send the kernels out of bounds.
+    const hid_t f = H5Fopen(ckpt.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    std::vector<std::uint32_t> i = read_u32(f, "/pairs/i");
+    ASSERT_FALSE(i.empty());
+    i.back() = 1000000;
+    const hid_t d = H5Dopen2(f, "/pairs/i", H5P_DEFAULT);
+    EXPECT_GE(H5Dwrite(d, H5T_NATIVE_UINT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, i.data()), 0);
+    H5Dclose(d);
+    H5Fclose(f);
+  }
+  core::System other = resume_scene();
+  const std::size_t n = other.particles.size();
+  const double x0 = other.particles.x[0];
+  try {
+    io::read_checkpoint(ckpt, other);
+    ADD_FAILURE() << "a damaged checkpoint was read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("damaged"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(other.particles.size(), n);
+  EXPECT_EQ(other.particles.x[0], x0);
+  EXPECT_EQ(other.step, 0u);
 }
 
 }  // namespace
