@@ -6,6 +6,7 @@
 #include <hdf5.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -373,6 +374,41 @@ TEST(Output, IoErrorsAreExceptionsThatNameTheFile) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("not_a_dir"), std::string::npos) << e.what();
   }
+}
+
+// apps/fracdem_plot.py on a finished run: one PNG per series plus the energy overview, and a
+// refusal (non-zero exit) on a run that did not finish.
+TEST(Output, PlotScriptDrawsEverySeries) {
+  if (std::system("/usr/bin/python3 -c 'import h5py, matplotlib' >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "system Python lacks h5py or matplotlib (python3-h5py, python3-matplotlib)";
+  const fs::path script = fs::path(__FILE__).parent_path().parent_path() / "apps/fracdem_plot.py";
+  ASSERT_TRUE(fs::exists(script)) << script;
+  ScratchDir dir("output_plot");
+  core::System s = small_scene();
+  io::SeriesRow first;
+  {
+    io::ResultWriter w(dir.path, "case", io::RunMeta{});
+    for (int out = 0; out < 4; ++out) {
+      s.dt = 1e-7;
+      s.advance();
+      s.update_energy();
+      w.append_series(io::standard_series(s));
+    }
+    first = io::standard_series(s);
+    w.finish(s, {});
+  }
+  const std::string cmd = "/usr/bin/python3 " + script.string() + " " + dir.path.string();
+  ASSERT_EQ(std::system((cmd + " >/dev/null").c_str()), 0) << cmd;
+  for (const auto& [name, value] : first)
+    if (name != "time") {
+      EXPECT_TRUE(fs::exists(dir.path / (name + ".png"))) << name;
+    }
+  EXPECT_TRUE(fs::exists(dir.path / "energies.png"));
+
+  ScratchDir unfinished("output_plot_unfinished");
+  io::ResultWriter open_writer(unfinished.path, "case", io::RunMeta{});
+  const std::string cmd2 = "/usr/bin/python3 " + script.string() + " " + unfinished.path.string();
+  EXPECT_NE(std::system((cmd2 + " >/dev/null 2>&1").c_str()), 0);
 }
 
 // --- resume -----------------------------------------------------------------------------------
