@@ -50,6 +50,15 @@ void scratch_columns(S& s, F&& f) {
       f("dtz", s.dtz);
 }
 
+// Per-item force outputs of the last step. The step loop recomputes them before use, but the
+// stage runner's unbalanced-force ratio reads them between steps, so a resumed system keeps
+// them too.
+template <class I, class F>
+void item_columns(I& o, F&& f) {
+  f("fx", o.fx), f("fy", o.fy), f("fz", o.fz), f("tix", o.tix), f("tiy", o.tiy), f("tiz", o.tiz);
+  f("tjx", o.tjx), f("tjy", o.tjy), f("tjz", o.tjz);
+}
+
 // The System's damping columns, read before the System is touched.
 struct DampingScratch {
   core::AlignedVector<double> dfx, dfy, dfz, dtx, dty, dtz;
@@ -207,6 +216,9 @@ void write_checkpoint(const std::filesystem::path& path, const core::System& s,
     {
       h5::Handle g = h5::create_group(file, "scratch");
       scratch_columns(s, columns(g));
+      h5::Handle po = h5::create_group(g, "pair_out"), bo = h5::create_group(g, "bond_out");
+      item_columns(s.pair_out, columns(po));
+      item_columns(s.bond_out, columns(bo));
     }
     {
       h5::Handle g = h5::create_group(file, "pairs");
@@ -375,10 +387,14 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   for (const core::Wall& w : walls)
     if (!indices_ok(w.idx)) damaged("wall '" + w.name + "' names a particle beyond the store");
   DampingScratch scratch;
+  core::ItemForces pair_out, bond_out;
   {
     h5::Handle g = h5::open_group(file, "scratch");
     scratch_columns(scratch,
                     [&](const char* name, auto& col) { read_sized(g, name, col, n, path); });
+    h5::Handle po = h5::open_group(g, "pair_out"), bo = h5::open_group(g, "bond_out");
+    item_columns(pair_out, [&](const char* name, auto& col) { h5::read_column(po, name, col); });
+    item_columns(bond_out, [&](const char* name, auto& col) { h5::read_column(bo, name, col); });
   }
   core::PairList pairs;
   {
@@ -392,6 +408,10 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
     if (pairs.csr_start.size() != n + 1 || pairs.csr_entry.size() != 2 * np)
       damaged("the pair gather index does not match the pairs");
     if (!indices_ok(pairs.i) || !indices_ok(pairs.j)) damaged("a pair names a missing particle");
+    // The contact kernel writes one output per pair.
+    bool out_ok = true;
+    item_columns(pair_out, [&](const char*, const auto& c) { out_ok = out_ok && c.size() == np; });
+    if (!out_ok) damaged("the pair force outputs do not match the pairs");
   }
   core::BondList bonds;
   {
@@ -482,8 +502,8 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   s.dtz = std::move(scratch.dtz);
   s.pairs = std::move(pairs);
   s.bonds = std::move(bonds);
-  s.pair_out.resize(s.pairs.size());
-  s.bond_out.resize(s.bonds.size());
+  s.pair_out = std::move(pair_out);
+  s.bond_out = std::move(bond_out);
   s.energy = energy;
   s.cracks = std::move(cracks);
   s.time = time;

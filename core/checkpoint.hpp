@@ -2,7 +2,8 @@
 // resumed from it continues bitwise as if it had never stopped. Stored: every particle column
 // (padding included) and the next id, the pair list with contact history and its gather index,
 // every bond column, every wall field (motion, servo state, contact lists with shear history),
-// the damping scratch columns (they carry the damping force from one step into the next), the
+// the damping scratch columns (they carry the damping force from one step into the next) and
+// the per-pair and per-bond force outputs of the last step, the
 // neighbour search's build state, time, step, dt, gravity, the energy account, counters,
 // cracks and the broken-bond count. Not stored: what the case defines (materials, bond models,
 // domain, neighbour settings, external loads); a fingerprint of them is stored and checked.
