@@ -121,17 +121,23 @@ ResultWriter::ResultWriter(const std::filesystem::path& dir, std::string_view ca
                                "': " + ec.message());
   }
   Impl& m = *impl_;
-  m.file = h5::create_file(tmp_of(dir_ / k_h5_name));
-  h5::write_string_dataset(m.file, "case", case_text);
-  h5::Handle g = h5::create_group(m.file, "meta", true);
-  h5::write_attr(g, "version", meta.version);
-  h5::write_attr(g, "git_revision", meta.git_revision);
-  h5::write_attr(g, "kernel", meta.kernel);
-  h5::write_attr(g, "threads", meta.threads);
-  h5::write_attr(g, "dt", meta.dt);
-  h5::write_attr(g, "precision", meta.precision);
-  m.series = h5::create_group(m.file, "series");
-  m.frames = h5::create_group(m.file, "frames");
+  try {
+    m.file = h5::create_file(tmp_of(dir_ / k_h5_name));
+    h5::write_string_dataset(m.file, "case", case_text);
+    h5::Handle g = h5::create_group(m.file, "meta", true);
+    h5::write_attr(g, "version", meta.version);
+    h5::write_attr(g, "git_revision", meta.git_revision);
+    h5::write_attr(g, "kernel", meta.kernel);
+    h5::write_attr(g, "threads", meta.threads);
+    h5::write_attr(g, "dt", meta.dt);
+    h5::write_attr(g, "precision", meta.precision);
+    m.series = h5::create_group(m.file, "series");
+    m.frames = h5::create_group(m.file, "frames");
+  } catch (...) {
+    // No destructor runs for a half-built writer; its temporary must still go.
+    discard();
+    throw;
+  }
 }
 
 ResultWriter::~ResultWriter() {
