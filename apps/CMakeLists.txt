@@ -1,5 +1,13 @@
 add_executable(fracdem fracdem.cpp)
 target_link_libraries(fracdem PRIVATE fracdem::core CLI11::CLI11 TBB::tbb fracdem_warnings)
+# The revision goes into every result's /meta; it is read at configure time.
+execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                OUTPUT_VARIABLE fracdem_git_revision OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT fracdem_git_revision)
+  set(fracdem_git_revision unknown)
+endif()
+target_compile_definitions(fracdem PRIVATE FRACDEM_GIT_REVISION="${fracdem_git_revision}"
+                                           FRACDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 if(BUILD_TESTING)
   set(cli_expect ${PROJECT_SOURCE_DIR}/tests/cli_expect.cmake)
@@ -29,5 +37,6 @@ if(BUILD_TESTING)
            COMMAND ${CMAKE_COMMAND}
                    "-DCMD=$<TARGET_FILE:fracdem>;run;${PROJECT_SOURCE_DIR}/profiles/impact.toml;--out;${cli_runs}/impact"
                    -DEXPECT_RC=0 -DPRESENT_FILE=${cli_runs}/impact/summary.json
+                   -DPRESENT_FILE2=${cli_runs}/impact/result.h5 -DPRESENT_FILE3=${cli_runs}/impact/result.xmf
                    "-DFILE_REGEX=\"status\": \"completed\".*\"end_reason\": \"time\"" -P ${cli_expect})
 endif()

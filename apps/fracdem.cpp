@@ -1,5 +1,6 @@
-// The fracdem driver: `run` a case in stages with progress and a summary, `check` a case
-// without running it, `info` about the build. Bad input exits with status 1 and the message
+// The fracdem driver: `run` a case in stages with progress and a summary (result.h5 + result.xmf
+// through io::ResultWriter, series.csv, summary.json), `check` a case without running it, `plot`
+// a run's series, `info` about the build. Bad input exits with status 1 and the message
 // on stderr, a run stopped by a guard with status 3; nothing here lets an exception escape.
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/version.h>
@@ -8,9 +9,11 @@
 
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -23,6 +26,7 @@
 
 #include "core/case_file.hpp"
 #include "core/input_error.hpp"
+#include "core/output_h5.hpp"
 #include "core/stage_runner.hpp"
 
 namespace fs = std::filesystem;
@@ -34,6 +38,9 @@ constexpr int k_exit_input = 1;
 constexpr int k_exit_run = 3;
 constexpr int k_exit_internal = 4;
 constexpr const char* k_version = "0.1.0";
+#ifndef FRACDEM_GIT_REVISION
+#define FRACDEM_GIT_REVISION "unknown"
+#endif
 
 std::string fmt(double v, int precision = 4) {
   std::ostringstream os;
@@ -412,11 +419,31 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
                            "': " + ec.message());
   // A summary from an earlier run in this folder must not pass for this one's.
   fs::remove(out / "summary.json", ec);
-  fs::remove(out / "series.csv", ec);
+  fs::remove(out / "series.csv", ec);  // result.h5 / result.xmf: the ResultWriter removes them
 
   print_scene(spec, rep);
   std::printf("threads     %zu\n\n", n_threads);
   write_atomically(out / "case.toml", spec.text);
+  io::RunMeta meta;
+  meta.version = k_version;
+  meta.git_revision = FRACDEM_GIT_REVISION;
+  meta.kernel = "scalar";
+  meta.threads = static_cast<std::int64_t>(n_threads);
+  meta.dt = s.dt;
+  meta.precision = spec.simulation.precision;
+  io::ResultWriter result(out, spec.text, meta);
+  std::size_t stage_now = 0;
+  // The standard series of the result file plus the driver's own columns, same order every row.
+  auto result_row = [&]() {
+    s.update_energy();
+    io::SeriesRow row = io::standard_series(s);
+    row.emplace_back("stage", static_cast<double>(stage_now));
+    row.emplace_back("dt", s.dt);
+    row.emplace_back("unbalanced_ratio", core::unbalanced_force_ratio(s));
+    result.append_series(row);
+  };
+  result_row();
+  result.write_frame(s);
 
   const bool terminal = isatty(STDOUT_FILENO) != 0;
   Progress progress(spec, terminal);
@@ -428,9 +455,15 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   try {
     for (std::size_t k = 0; k < spec.stages.size(); ++k) {
       progress.stage_started();
+      stage_now = k;
       const auto observe = [&](const core::System& sys, const core::StageProgress& p) {
         progress.update(sys, p);
-        if (sys.step % spec.output.series_interval == 0) series.record(s, spec, k);
+        if (sys.step % spec.output.series_interval == 0) {
+          series.record(s, spec, k);
+          result_row();
+        }
+        if (spec.output.frame_interval > 0 && sys.step % spec.output.frame_interval == 0)
+          result.write_frame(s);
       };
       results.push_back(core::run_stage(s, spec, k, observe));
       progress.end_line();
@@ -446,13 +479,45 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     exit_code = k_exit_run;
   }
   s.update_energy();
-  series.record(s, spec, results.empty() ? 0 : results.size() - 1);
+  series.record(s, spec, stage_now);
+  result_row();
+  result.write_frame(s);
   const double wall = progress.elapsed();
+  io::AttributeList attrs{{"case", spec.simulation.name},
+                          {"status", status},
+                          {"particles", static_cast<std::int64_t>(rep.particles)},
+                          {"bonds_initial", static_cast<std::int64_t>(rep.bonds)},
+                          {"bonds_remaining", static_cast<std::int64_t>(s.bonds.size())},
+                          {"bonds_broken", static_cast<std::int64_t>(s.bonds_broken)},
+                          {"steps", static_cast<std::int64_t>(progress.total_steps())},
+                          {"simulated_time", s.time},
+                          {"dt_critical_initial", rep.dt_critical},
+                          {"wall_clock_seconds", wall}};
+  for (const auto& w : s.walls) attrs.emplace_back("wall_" + w.name + "_stress", w.stress);
+  for (std::size_t k = 0; k < results.size(); ++k)
+    attrs.emplace_back("stage_" + std::to_string(k) + "_end_reason", results[k].end_reason);
+  result.finish(s, attrs);
   write_atomically(out / "series.csv", series.csv());
   write_atomically(out / "summary.json",
                    summary_json(spec, rep, s, results, wall, progress.total_steps(), status));
   print_summary(spec, s, results, wall, progress.total_steps(), out);
   return exit_code;
+}
+
+// Hands over to the plotting script beside the sources (matplotlib and h5py from Debian, hence
+// the system Python); it writes PNGs of every series into the run folder.
+int command_plot(const std::string& run_dir) {
+  const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/fracdem_plot.py";
+  if (!fs::exists(fs::path(run_dir) / "result.h5"))
+    throw core::InputError("'" + run_dir +
+                           "' holds no result.h5; give a run folder such as runs/default");
+  std::vector<std::string> args{"/usr/bin/python3", script, run_dir};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::fflush(stdout);
+  execv(argv[0], argv.data());
+  throw std::runtime_error("cannot start /usr/bin/python3: " + std::string(std::strerror(errno)));
 }
 
 int command_info() {
@@ -494,6 +559,10 @@ int main(int argc, char** argv) {
 
   app.add_subcommand("info", "build and machine information");
 
+  std::string run_dir;
+  CLI::App* plot = app.add_subcommand("plot", "PNG plots of a run's series (runs/<case>)");
+  plot->add_option("run", run_dir, "run folder holding result.h5")->required();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -502,6 +571,7 @@ int main(int argc, char** argv) {
   try {
     if (run->parsed()) return command_run(case_path, out_dir, threads, sets);
     if (check->parsed()) return command_check(case_path, sets);
+    if (plot->parsed()) return command_plot(run_dir);
     return command_info();
   } catch (const core::InputError& e) {
     std::fprintf(stderr, "fracdem: error: %s\n", e.what());

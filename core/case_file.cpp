@@ -165,11 +165,17 @@ class Reader {
     } else if (n.is_floating_point()) {
       v = n.as_floating_point()->get();
     } else if (n.is_string()) {
+      const std::string& text = n.as_string()->get();
+      Quantity q;
       try {
-        v = parse_quantity_as(n.as_string()->get(), d);
+        q = parse_quantity(text);
       } catch (const std::invalid_argument& e) {
         fail(key, n, std::string(element) + what + "; " + e.what());
       }
+      if (q.dimension != d)
+        fail(key, n,
+             std::string(element) + what + ", but '" + text + "' is " + describe(q.dimension));
+      v = q.value;
     } else {
       fail(key, n,
            std::string(element) + what + " as a number (SI) or a \"<number> <unit>\" string");

@@ -1,5 +1,6 @@
 # Runs one fracdem command and checks its exit status, its stderr and the files it leaves.
-# Variables: CMD (a ;-list), EXPECT_RC (a status or "nonzero"), STDERR_REGEX, ABSENT_FILE, PRESENT_FILE, FILE_REGEX.
+# Variables: CMD (a ;-list), EXPECT_RC (a status or "nonzero"), STDERR_REGEX, ABSENT_FILE,
+# PRESENT_FILE with FILE_REGEX, PRESENT_FILE2, PRESENT_FILE3 (must exist).
 execute_process(COMMAND ${CMD} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 if(EXPECT_RC STREQUAL "nonzero")
   if(rc EQUAL 0)
@@ -23,3 +24,8 @@ if(DEFINED PRESENT_FILE)
     message(FATAL_ERROR "${PRESENT_FILE} does not match '${FILE_REGEX}':\n${text}")
   endif()
 endif()
+foreach(extra PRESENT_FILE2 PRESENT_FILE3)
+  if(DEFINED ${extra} AND NOT EXISTS "${${extra}}")
+    message(FATAL_ERROR "${${extra}} missing\nstdout:\n${out}")
+  endif()
+endforeach()

@@ -262,12 +262,12 @@ std::vector<BadCase> bad_cases() {
                       "[[bond_model]]\nmaterials = [\"rock\", \"rock\"]\nkn_bar = \"1e14 Pa/m\"\n"
                       "tensile_strength = \"10 N\"\n\n[domain]",
                       "tensile_strength",
-                      {"'tensile_strength'", "is a force (N), expected a stress (Pa)"}));
+                      {"'tensile_strength'", "expected a stress (Pa)", "'10 N' is a force (N)"}));
   c.push_back(edit("gravity with two components", "seed = 4", "gravity = [0, -9.81]",
                    {"'gravity'", "3 components"}));
   c.push_back(edit("velocity component in the wrong unit", "kind = \"lattice\"",
                    "kind = \"lattice\"\nvelocity = [0, 0, \"5 mm\"]",
-                   {"'velocity'", "component 2", "expected a velocity"}));
+                   {"'velocity'", "expected component 2 to be a velocity", "'5 mm' is a length"}));
   c.push_back(edit("series interval zero", "steps = 10",
                    "steps = 10\n[output]\nseries_interval = 0", {"'series_interval'", ">= 1"}));
   c.push_back(edit("material as a plain table", "[[material]]", "[material]",
