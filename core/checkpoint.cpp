@@ -390,8 +390,10 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   core::ItemForces pair_out, bond_out;
   {
     h5::Handle g = h5::open_group(file, "scratch");
-    scratch_columns(scratch,
-                    [&](const char* name, auto& col) { read_sized(g, name, col, n, path); });
+    // The damping columns span the padded store, like every column the kick reads.
+    scratch_columns(scratch, [&](const char* name, auto& col) {
+      read_sized(g, name, col, core::padded_size(n), path);
+    });
     h5::Handle po = h5::open_group(g, "pair_out"), bo = h5::open_group(g, "bond_out");
     item_columns(pair_out, [&](const char* name, auto& col) { h5::read_column(po, name, col); });
     item_columns(bond_out, [&](const char* name, auto& col) { h5::read_column(bo, name, col); });

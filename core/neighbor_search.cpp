@@ -78,9 +78,11 @@ bool NeighborSearch::needs_rebuild(const ParticleStore& p) const {
   double worst = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
     const double dx = p.x[k] - x0_[k], dy = p.y[k] - y0_[k], dz = p.z[k] - z0_[k];
-    worst = std::max(worst, dx * dx + dy * dy + dz * dz);
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    if (!(d2 <= limit)) return true;  // also for NaN: the rebuild's checks then report it
+    worst = std::max(worst, d2);
   }
-  return worst > limit;
+  return false;
 }
 
 RebuildStats NeighborSearch::rebuild(ParticleStore& p, const Domain& d, PairList& pairs,

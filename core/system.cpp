@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <numbers>
 #include <set>
 #include <stdexcept>
 
+#include "core/parallel.hpp"
 #include "kernels/forces_scalar.hpp"
 #include "kernels/integrate_scalar.hpp"
 
@@ -35,8 +37,10 @@ kernels::ItemOut item_out(ItemForces& f) {
   return {f.fx, f.fy, f.fz, f.tix, f.tiy, f.tiz, f.tjx, f.tjy, f.tjz};
 }
 
+// Over the padded columns: the SIMD kick, damping and drift run whole batches, and padding
+// entries are flagged inert.
 kernels::DynamicsView dynamics_view(ParticleStore& p) {
-  const std::size_t n = p.size();
+  const std::size_t n = p.padded_size();
   auto m = [n](AlignedVector<double>& v) { return kernels::mspan(v.data(), n); };
   auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
   return {m(p.vx),
@@ -124,6 +128,14 @@ void System::prepare() {
     if (!(len > 0)) throw std::invalid_argument("wall '" + w.name + "' has a zero normal");
     for (auto& c : w.normal) c /= len;
   }
+  std::string request = kernel_request;
+  if (request.empty()) {
+    const char* env = std::getenv("FRACDEM_KERNEL");
+    request = env ? env : "auto";
+  }
+  kernel_set =
+      kernels::select_kernels(scene_features(*this), kernels::parse_isa(request), precision);
+  bond_tables = kernels::BondTableStore(materials.bond_models);
   neighbors.invalidate();
   rebuild_neighbors();
   // The first forces belong to the initial positions: nothing has moved yet, so the incremental
@@ -133,10 +145,8 @@ void System::prepare() {
   dt = 0.0;
   compute_forces();
   dt = dt_run;
-  const std::size_t n = particles.size();
-  for (auto* c : {&dfx, &dfy, &dfz, &dtx, &dty, &dtz}) c->assign(n, 0.0);
-  kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
-  kernels::damp_scalar(dynamics_view(particles), damping, d);
+  for (auto* c : {&dfx, &dfy, &dfz, &dtx, &dty, &dtz}) c->assign(particles.padded_size(), 0.0);
+  damp_all();
   prepared_ = true;
 }
 
@@ -149,7 +159,27 @@ bool System::walls_need_rebuild() const {
   return false;
 }
 
+void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step) {
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double c[3] = {p.x[k], p.y[k], p.z[k]};
+    const double v[6] = {p.vx[k], p.vy[k], p.vz[k], p.wx[k], p.wy[k], p.wz[k]};
+    bool finite = true;
+    for (double q : c) finite = finite && std::isfinite(q);
+    for (double q : v) finite = finite && std::isfinite(q);
+    const char* what = finite ? nullptr : "a non-finite position or velocity";
+    for (int a = 0; a < 3 && !what; ++a)
+      if (!d.periodic(a) && (c[a] < d.lo[a] - d.length(a) || c[a] > d.hi[a] + d.length(a)))
+        what = "left the domain";
+    if (!what) continue;
+    throw InstabilityError("step " + std::to_string(step) + ": particle id " +
+                           std::to_string(p.id[k]) + " has " + what +
+                           "; the run is unstable: lower the time-step safety factor "
+                           "([simulation] safety_factor) or check stiffness and loading rates");
+  }
+}
+
 void System::rebuild_neighbors() {
+  check_stability(particles, domain, step);
   neighbors.rebuild(particles, domain, pairs, &bonds);
   rebuild_wall_contacts(walls, particles, neighbors.settings().skin);
   pair_out.resize(pairs.size());
@@ -181,14 +211,22 @@ void System::compute_forces() {
                                       materials.n};
   const kernels::PairView pairs_view{pairs.i,    pairs.j,    pairs.sx,  pairs.sy,    pairs.fs_x,
                                      pairs.fs_y, pairs.fs_z, pairs.u_p, pairs.active};
-  const kernels::ContactStats cs =
-      kernels::contact_forces_scalar(pv, pairs_view, item_out(pair_out), tables, lx, ly, dt);
+  const kernels::ItemOut pair_items = item_out(pair_out);
+  const auto contact = kernel_set.contact;
+  kernels::ContactStats cs;
+  for (const auto& b : map_blocks<kernels::ContactStats>(pairs.size(), [&](auto begin, auto end) {
+         return contact(pv, pairs_view, pair_items, tables, lx, ly, dt, begin, end);
+       })) {
+    cs.slip_work += b.slip_work;
+    cs.plastic_work += b.plastic_work;
+    cs.in_contact += b.in_contact;
+    cs.sliding += b.sliding;
+  }
   counters.contacts = cs.in_contact;
   counters.sliding = cs.sliding;
   energy.friction += cs.slip_work;
   energy.plastic += cs.plastic_work;
-  kernels::gather_scalar(pairs.csr_start, pairs.csr_entry, item_out(pair_out), p.fx, p.fy, p.fz,
-                         p.tx, p.ty, p.tz);
+  gather(pairs.csr_start, pairs.csr_entry, pair_items);
 
   counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {
@@ -198,11 +236,18 @@ void System::compute_forces() {
                                bonds.rbar,     bonds.n_force, bonds.s_x, bonds.s_y, bonds.s_z,
                                bonds.t_moment, bonds.b_x,     bonds.b_y, bonds.b_z, bonds.up_n,
                                bonds.up_s,     bond_broken};
-    const kernels::BondStats bs =
-        kernels::bond_forces_scalar(pv, bv, item_out(bond_out), materials.bond_models, lx, ly, dt);
+    const kernels::ItemOut bond_items = item_out(bond_out);
+    const kernels::BondTables bt = bond_tables.view();
+    const auto bond = kernel_set.bond;
+    kernels::BondStats bs;
+    for (const auto& b : map_blocks<kernels::BondStats>(bonds.size(), [&](auto begin, auto end) {
+           return bond(pv, bv, bond_items, bt, lx, ly, dt, begin, end);
+         })) {
+      bs.plastic_work += b.plastic_work;
+      bs.broken += b.broken;
+    }
     energy.plastic += bs.plastic_work;
-    kernels::gather_scalar(bonds.csr_start, bonds.csr_entry, item_out(bond_out), p.fx, p.fy, p.fz,
-                           p.tx, p.ty, p.tz);
+    gather(bonds.csr_start, bonds.csr_entry, bond_items);
     if (bs.broken > 0) {
       AlignedVector<std::uint8_t> keep(bonds.size());
       for (std::size_t k = 0; k < bonds.size(); ++k) {
@@ -267,7 +312,7 @@ void System::advance() {
     return w;
   };
 
-  kernels::KickWork w1 = kernels::kick_scalar(dynamics_view(p), h, g, d, track_energy);
+  const kernels::KickWork w1 = kick_all(h);
   if (track_energy) {
     energy.work_boundary += boundary_work();
     // A constant load does work F . dx over the drift, dx = dt v with the half-step v.
@@ -279,16 +324,15 @@ void System::advance() {
                 l.moment[0] * p.wx[k] + l.moment[1] * p.wy[k] + l.moment[2] * p.wz[k]);
     }
   }
-  const std::size_t n = p.size();
-  kernels::drift_scalar(kernels::mspan(p.x.data(), n), kernels::mspan(p.y.data(), n),
-                        kernels::mspan(p.z.data(), n), kernels::cspan(p.vx.data(), n),
-                        kernels::cspan(p.vy.data(), n), kernels::cspan(p.vz.data(), n),
-                        std::span<const std::uint32_t>(p.flags.data(), n), dt);
+  const kernels::DriftFn drift = kernel_set.drift;
+  for_blocks(p.padded_size(), [&](std::size_t begin, std::size_t end) {
+    drift(p.x, p.y, p.z, p.vx, p.vy, p.vz, p.flags, dt, begin, end);
+  });
   move_walls(walls, dt);
   if (neighbors.needs_rebuild(p) || walls_need_rebuild()) rebuild_neighbors();
   compute_forces();
-  kernels::damp_scalar(dynamics_view(p), damping, d);
-  kernels::KickWork w2 = kernels::kick_scalar(dynamics_view(p), h, g, d, track_energy);
+  damp_all();
+  const kernels::KickWork w2 = kick_all(h);
   if (track_energy) {
     energy.work_boundary += boundary_work();
     energy.work_gravity += w1.gravity + w2.gravity;
@@ -296,6 +340,50 @@ void System::advance() {
   }
   time += dt;
   ++step;
+}
+
+void System::gather(const std::vector<std::uint32_t>& start,
+                    const std::vector<std::uint32_t>& entry, const kernels::ItemOut& items) {
+  ParticleStore& p = particles;
+  for_blocks(p.size(), [&](std::size_t begin, std::size_t end) {
+    kernels::gather_range(start, entry, items, p.fx, p.fy, p.fz, p.tx, p.ty, p.tz, begin, end);
+  });
+}
+
+void System::damp_all() {
+  const kernels::DynamicsView s = dynamics_view(particles);
+  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  const kernels::DampFn damp = kernel_set.damp;
+  for_blocks(particles.padded_size(),
+             [&](std::size_t begin, std::size_t end) { damp(s, damping, d, begin, end); });
+}
+
+kernels::KickWork System::kick_all(double h) {
+  const kernels::DynamicsView s = dynamics_view(particles);
+  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  const kernels::KickFn kick = kernel_set.kick;
+  kernels::KickWork w;
+  for (const auto& b : map_blocks<kernels::KickWork>(
+           particles.padded_size(), [&](std::size_t begin, std::size_t end) {
+             return kick(s, h, g, d, track_energy, begin, end);
+           })) {
+    w.gravity += b.gravity;
+    w.damping += b.damping;
+  }
+  return w;
+}
+
+kernels::SceneFeatures scene_features(const System& s) {
+  kernels::SceneFeatures f{false, false, false, s.domain.periodic_x || s.domain.periodic_y};
+  for (const auto& m : s.materials.materials) {
+    f.friction = f.friction || m.friction > 0;
+    f.contact_plasticity = f.contact_plasticity || m.yield_stress < k_inf;
+  }
+  for (const auto& b : s.materials.bond_models)
+    f.bond_plasticity = f.bond_plasticity || b.yield_tension < k_inf ||
+                        b.yield_compression < k_inf || b.yield_shear < k_inf || b.ductility < k_inf;
+  return f;
 }
 
 void System::update_energy() {

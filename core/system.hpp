@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <stdexcept>
 #include <vector>
 
 #include "core/aligned.hpp"
@@ -14,8 +15,19 @@
 #include "core/pairs.hpp"
 #include "core/particles.hpp"
 #include "core/walls.hpp"
+#include "kernels/dispatch.hpp"
+#include "kernels/forces_scalar.hpp"
 
 namespace fracdem::core {
+
+// A run that went unstable: names the step and the particle, with a hint (DESIGN §8).
+struct InstabilityError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Throws InstabilityError when a particle has a non-finite position or velocity, or has left
+// the domain along a bounded axis by more than one box length.
+void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step);
 
 enum class CrackMode : std::uint8_t { tensile = 1, shear = 2, ductile = 3 };
 
@@ -75,6 +87,13 @@ struct System {
   std::size_t bonds_broken = 0;
   StepCounters counters;
 
+  // Kernel choice: "" takes $FRACDEM_KERNEL, else the widest instruction set the CPU has;
+  // "scalar", "avx2", "avx512" or "auto" force it. Precision of the force kernels.
+  std::string kernel_request;
+  kernels::Precision precision = kernels::Precision::f64;
+  kernels::KernelSet kernel_set;  // chosen by prepare() from the scene's features
+  kernels::BondTableStore bond_tables;
+
   // Per-material tables derived from `materials` for the kernels.
   std::vector<double> kn_const, kn_per_r, ks_const, ks_per_r, damping;
 
@@ -93,6 +112,10 @@ struct System {
 
  private:
   void compute_forces();
+  void gather(const std::vector<std::uint32_t>& start, const std::vector<std::uint32_t>& entry,
+              const kernels::ItemOut& items);
+  void damp_all();
+  kernels::KickWork kick_all(double h);
   void rebuild_neighbors();
   bool walls_need_rebuild() const;
   // Index of each load's particle; refreshed at every neighbour rebuild (the only reorder).
@@ -100,6 +123,10 @@ struct System {
   std::vector<std::uint32_t> index_of_id_;
   bool prepared_ = false;
 };
+
+// The force-kernel features a scene needs (DESIGN §6): friction if any material has it,
+// plasticity if any yield stress is finite, periodic if the domain is.
+kernels::SceneFeatures scene_features(const System& s);
 
 // Installs bonds between particle pairs whose materials have a bond model and whose gap is at
 // most g_tol * min(R_i, R_j) (DESIGN §3.3). Returns the number installed.

@@ -3,14 +3,23 @@
 // carried into the current plane like the contact shear force; optional elasto-plastic normal
 // and shear springs (1D return mapping, linear hardening); peak-stress break test
 // (tension-only normal part, Mohr–Coulomb shear). Returns the force on j, moments on i and j
-// and the new state. Cost per bond: ~200 flops, two sqrt, three divisions.
+// and the new state. Branch-free (select) so that one source serves scalars and SIMD batches;
+// without the plasticity feature the return mappings are compiled out.
+// Cost per bond: ~220 flops, five sqrt, eight divisions.
 #pragma once
 
 #include "kernels/vec3.hpp"
 
 namespace fracdem::kernels {
+inline namespace FRACDEM_ISA {
 
+// Break codes, stored as numbers of T in BondOutput::broken.
 enum class BondBreak : int { none = 0, tensile = 1, shear = 2, ductility = 3 };
+
+struct BondFeatures {
+  bool plasticity = true;  // normal and shear return mappings, ductility limit
+};
+inline constexpr BondFeatures k_all_bond_features{true};
 
 template <class T>
 struct BondParams {
@@ -46,7 +55,7 @@ struct BondOutput {
   BondState<T> state;
   T plastic_work;
   T sigma, tau;  // peak stresses at the end of the step
-  BondBreak broken;
+  T broken;      // a BondBreak code
 };
 
 // Carries a vector that lies in the old contact plane into the plane normal to n: drop the
@@ -57,7 +66,7 @@ inline Vec3<T> rotate_into_plane(const Vec3<T>& v, const Vec3<T>& n, const T& sp
   const T m_old2 = norm2(v);
   Vec3<T> r = v - dot(v, n) * n;
   const T m_new2 = norm2(r);
-  if (m_new2 > T(0)) r = sqrt(m_old2 / m_new2) * r;
+  r = select(m_new2 > T(0), sqrt(m_old2 / m_new2), T(1)) * r;
   return r - spin * cross(r, n);
 }
 
@@ -72,26 +81,22 @@ struct PlasticFlow {
 };
 
 template <class T>
-inline PlasticFlow<T> normal_flow(T f, const T& k, const T& y0, const T& h, T p) {
+inline PlasticFlow<T> normal_flow(const T& f, const T& k, const T& y0, const T& h, const T& p) {
   const T zero(0);
-  PlasticFlow<T> r{zero, zero};
-  if (p < zero) {
-    const T flat = (f - y0) / k;
-    r.du = flat < -p ? flat : -p;
-    r.work = r.du * y0;
-    f = f - k * r.du;
-    p = p + r.du;
-  }
-  const T hp = p > zero ? h * p : zero;
-  if (f > y0 + hp) {
-    const T du = (f - y0 - hp) / (k + h);
-    r.work = r.work + du * (y0 + hp + T(0.5) * h * du);
-    r.du = r.du + du;
-  }
-  return r;
+  const Mask<T> behind = p < zero;
+  const T flat = (f - y0) / k;
+  const T du1 = select(behind, select(flat < -p, flat, -p), zero);
+  const T w1 = select(behind, du1 * y0, zero);
+  const T f2 = f - k * du1;
+  const T p2 = p + du1;
+  const T hp = max0(h * p2);
+  const Mask<T> hardening = f2 > y0 + hp;
+  const T du2 = select(hardening, (f2 - y0 - hp) / (k + h), zero);
+  const T w2 = select(hardening, du2 * (y0 + hp + T(0.5) * h * du2), zero);
+  return {du1 + du2, w1 + w2};
 }
 
-template <class T>
+template <BondFeatures F = k_all_bond_features, class T>
 inline BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
                               const BondState<T>& old) {
   using std::abs;
@@ -113,29 +118,27 @@ inline BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
   BondState<T> st = old;
   // Normal spring, elastic trial then return mapping in tension or compression.
   st.n = old.n + p.kn_a * vn * in.dt;
-  const T yt = p.yield_t + p.h_n * (st.up_n > zero ? st.up_n : zero);
-  const T yc = p.yield_c + p.h_n * (st.up_n < zero ? -st.up_n : zero);
-  if (st.n > yt) {
-    const PlasticFlow<T> fl = normal_flow(st.n, p.kn_a, p.yield_t, p.h_n, st.up_n);
-    out.plastic_work = out.plastic_work + fl.work;
-    st.up_n = st.up_n + fl.du;
-    st.n = st.n - p.kn_a * fl.du;
-  } else if (st.n < -yc) {
-    const PlasticFlow<T> fl = normal_flow(-st.n, p.kn_a, p.yield_c, p.h_n, -st.up_n);
-    out.plastic_work = out.plastic_work + fl.work;
-    st.up_n = st.up_n - fl.du;
-    st.n = st.n + p.kn_a * fl.du;
-  }
-  // Shear spring.
   st.s = rotate_into_plane(old.s, n, spin) - (p.ks_a * in.dt) * vt;
-  const T ys = p.yield_s + p.h_s * st.up_s;
-  const T s2 = norm2(st.s);
-  if (s2 > ys * ys) {
+  out.plastic_work = zero;
+  if constexpr (F.plasticity) {
+    const T yt = p.yield_t + p.h_n * max0(st.up_n);
+    const T yc = p.yield_c + p.h_n * max0(-st.up_n);
+    const Mask<T> tension = st.n > yt, compression = st.n < -yc;
+    const PlasticFlow<T> ft = normal_flow(st.n, p.kn_a, p.yield_t, p.h_n, st.up_n);
+    const PlasticFlow<T> fc = normal_flow(-st.n, p.kn_a, p.yield_c, p.h_n, -st.up_n);
+    const T du = select(tension, ft.du, select(compression, -fc.du, zero));
+    out.plastic_work = select(tension, ft.work, select(compression, fc.work, zero));
+    st.up_n = st.up_n + du;
+    st.n = st.n - p.kn_a * du;
+    // Shear spring.
+    const T ys = p.yield_s + p.h_s * st.up_s;
+    const T s2 = norm2(st.s);
+    const Mask<T> sliding = s2 > ys * ys;
     const T m = sqrt(s2);
-    const T du = (m - ys) / (p.ks_a + p.h_s);
-    out.plastic_work = out.plastic_work + du * (ys + half * p.h_s * du);
-    st.up_s = st.up_s + du;
-    st.s = ((m - p.ks_a * du) / m) * st.s;
+    const T dus = select(sliding, (m - ys) / (p.ks_a + p.h_s), zero);
+    out.plastic_work = out.plastic_work + select(sliding, dus * (ys + half * p.h_s * dus), zero);
+    st.up_s = st.up_s + dus;
+    st.s = select(sliding, (m - p.ks_a * dus) / m, T(1)) * st.s;
   }
   // Moments stay elastic.
   st.t = old.t - p.ks_j * wn * in.dt;
@@ -143,12 +146,11 @@ inline BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
 
   out.sigma = st.n / p.area + p.beta * sqrt(norm2(st.b)) * p.rbar / p.inertia;
   out.tau = sqrt(norm2(st.s)) / p.area + p.beta * abs(st.t) * p.rbar / p.polar;
-  const T compression = st.n < zero ? -st.n : zero;
-  const T tau_c = p.cohesion + compression / p.area * p.tan_phi;
-  out.broken = out.sigma >= p.sigma_c                        ? BondBreak::tensile
-               : out.tau >= tau_c                            ? BondBreak::shear
-               : abs(st.up_n) + st.up_s > p.ductility_length ? BondBreak::ductility
-                                                             : BondBreak::none;
+  const T tau_c = p.cohesion + max0(-st.n) / p.area * p.tan_phi;
+  T ductile = zero;
+  if constexpr (F.plasticity)
+    ductile = select(abs(st.up_n) + st.up_s > p.ductility_length, T(3), zero);
+  out.broken = select(out.sigma >= p.sigma_c, T(1), select(out.tau >= tau_c, T(2), ductile));
   out.state = st;
   out.f = st.s - st.n * n;
   const Vec3<T> m = st.t * n + st.b;
@@ -157,4 +159,5 @@ inline BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
   return out;
 }
 
+}  // namespace FRACDEM_ISA
 }  // namespace fracdem::kernels

@@ -1,13 +1,22 @@
 // Grain contact law (DESIGN §3.1, §3.2; seed eqs. 2–3): linear normal spring with 1D
 // elasto-plastic return mapping and linear hardening, incremental shear spring with history,
 // rotated into the current contact plane, Coulomb slip. Returns the force on j and the torques
-// on i and j, and the updated history. Cost per pair: ~120 flops, one sqrt, one division.
-// Pure: no state, no I/O; T is double or float (or a SIMD batch with the same operators).
+// on i and j, and the updated history. Branch-free (select), so that the same source runs on
+// scalars and on SIMD batches. Features switched off at compile time cost nothing: without
+// friction there is no shear spring (and rotation cannot be excited by contacts), without
+// plasticity no return mapping. Cost per pair (all on): ~150 flops, two sqrt, four divisions.
 #pragma once
 
 #include "kernels/vec3.hpp"
 
 namespace fracdem::kernels {
+inline namespace FRACDEM_ISA {
+
+struct ContactFeatures {
+  bool friction = true;    // shear spring, Coulomb slip, torques, spin terms
+  bool plasticity = true;  // normal return mapping
+};
+inline constexpr ContactFeatures k_all_contact_features{true, true};
 
 template <class T>
 struct ContactInput {
@@ -23,9 +32,9 @@ struct ContactInput {
 
 template <class T>
 struct ContactHistory {
-  Vec3<T> fs;   // shear force on j
-  T up;         // plastic overlap
-  bool active;  // in contact at the end of the previous step
+  Vec3<T> fs;  // shear force on j
+  T up;        // plastic overlap
+  T active;    // 1 while the pair overlaps (history meaningful), else 0
 };
 
 template <class T>
@@ -33,72 +42,83 @@ struct ContactOutput {
   Vec3<T> f;       // force on j (i receives -f)
   Vec3<T> ti, tj;  // torques on i and j
   ContactHistory<T> hist;
-  T slip_work;     // energy dissipated by Coulomb slip this step (incl. shear energy lost at
-                   // separation)
-  T plastic_work;  // energy dissipated by normal plasticity this step
-  bool slipped;
+  T slip_work;     // energy dissipated by Coulomb slip (incl. shear energy lost at separation)
+  T plastic_work;  // energy dissipated by normal plasticity
+  T slipped;       // 1 where the contact slid this step
 };
 
-template <class T>
+template <ContactFeatures F = k_all_contact_features, class T>
 inline ContactOutput<T> contact_law(const ContactInput<T>& in, const ContactHistory<T>& old) {
   using std::sqrt;
   ContactOutput<T> out{};
-  const T zero(0), half(0.5);
+  const T zero(0), half(0.5), one(1);
+  const Vec3<T> zero3{zero, zero, zero};
   const T d = sqrt(norm2(in.dx));
   const T un = in.ri + in.rj - d;
   // The pair carries history while it overlaps geometrically. Between U_p and 0 (a dent left
   // by plastic loading) it transmits no force but remembers U_p, so reloading resumes from the
   // dent instead of forgetting it (DESIGN §3.2: the contact "ends" at U_n <= U_p).
-  if (!(un > zero)) {
-    // Separation: the stored shear energy is released (dissipated), the history dropped.
-    out.slip_work = old.active && in.ks > zero ? half * norm2(old.fs) / in.ks : zero;
-    out.hist = {{zero, zero, zero}, zero, false};
-    out.f = out.ti = out.tj = {zero, zero, zero};
-    return out;
-  }
-  const Vec3<T> n = (T(1) / d) * in.dx;
-  const T li = in.ri - half * un, lj = in.rj - half * un;
-  const Vec3<T> vrel = (in.vj - in.vi) - cross(in.wj, lj * n) - cross(in.wi, li * n);
-  const Vec3<T> vt = vrel - dot(vrel, n) * n;
+  const Mask<T> touching = un > zero;
+  const Vec3<T> n = (one / d) * in.dx;
 
   // Normal: elastic trial, return mapping onto F_y + H U_p when it exceeds the yield force.
   T up = old.up;
-  T fn = in.kn * (un - up);
-  const T yield = in.fy + in.h * up;
-  if (fn > yield) {
-    const T dup = (fn - yield) / (in.kn + in.h);
+  T fn;
+  if constexpr (F.plasticity) {
+    const T trial = in.kn * (un - up);
+    const T yield = in.fy + in.h * up;
+    const Mask<T> yielding = trial > yield;
+    const T dup = select(yielding, (trial - yield) / (in.kn + in.h), zero);
     // Work along the hardening line from U_p to U_p + dU_p.
-    out.plastic_work = dup * (in.fy + in.h * (up + half * dup));
+    out.plastic_work = select(yielding, dup * (in.fy + in.h * (up + half * dup)), zero);
     up = up + dup;
-    fn = in.kn * (un - up);
+    fn = max0(in.kn * (un - up));
+  } else {
+    out.plastic_work = zero;
+    fn = max0(in.kn * un);
   }
-  if (fn < zero) fn = zero;
 
-  // Shear: carry the old force into the current plane, keep its magnitude, turn it with the
-  // pair's mean spin about n, then add the increment and cap at Coulomb.
-  Vec3<T> fs = old.fs;
-  const T m_old2 = norm2(fs);
-  fs = fs - dot(fs, n) * n;
-  const T m_new2 = norm2(fs);
-  if (m_new2 > zero) fs = sqrt(m_old2 / m_new2) * fs;
-  const T spin = half * dot(in.wi + in.wj, n) * in.dt;
-  fs = fs - spin * cross(fs, n);
-  fs = fs - (in.ks * in.dt) * vt;
-  const T cap = in.mu * fn;
-  const T fs2 = norm2(fs);
-  if (fs2 > cap * cap) {
+  Vec3<T> fs = zero3;
+  if constexpr (F.friction) {
+    const T li = in.ri - half * un, lj = in.rj - half * un;
+    const Vec3<T> vrel = (in.vj - in.vi) - cross(in.wj, lj * n) - cross(in.wi, li * n);
+    const Vec3<T> vt = vrel - dot(vrel, n) * n;
+    // Carry the old force into the current plane, keep its magnitude, turn it with the pair's
+    // mean spin about n, then add the increment and cap at Coulomb.
+    fs = old.fs;
+    const T m_old2 = norm2(fs);
+    fs = fs - dot(fs, n) * n;
+    const T m_new2 = norm2(fs);
+    fs = select(m_new2 > zero, sqrt(m_old2 / m_new2), one) * fs;
+    const T spin = half * dot(in.wi + in.wj, n) * in.dt;
+    fs = fs - spin * cross(fs, n);
+    fs = fs - (in.ks * in.dt) * vt;
+    const T cap = in.mu * fn;
+    const T fs2 = norm2(fs);
+    const Mask<T> slipping = fs2 > cap * cap;
     const T m = sqrt(fs2);
-    const T scale = cap / m;
     // The sliding force cap acts over the slip length (m - cap) / K_s.
-    out.slip_work = in.ks > zero ? cap * (m - cap) / in.ks : zero;
-    fs = scale * fs;
-    out.slipped = true;
+    out.slip_work = select(mask_and(slipping, in.ks > zero), cap * (m - cap) / in.ks, zero);
+    fs = select(slipping, cap / m, one) * fs;
+    out.slipped = select(mask_and(slipping, touching), one, zero);
+    out.ti = -(li * cross(n, fs));
+    out.tj = -(lj * cross(n, fs));
+    // Separation releases (dissipates) the stored shear energy and drops the history.
+    const T released =
+        select(mask_and(old.active > zero, in.ks > zero), half * norm2(old.fs) / in.ks, zero);
+    out.slip_work = select(touching, out.slip_work, released);
+    out.ti = select(touching, out.ti, zero3);
+    out.tj = select(touching, out.tj, zero3);
+  } else {
+    out.slip_work = zero;
+    out.slipped = zero;
+    out.ti = out.tj = zero3;
   }
-  out.f = fn * n + fs;
-  out.ti = -(li * cross(n, fs));
-  out.tj = -(lj * cross(n, fs));
-  out.hist = {fs, up, true};
+  out.f = select(touching, fn * n + fs, zero3);
+  out.plastic_work = select(touching, out.plastic_work, zero);
+  out.hist = {select(touching, fs, zero3), select(touching, up, zero), select(touching, one, zero)};
   return out;
 }
 
+}  // namespace FRACDEM_ISA
 }  // namespace fracdem::kernels

@@ -1,10 +1,22 @@
 // A minimal 3-vector over any number type T (double, float, or an xsimd batch), so that one
-// force law serves the scalar reference and the SIMD kernels (STYLE.md 1).
+// force law serves the scalar reference and the SIMD kernels (STYLE.md 1). Data-dependent
+// branches are written as select(mask, a, b): xsimd provides it for batches, the shims below
+// for scalars.
+//
+// Everything in the kernel headers lives in the inline namespace FRACDEM_ISA, which each
+// instruction-set translation unit sets to its own name before including them: the laws
+// instantiated for double in an AVX-512 unit then never stand in for the baseline ones at
+// link time (one definition per instruction set).
 #pragma once
 
 #include <cmath>
 
+#ifndef FRACDEM_ISA
+#define FRACDEM_ISA isa_baseline
+#endif
+
 namespace fracdem::kernels {
+inline namespace FRACDEM_ISA {
 
 template <class T>
 struct Vec3 {
@@ -40,8 +52,26 @@ inline T norm2(const Vec3<T>& a) {
   return dot(a, a);
 }
 
-// Branch-free select for scalars; xsimd provides the batch overload.
 inline double select(bool c, double a, double b) { return c ? a : b; }
 inline float select(bool c, float a, float b) { return c ? a : b; }
 
+template <class T>
+inline Vec3<T> select(const decltype(T() > T())& c, const Vec3<T>& a, const Vec3<T>& b) {
+  return {select(c, a.x, b.x), select(c, a.y, b.y), select(c, a.z, b.z)};
+}
+
+// Mask type of T (bool for scalars, batch_bool for batches) and its logical and.
+template <class T>
+using Mask = decltype(T() > T());
+template <class M>
+inline M mask_and(const M& a, const M& b) {
+  return M(a & b);
+}
+
+template <class T>
+inline T max0(const T& a) {
+  return select(a > T(0), a, T(0));
+}
+
+}  // namespace FRACDEM_ISA
 }  // namespace fracdem::kernels

@@ -36,6 +36,15 @@ struct ContactTables {
   std::size_t n_mat = 1;
 };
 
+// Per bond-model constants (DESIGN §3.3–3.4), one entry per model, as the kernels need them:
+// stiffness given directly (kn_bar, ks_bar) or through a modulus (kn_bar = E/(R_i+R_j),
+// ks_bar = kn_bar/ratio when modulus > 0); strengths in Pa; tan of the friction angle.
+struct BondTables {
+  cspan kn_bar, ks_bar, modulus, ratio;
+  cspan sigma_c, cohesion, tan_phi, beta;
+  cspan yield_t, yield_c, yield_s, hardening, ductility;
+};
+
 struct BondView {
   std::span<const std::uint32_t> i, j;
   std::span<const std::int8_t> sx, sy;

@@ -8,6 +8,7 @@ add_executable(fracdem_tests
   test_impact.cpp
   test_bonds.cpp
   test_timestep.cpp
+  test_dynamics.cpp
   test_output.cpp
   test_case_file.cpp
 )

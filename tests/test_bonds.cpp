@@ -643,7 +643,7 @@ TEST(ElastoPlastic, BondNormalTensionCompressionLoop) {
       const auto out = drv.move(next - d, 0.0);
       d = next;
       EXPECT_NEAR(out.state.n, analytic(leg, d), k_tol_loop * n1) << "leg " << leg << " step " << s;
-      EXPECT_EQ(out.broken, kernels::BondBreak::none);
+      EXPECT_EQ(out.broken, static_cast<double>(kernels::BondBreak::none));
       if (std::abs(std::abs(out.state.n) - (leg == 1 ? yc : yt)) < 1e-12 * yt && leg > 0)
         ++flat_steps;
     }

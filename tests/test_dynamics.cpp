@@ -69,6 +69,8 @@ TEST(Damping, OscillatorLosesTheFractionThePredictionGives) {
   }
   ASSERT_GE(peaks.size(), 4u);
   const double predicted = std::sqrt((1 - alpha) / (1 + alpha));
+  std::printf("[measured] damped oscillator half-cycle amplitude ratio %.6f vs %.6f\n",
+              peaks[1] / peaks[0], predicted);
   for (std::size_t k2 = 1; k2 < peaks.size(); ++k2) {
     // 0.5 %: peaks are sampled at 2000 steps per period (phase error ~1e-6) and the sign of
     // the half-step velocity lags the true one by half a step at each turning point.
@@ -194,6 +196,8 @@ TEST(Periodic, PairAcrossTheFaceFeelsTheSameForceAsInside) {
   };
   const auto inside = run(5e-3);
   const auto across = run(10e-3 - 0.6e-3);  // the second sphere starts beyond the x face
+  std::printf("[measured] periodic vs inside force difference %.2e (relative)\n",
+              std::abs(across[0] - inside[0]) / std::abs(inside[0]));
   for (int c = 0; c < 4; ++c) {
     // 1e-9 relative: the image is formed as x_j + L - x_i, which differs from x_j - x_i by
     // the rounding of positions near L = 1e-2 (eps * L / overlap ~ 1e-13 per step), amplified
@@ -239,6 +243,30 @@ TEST(Servo, HoldsTargetStressOnElasticBondedBlock) {
   // left by a gain that removes half the error per step.
   EXPECT_NEAR(s.walls[1].stress, 2e5, 0.01 * 2e5);
   EXPECT_NEAR(s.walls[0].stress, 2e5, 0.01 * 2e5);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(Stability, BlowUpStopsWithStepAndParticle) {
+  // Ten times the critical step on a stiff pair: the run must stop with a clear message, not
+  // propagate NaN.
+  const double r = 1e-3;
+  core::System s = make_system({elastic_material(1e7, 0.0)}, 0.2 * r);
+  s.particles.add(0, 0, 0, r, 2650, 0);
+  s.particles.add(2 * r - 1e-4, 0, 0, r, 2650, 0);
+  s.prepare();
+  s.dt = 10 * core::critical_time_step(s);
+  try {
+    for (int k = 0; k < 10000; ++k) s.advance();
+    FAIL() << "an unstable run went on";
+  } catch (const core::InstabilityError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("step "), std::string::npos) << msg;
+    EXPECT_NE(msg.find("particle id "), std::string::npos) << msg;
+    EXPECT_NE(msg.find("safety_factor"), std::string::npos) << msg;
+  }
 }
 
 }  // namespace

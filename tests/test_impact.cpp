@@ -12,6 +12,11 @@ using namespace fracdem::test;
 
 namespace {
 
+void report(const char* what, double measured, double expected) {
+  std::printf("[measured] %s: %.6e vs %.6e, rel. error %.2e\n", what, measured, expected,
+              std::abs(measured - expected) / std::abs(expected));
+}
+
 struct ImpactResult {
   double duration, peak_overlap, restitution;
 };
@@ -62,6 +67,9 @@ TEST(Impact, HeadOnEqualSpheres) {
   const ImpactResult res = head_on(s, v, 400);
   const double m = 2650 * 4.0 / 3.0 * M_PI * r * r * r;
   const double mstar = m / 2, k = kn / 2;
+  report("equal spheres contact duration", res.duration, M_PI * std::sqrt(mstar / k));
+  report("equal spheres peak overlap", res.peak_overlap, v * std::sqrt(mstar / k));
+  report("equal spheres restitution", res.restitution, 1.0);
   // 0.5 %: with 400 steps per contact the Verlet phase error is ~(pi/400)^2/24 ~ 3e-6 and the
   // crossing interpolation ~ 1/400^2; the budget leaves room for both by two orders.
   EXPECT_NEAR(res.duration, M_PI * std::sqrt(mstar / k), 5e-3 * M_PI * std::sqrt(mstar / k));
@@ -96,6 +104,9 @@ TEST(Impact, UnequalSpheresAndMaterials) {
   const double m1 = 4000 * 4.0 / 3.0 * M_PI * std::pow(r1, 3);
   const double mstar = m0 * m1 / (m0 + m1), k = 2e6 * 5e5 / 2.5e6;
   const ImpactResult res = head_on(s, v, 400);
+  report("unequal spheres contact duration", res.duration, M_PI * std::sqrt(mstar / k));
+  report("unequal spheres peak overlap", res.peak_overlap, v * std::sqrt(mstar / k));
+  report("unequal spheres restitution", res.restitution, 1.0);
   // Same budget as the equal-sphere case: the closed form holds for any m*, K.
   EXPECT_NEAR(res.duration, M_PI * std::sqrt(mstar / k), 5e-3 * M_PI * std::sqrt(mstar / k));
   EXPECT_NEAR(res.peak_overlap, v * std::sqrt(mstar / k), 5e-3 * v * std::sqrt(mstar / k));
@@ -122,6 +133,9 @@ TEST(Impact, SphereOnWall) {
     peak = std::max(peak, un);
     prev = un;
   }
+  report("sphere-wall contact duration", t_end - t_start, tc);
+  report("sphere-wall peak overlap", peak, v * std::sqrt(m / k));
+  report("sphere-wall restitution", p.vz[0] / v, 1.0);
   // The wall is an infinite mass: m* = m, K = k_wall k_particle / (k_wall + k_particle).
   EXPECT_NEAR(t_end - t_start, tc, 5e-3 * tc);
   EXPECT_NEAR(peak, v * std::sqrt(m / k), 5e-3 * v * std::sqrt(m / k));
@@ -147,6 +161,8 @@ TEST(Impact, ObliqueSlidingOnFrictionalWall) {
   }
   const double dvt = vt - p.vx[0];
   const double dw = p.wy[0];
+  report("oblique impact tangential velocity change", dvt, mu * 2 * vn);
+  report("oblique impact spin", dw, 5 * mu * 2 * vn / (2 * r));
   // 2 %: the lever arm is R - U_n/2 rather than R (peak U_n/R ~ 4e-3 here), and the normal
   // impulse has the Verlet phase error; both are far below 2 %.
   EXPECT_NEAR(dvt, mu * 2 * vn, 0.02 * mu * 2 * vn);
@@ -175,6 +191,7 @@ double incline_acceleration(double theta, double mu, bool lock_rotation) {
 TEST(Incline, RollsWithoutSlipAtFiveSeventhsGSinTheta) {
   const double theta = 20 * M_PI / 180, mu = 0.5;  // mu >= 2/7 tan(theta) = 0.104
   const double a = incline_acceleration(theta, mu, false);
+  report("incline rolling acceleration", a, 5.0 / 7.0 * 9.81 * std::sin(theta));
   // 1 %: the tangential spring's stick oscillation moves the sphere by ~mu m g / k_s ~ 1e-10 m
   // against a travel of ~1.5 mm; the residual is the start-up of that spring.
   EXPECT_NEAR(a, 5.0 / 7.0 * 9.81 * std::sin(theta), 0.01 * 5.0 / 7.0 * 9.81 * std::sin(theta));
@@ -184,6 +201,7 @@ TEST(Incline, SlidesWhenFrictionIsBelowTwoSeventhsTanTheta) {
   const double theta = 30 * M_PI / 180, mu = 0.1;  // 2/7 tan(theta) = 0.165
   const double a = incline_acceleration(theta, mu, false);
   const double expect = 9.81 * (std::sin(theta) - mu * std::cos(theta));
+  report("incline sliding acceleration", a, expect);
   EXPECT_NEAR(a, expect, 0.01 * expect);
 }
 
@@ -196,6 +214,9 @@ TEST(Incline, LockedRotationSticksBelowFrictionAngle) {
   // And with friction below tan(theta) it slides at g (sin - mu cos).
   const double a_slide = incline_acceleration(theta, 0.2, true);
   const double expect = 9.81 * (std::sin(theta) - 0.2 * std::cos(theta));
+  report("incline locked-rotation sliding acceleration", a_slide, expect);
+  std::printf("[measured] incline locked-rotation sticking: a / (g sin theta) = %.2e\n",
+              a / (9.81 * std::sin(theta)));
   EXPECT_NEAR(a_slide, expect, 0.01 * expect);
 }
 

@@ -1,0 +1,48 @@
+// Deterministic block parallelism (DESIGN §6, STYLE.md 9): [0, n) is cut into fixed blocks
+// whatever the thread count; blocks run under tbb::parallel_for in any order, each writing
+// only its own outputs, and per-block partial results are combined in block order. Results are
+// therefore bitwise identical for 1, 2 or N threads.
+#pragma once
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cstddef>
+#include <vector>
+
+namespace fracdem::core {
+
+// Items per block: a multiple of every SIMD width, large enough to amortise scheduling.
+inline constexpr std::size_t k_block = 4096;
+
+// Calls f(begin, end) for every block; returns the per-block results in block order.
+template <class R, class F>
+std::vector<R> map_blocks(std::size_t n, F&& f) {
+  const std::size_t nb = (n + k_block - 1) / k_block;
+  std::vector<R> out(nb);
+  auto run = [&](std::size_t b) { out[b] = f(b * k_block, std::min(n, (b + 1) * k_block)); };
+  if (nb <= 1) {
+    if (nb == 1) run(0);
+    return out;
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b) run(b);
+  });
+  return out;
+}
+
+template <class F>
+void for_blocks(std::size_t n, F&& f) {
+  const std::size_t nb = (n + k_block - 1) / k_block;
+  if (nb <= 1) {
+    if (nb == 1) f(std::size_t{0}, n);
+    return;
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b)
+      f(b * k_block, std::min(n, (b + 1) * k_block));
+  });
+}
+
+}  // namespace fracdem::core

@@ -1,0 +1,89 @@
+// Kernel selection (STYLE.md 4–5): every instruction set is compiled in its own translation
+// unit with its own flags and registers a table of kernels, one per compiled feature
+// combination and precision. A scene derives its features once; select_kernels() picks the
+// instantiation at set-up and nothing is dispatched inside the step loop.
+//
+// Compiled combinations (all of them, the product is small):
+//   contact: friction x plasticity x periodic (8), bond: plasticity x periodic (4),
+//   each in double and in float (positions differenced in double); integration in double.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+
+#include "kernels/integrate_scalar.hpp"
+#include "kernels/views.hpp"
+
+namespace fracdem::kernels {
+
+enum class Isa { scalar, avx2, avx512 };
+enum class Precision { f64, f32 };
+
+using ContactFn = ContactStats (*)(const ParticleView&, const PairView&, const ItemOut&,
+                                   const ContactTables&, double lx, double ly, double dt,
+                                   std::size_t begin, std::size_t end);
+using BondFn = BondStats (*)(const ParticleView&, const BondView&, const ItemOut&,
+                             const BondTables&, double lx, double ly, double dt, std::size_t begin,
+                             std::size_t end);
+using KickFn = KickWork (*)(const DynamicsView&, double h, const double g[3], const DampingView&,
+                            bool track_energy, std::size_t begin, std::size_t end);
+using DampFn = void (*)(const DynamicsView&, cspan damping, const DampingView&, std::size_t begin,
+                        std::size_t end);
+using DriftFn = void (*)(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
+                         std::span<const std::uint32_t> flags, double dt, std::size_t begin,
+                         std::size_t end);
+
+// What a scene needs from the force kernels.
+struct SceneFeatures {
+  bool friction = true;
+  bool contact_plasticity = true;
+  bool bond_plasticity = true;
+  bool periodic = true;
+};
+
+inline constexpr int contact_index(bool friction, bool plasticity, bool periodic) {
+  return (friction ? 1 : 0) | (plasticity ? 2 : 0) | (periodic ? 4 : 0);
+}
+inline constexpr int bond_index(bool plasticity, bool periodic) {
+  return (plasticity ? 1 : 0) | (periodic ? 2 : 0);
+}
+
+// One instruction set's kernels.
+struct KernelTable {
+  std::size_t width_f64 = 1, width_f32 = 1;
+  ContactFn contact[2][8] = {};  // [precision][contact_index]
+  BondFn bond[2][4] = {};        // [precision][bond_index]
+  KickFn kick = nullptr;
+  DampFn damp = nullptr;
+  DriftFn drift = nullptr;
+};
+
+KernelTable kernel_table_scalar();
+KernelTable kernel_table_avx2();
+KernelTable kernel_table_avx512();
+
+// The kernels one run uses.
+struct KernelSet {
+  Isa isa = Isa::scalar;
+  Precision precision = Precision::f64;
+  SceneFeatures features;
+  std::size_t width = 1;
+  ContactFn contact = nullptr;
+  BondFn bond = nullptr;
+  KickFn kick = nullptr;
+  DampFn damp = nullptr;
+  DriftFn drift = nullptr;
+  std::string name;  // e.g. "avx512/f64/friction+plasticity+periodic"
+};
+
+bool isa_supported(Isa isa);  // by this CPU
+Isa best_isa();               // widest supported
+const char* isa_name(Isa isa);
+// "scalar", "avx2", "avx512" or "auto"; throws std::invalid_argument naming the choices.
+Isa parse_isa(std::string_view s);
+std::string feature_name(const SceneFeatures& f);
+// Throws std::invalid_argument when the CPU lacks the instruction set.
+KernelSet select_kernels(const SceneFeatures& f, Isa isa, Precision precision = Precision::f64);
+
+}  // namespace fracdem::kernels

@@ -1,0 +1,50 @@
+// Fills a KernelTable with every compiled combination for one instruction set. Included by
+// exactly one translation unit per instruction set, after defining FRACDEM_ISA.
+#pragma once
+
+#include "kernels/dispatch.hpp"
+#include "kernels/forces_impl.hpp"
+#include "kernels/integrate_impl.hpp"
+
+namespace fracdem::kernels {
+inline namespace FRACDEM_ISA {
+
+template <class B, int Index>
+constexpr ContactFn contact_entry() {
+  constexpr ContactFeatures f{(Index & 1) != 0, (Index & 2) != 0};
+  return &contact_block<B, f, (Index & 4) != 0>;
+}
+
+template <class B, int Index>
+constexpr BondFn bond_entry() {
+  constexpr BondFeatures f{(Index & 1) != 0};
+  return &bond_block<B, f, (Index & 2) != 0>;
+}
+
+template <class B, int... I>
+void fill_contact(ContactFn (&row)[8], std::integer_sequence<int, I...>) {
+  ((row[I] = contact_entry<B, I>()), ...);
+}
+
+template <class B, int... I>
+void fill_bond(BondFn (&row)[4], std::integer_sequence<int, I...>) {
+  ((row[I] = bond_entry<B, I>()), ...);
+}
+
+template <class B64, class B32>
+KernelTable make_kernel_table() {
+  KernelTable t;
+  t.width_f64 = Lanes<B64>::W;
+  t.width_f32 = Lanes<B32>::W;
+  fill_contact<B64>(t.contact[0], std::make_integer_sequence<int, 8>{});
+  fill_contact<B32>(t.contact[1], std::make_integer_sequence<int, 8>{});
+  fill_bond<B64>(t.bond[0], std::make_integer_sequence<int, 4>{});
+  fill_bond<B32>(t.bond[1], std::make_integer_sequence<int, 4>{});
+  t.kick = &kick_block<B64>;
+  t.damp = &damp_block<B64>;
+  t.drift = &drift_block<B64>;
+  return t;
+}
+
+}  // namespace FRACDEM_ISA
+}  // namespace fracdem::kernels
