@@ -81,6 +81,7 @@ void apply_stage(System& s, const StageSpec& stage) {
     // The pair tables are mixed from the materials once; mixing again picks up the change.
     for (auto& m : s.materials.materials) m.friction = *stage.friction;
     s.materials.finalize();
+    s.select_kernels();  // friction switched on needs the kernel with the shear spring
   }
   for (const WallChange& c : stage.walls) {
     Wall& w = wall_named(s, c.wall);

@@ -150,6 +150,17 @@ void System::prepare() {
   prepared_ = true;
 }
 
+void System::select_kernels() {
+  std::string request = kernel_request;
+  if (request.empty()) {
+    const char* env = std::getenv("FRACDEM_KERNEL");
+    request = env ? env : "auto";
+  }
+  kernel_set =
+      kernels::select_kernels(scene_features(*this), kernels::parse_isa(request), precision);
+  bond_tables = kernels::BondTableStore(materials.bond_models);
+}
+
 bool System::walls_need_rebuild() const {
   const double limit = 0.25 * neighbors.settings().skin * neighbors.settings().skin;
   for (const auto& w : walls) {

@@ -105,6 +105,9 @@ struct System {
   // Finalizes materials, derives the kernel tables, builds neighbours and computes the first
   // forces, so that step() can start with a half-kick. Call after the scene is assembled.
   void prepare();
+  // Derives the scene's features and picks the kernels (prepare() does it; call it again when
+  // a material changes between stages, e.g. friction switched on).
+  void select_kernels();
   // One velocity-Verlet step (DESIGN §3.6).
   void advance();
   // Recomputes kinetic and elastic energies into `energy` from the current state.

@@ -11,6 +11,9 @@ add_executable(fracdem_tests
   test_dynamics.cpp
   test_output.cpp
   test_case_file.cpp
+  test_simd.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
+target_compile_definitions(fracdem_tests PRIVATE FRACDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(fracdem_tests DISCOVERY_TIMEOUT 60)
+add_subdirectory(fuzz)

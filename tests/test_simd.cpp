@@ -1,0 +1,419 @@
+// SIMD kernels against their scalar twins (issue Step 4): every compiled instruction set and
+// feature combination, counts that are not multiples of the SIMD width; 1, 2 and 4 threads
+// bitwise equal; the feature set each shipped profile selects.
+//
+// Tolerance: the SIMD and scalar kernels run the same law source with FMA contraction off,
+// so each lane does the same IEEE operations in the same order; they should agree exactly.
+// The bound asserted is 1e-12 of the largest value of the quantity in the set (the issue's
+// budget for double), which a wrong lane, mask or gather would exceed by many orders.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <random>
+
+#include "core/case_file.hpp"
+#include "core/system.hpp"
+#include "kernels/dispatch.hpp"
+#include "physics_util.hpp"
+
+using namespace fracdem;
+using namespace fracdem::kernels;
+
+namespace {
+
+std::vector<Isa> compiled_isas() {
+  std::vector<Isa> out;
+  for (Isa i : {Isa::scalar, Isa::avx2, Isa::avx512})
+    if (isa_supported(i)) out.push_back(i);
+  return out;
+}
+
+KernelTable table_of(Isa isa) {
+  return isa == Isa::avx512 ? kernel_table_avx512()
+         : isa == Isa::avx2 ? kernel_table_avx2()
+                            : kernel_table_scalar();
+}
+
+// A random set of n independent pairs (particles 2k, 2k+1), some separated, some across a
+// periodic face, two materials (one by modulus, one by stiffness), random histories.
+struct PairScene {
+  std::vector<double> x, y, z, vx, vy, vz, wx, wy, wz, r;
+  std::vector<std::uint32_t> mat, i, j;
+  std::vector<std::int8_t> sx, sy;
+  std::vector<double> fs_x, fs_y, fs_z, u_p;
+  std::vector<std::uint8_t> active;
+  std::vector<double> kn_const{0.0, 3e5}, kn_per_r{2 * 5e9, 0.0}, ks_const{0.0, 2e5},
+      ks_per_r{2 * 5e9 / 2.5, 0.0};
+  std::vector<double> friction{0.5, 0.3, 0.3, 0.2}, yield{4e6, 2e6, 2e6, 3e6},
+      hardening{0.1, 0.2, 0.2, 0.0};
+  double lx = 5e-3, ly = 4e-3;
+
+  explicit PairScene(std::size_t n, std::uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1, 1), pos(0, 4e-3);
+    for (std::size_t k = 0; k < n; ++k) {
+      const double ri = 0.2e-3 * (1.5 + u(rng)), rj = 0.2e-3 * (1.5 + u(rng));
+      double nx = u(rng), ny = u(rng), nz = u(rng);
+      const double len = std::sqrt(nx * nx + ny * ny + nz * nz) + 1e-9;
+      nx /= len, ny /= len, nz /= len;
+      const double d = (ri + rj) * (1.0 - 0.03 * u(rng) - 0.01);
+      const int shx = static_cast<int>(std::lround(u(rng))),
+                shy = static_cast<int>(std::lround(u(rng)));
+      const double xi = pos(rng), yi = pos(rng), zi = pos(rng);
+      add(xi, yi, zi, ri, static_cast<std::uint32_t>(k % 2), rng);
+      add(xi + d * nx - shx * lx, yi + d * ny - shy * ly, zi + d * nz, rj,
+          static_cast<std::uint32_t>((k / 2) % 2), rng);
+      i.push_back(static_cast<std::uint32_t>(2 * k));
+      j.push_back(static_cast<std::uint32_t>(2 * k + 1));
+      sx.push_back(static_cast<std::int8_t>(shx));
+      sy.push_back(static_cast<std::int8_t>(shy));
+      const bool act = u(rng) > -0.3;
+      active.push_back(act);
+      fs_x.push_back(act ? 1e-2 * u(rng) : 0.0);
+      fs_y.push_back(act ? 1e-2 * u(rng) : 0.0);
+      fs_z.push_back(act ? 1e-2 * u(rng) : 0.0);
+      u_p.push_back(act && u(rng) > 0 ? 2e-6 * (1 + u(rng)) : 0.0);
+    }
+  }
+  void add(double px, double py, double pz, double rad, std::uint32_t m, std::mt19937_64& rng) {
+    std::uniform_real_distribution<double> u(-1, 1);
+    x.push_back(px), y.push_back(py), z.push_back(pz), r.push_back(rad), mat.push_back(m);
+    vx.push_back(0.1 * u(rng)), vy.push_back(0.1 * u(rng)), vz.push_back(0.1 * u(rng));
+    wx.push_back(300 * u(rng)), wy.push_back(300 * u(rng)), wz.push_back(300 * u(rng));
+  }
+  ParticleView particles() const { return {x, y, z, vx, vy, vz, wx, wy, wz, r, mat}; }
+  ContactTables tables() const {
+    return {kn_const, kn_per_r, ks_const, ks_per_r, friction, yield, hardening, 2};
+  }
+};
+
+struct Outputs {
+  std::vector<double> c[9];
+  explicit Outputs(std::size_t n) {
+    for (auto& v : c) v.assign(n, 0.0);
+  }
+  ItemOut view() { return {c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]}; }
+};
+
+double max_abs(const std::vector<double>& v) {
+  double m = 0;
+  for (double q : v) m = std::max(m, std::abs(q));
+  return m;
+}
+
+// Every column of a against b within tol * (largest |value| in the column group of b).
+void expect_close(const std::vector<std::vector<double>*>& a,
+                  const std::vector<std::vector<double>*>& b, double tol, const std::string& what) {
+  double scale = 0;
+  for (auto* v : b) scale = std::max(scale, max_abs(*v));
+  for (std::size_t c = 0; c < a.size(); ++c)
+    for (std::size_t k = 0; k < a[c]->size(); ++k)
+      ASSERT_LE(std::abs((*a[c])[k] - (*b[c])[k]), tol * scale)
+          << what << " column " << c << " item " << k << ": " << (*a[c])[k] << " vs " << (*b[c])[k];
+}
+
+class ContactSimd : public ::testing::TestWithParam<std::size_t> {};
+
+TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
+  const std::size_t n = GetParam();
+  const KernelTable ref = kernel_table_scalar();
+  for (Isa isa : compiled_isas()) {
+    const KernelTable t = table_of(isa);
+    for (int prec = 0; prec < 2; ++prec)
+      for (int f = 0; f < 8; ++f) {
+        const PairScene base(n, 11 + n);
+        PairScene a = base, b = base;
+        Outputs oa(n), ob(n);
+        auto run = [&](ContactFn fn, PairScene& s, Outputs& o) {
+          PairView pv{s.i, s.j, s.sx, s.sy, s.fs_x, s.fs_y, s.fs_z, s.u_p, s.active};
+          return fn(s.particles(), pv, o.view(), s.tables(), s.lx, s.ly, 1e-7, 0, n);
+        };
+        const ContactStats sa = run(t.contact[prec][f], a, oa);
+        const ContactStats sb = run(ref.contact[prec][f], b, ob);
+        // Float kernels are compared with the float scalar twin: same operations, same result.
+        const double tol = prec == 0 ? 1e-12 : 1e-5;
+        const std::string what = std::string(isa_name(isa)) + (prec ? "/f32" : "/f64") +
+                                 " features " + std::to_string(f) + " n " + std::to_string(n);
+        expect_close({&oa.c[0], &oa.c[1], &oa.c[2]}, {&ob.c[0], &ob.c[1], &ob.c[2]}, tol,
+                     what + " force");
+        expect_close({&oa.c[3], &oa.c[4], &oa.c[5], &oa.c[6], &oa.c[7], &oa.c[8]},
+                     {&ob.c[3], &ob.c[4], &ob.c[5], &ob.c[6], &ob.c[7], &ob.c[8]}, tol,
+                     what + " torque");
+        expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol,
+                     what + " history");
+        expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
+        EXPECT_EQ(a.active, b.active) << what;
+        EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
+        EXPECT_EQ(sa.sliding, sb.sliding) << what;
+        EXPECT_NEAR(sa.slip_work, sb.slip_work, tol * std::abs(sb.slip_work) + 1e-300) << what;
+        EXPECT_NEAR(sa.plastic_work, sb.plastic_work, tol * std::abs(sb.plastic_work) + 1e-300)
+            << what;
+        if (n >= 1000 && f == 7) {
+          EXPECT_GT(sb.in_contact, n / 2) << "the scene must exercise contacts";
+          EXPECT_GT(sb.sliding, 0u);
+          EXPECT_GT(sb.plastic_work, 0.0);
+        }
+      }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Sizes, ContactSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
+
+// A random set of bonds over the pair scene's geometry, with strengths spread so that some
+// break this step in tension, some in shear.
+struct BondScene : PairScene {
+  std::vector<std::uint32_t> model;
+  std::vector<double> rbar, n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z, up_n, up_s;
+  std::vector<std::uint8_t> broken;
+  BondTableStore tables;
+  BondScene(std::size_t n, std::uint64_t seed) : PairScene(n, seed) {
+    std::mt19937_64 rng(seed + 1);
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (std::size_t k = 0; k < n; ++k) {
+      model.push_back(static_cast<std::uint32_t>(k % 2));
+      rbar.push_back(0.8 * std::min(r[2 * k], r[2 * k + 1]));
+      n_force.push_back(0.3 * u(rng));
+      s_x.push_back(0.1 * u(rng));
+      s_y.push_back(0.1 * u(rng));
+      s_z.push_back(0.1 * u(rng));
+      t_moment.push_back(1e-5 * u(rng));
+      b_x.push_back(1e-5 * u(rng));
+      b_y.push_back(1e-5 * u(rng));
+      b_z.push_back(1e-5 * u(rng));
+      up_n.push_back(k % 3 == 0 ? 1e-7 * u(rng) : 0.0);
+      up_s.push_back(k % 5 == 0 ? 1e-7 * (1 + u(rng)) : 0.0);
+    }
+    broken.assign(n, 0);
+    core::BondModel a, b;
+    a.bond_modulus = 10e9;
+    a.stiffness_ratio = 2.0;
+    a.tensile_strength = 2.5e6;
+    a.cohesion = 4e6;
+    a.friction_angle = 0.5;
+    a.yield_tension = 1.5e6;
+    a.yield_compression = 6e6;
+    a.yield_shear = 2e6;
+    a.hardening = 0.1;
+    a.ductility = 1e-3;
+    b.kn_bar = 2e13;
+    b.ks_bar = 1e13;
+    b.tensile_strength = 3e6;
+    b.cohesion = 3e6;
+    std::vector<core::BondModel> models{a, b};
+    tables = BondTableStore(models);
+  }
+};
+
+class BondSimd : public ::testing::TestWithParam<std::size_t> {};
+
+TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
+  const std::size_t n = GetParam();
+  const KernelTable ref = kernel_table_scalar();
+  for (Isa isa : compiled_isas()) {
+    const KernelTable t = table_of(isa);
+    for (int prec = 0; prec < 2; ++prec)
+      for (int f = 0; f < 4; ++f) {
+        const BondScene base(n, 5 + n);
+        BondScene a = base, b = base;
+        Outputs oa(n), ob(n);
+        auto run = [&](BondFn fn, BondScene& s, Outputs& o) {
+          BondView bv{s.i,   s.j,        s.sx,  s.sy,  s.model, s.rbar, s.n_force, s.s_x,   s.s_y,
+                      s.s_z, s.t_moment, s.b_x, s.b_y, s.b_z,   s.up_n, s.up_s,    s.broken};
+          return fn(s.particles(), bv, o.view(), s.tables.view(), s.lx, s.ly, 1e-7, 0, n);
+        };
+        const BondStats sa = run(t.bond[prec][f], a, oa);
+        const BondStats sb = run(ref.bond[prec][f], b, ob);
+        const double tol = prec == 0 ? 1e-12 : 1e-5;
+        const std::string what = std::string(isa_name(isa)) + (prec ? "/f32" : "/f64") +
+                                 " bond features " + std::to_string(f) + " n " + std::to_string(n);
+        EXPECT_EQ(a.broken, b.broken) << what << ": break decisions must be identical";
+        EXPECT_EQ(sa.broken, sb.broken) << what;
+        for (int c = 0; c < 9; c += 3)
+          expect_close({&oa.c[c], &oa.c[c + 1], &oa.c[c + 2]},
+                       {&ob.c[c], &ob.c[c + 1], &ob.c[c + 2]}, tol,
+                       what + " output " + std::to_string(c));
+        expect_close({&a.n_force}, {&b.n_force}, tol, what + " N");
+        expect_close({&a.s_x, &a.s_y, &a.s_z}, {&b.s_x, &b.s_y, &b.s_z}, tol, what + " S");
+        expect_close({&a.t_moment}, {&b.t_moment}, tol, what + " T");
+        expect_close({&a.b_x, &a.b_y, &a.b_z}, {&b.b_x, &b.b_y, &b.b_z}, tol, what + " B");
+        expect_close({&a.up_n, &a.up_s}, {&b.up_n, &b.up_s}, tol, what + " plastic");
+        EXPECT_NEAR(sa.plastic_work, sb.plastic_work, tol * std::abs(sb.plastic_work) + 1e-300);
+        if (n >= 1000 && prec == 0) {
+          EXPECT_GT(sb.broken, n / 50) << "the scene must exercise breaks";
+          EXPECT_LT(sb.broken, n / 2);
+        }
+      }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Sizes, BondSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
+
+// A bonded block that breaks under a strained top layer, run on a given kernel and thread
+// count; returns the final state for comparison.
+core::System bonded_block(const std::string& kernel) {
+  const double r = 0.25e-3;
+  core::Material m = test::elastic_material(0, 0, 0.4);
+  m.youngs_modulus = 5e9;
+  m.stiffness_ratio = 2.5;
+  m.damping = 0.2;
+  core::System s = test::make_system({m}, 0.2 * r);
+  core::BondModel b;
+  b.bond_modulus = 5e9;
+  b.stiffness_ratio = 2.5;
+  b.gap_tolerance = 0.01;
+  b.tensile_strength = 4e6;
+  b.cohesion = 8e6;
+  b.yield_tension = 3e6;
+  b.hardening = 0.5;
+  b.ductility = 2e-3;
+  s.materials.bond_models = {b};
+  const int nx = 12, ny = 12, nz = 12;
+  for (int iz = 0; iz < nz; ++iz)
+    for (int iy = 0; iy < ny; ++iy)
+      for (int ix = 0; ix < nx; ++ix) {
+        const std::size_t k = s.particles.add(2 * r * ix, 2 * r * iy, 2 * r * iz, r, 2650, 0);
+        if (iz == nz - 1) {
+          s.particles.flags[k] |= core::k_prescribed_velocity;
+          s.particles.vz[k] = 2.0;  // pulls the top layer off: tensile breaks below it
+        }
+        if (iz == 0) s.particles.flags[k] |= core::k_fixed;
+      }
+  core::install_bonds(s);
+  s.kernel_request = kernel;
+  s.prepare();
+  s.dt = 0.2 * core::critical_time_step(s);
+  return s;
+}
+
+core::System granular_pack(const std::string& kernel) {
+  const double r = 0.25e-3;
+  core::System s = test::make_system({test::elastic_material(2e5, 1.5e5, 0.5)}, 0.2 * r);
+  s.domain.lo = {0, 0, 0};
+  s.domain.hi = {14 * 2 * r, 14 * 2 * r, 1};
+  s.domain.periodic_x = s.domain.periodic_y = true;
+  core::Wall floor;
+  floor.normal = {0, 0, 1};
+  s.walls = {floor};
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int iz = 0; iz < 16; ++iz)
+    for (int iy = 0; iy < 14; ++iy)
+      for (int ix = 0; ix < 14; ++ix) {
+        const std::size_t k = s.particles.add(
+            (2 * ix + 1) * r + 0.05 * r * u(rng), (2 * iy + 1) * r + 0.05 * r * u(rng),
+            (2 * iz + 1) * r * 0.995, r * (1 + 0.1 * u(rng)), 2650, 0);
+        s.particles.vx[k] = 0.05 * u(rng);
+      }
+  s.gravity = {0, 0, -9.81};
+  s.kernel_request = kernel;
+  s.prepare();
+  s.dt = 0.2 * core::critical_time_step(s);
+  return s;
+}
+
+template <class Make>
+core::System run_with_threads(Make make, const std::string& kernel, int threads, int steps) {
+  tbb::task_arena arena(threads);
+  core::System s;
+  arena.execute([&] {
+    s = make(kernel);
+    for (int k = 0; k < steps; ++k) s.advance();
+  });
+  return s;
+}
+
+void expect_bitwise_equal(const core::System& a, const core::System& b, const std::string& what) {
+  ASSERT_EQ(a.particles.size(), b.particles.size());
+  auto same = [](const auto& u, const auto& v) {
+    return u.size() == v.size() && std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0;
+  };
+  EXPECT_TRUE(same(a.particles.id, b.particles.id)) << what;
+  EXPECT_TRUE(same(a.particles.x, b.particles.x)) << what;
+  EXPECT_TRUE(same(a.particles.z, b.particles.z)) << what;
+  EXPECT_TRUE(same(a.particles.vy, b.particles.vy)) << what;
+  EXPECT_TRUE(same(a.particles.wx, b.particles.wx)) << what;
+  EXPECT_TRUE(same(a.pairs.fs_x, b.pairs.fs_x)) << what;
+  EXPECT_TRUE(same(a.bonds.n_force, b.bonds.n_force)) << what;
+  EXPECT_EQ(a.bonds_broken, b.bonds_broken) << what;
+  EXPECT_EQ(a.energy.friction, b.energy.friction) << what;
+  EXPECT_EQ(a.energy.damping, b.energy.damping) << what;
+}
+
+TEST(Threads, OneTwoFourThreadsBitwiseEqualOnBondedBlockWithBreakage) {
+  const core::System one = run_with_threads(bonded_block, "auto", 1, 300);
+  ASSERT_GT(one.bonds.size(), 4096u) << "needs more than one block of bonds";
+  ASSERT_GT(one.bonds_broken, 0u) << "the test must break bonds";
+  for (int threads : {2, 4})
+    expect_bitwise_equal(one, run_with_threads(bonded_block, "auto", threads, 300),
+                         std::to_string(threads) + " threads");
+}
+
+TEST(Threads, OneTwoFourThreadsBitwiseEqualOnGranularPack) {
+  const core::System one = run_with_threads(granular_pack, "auto", 1, 400);
+  ASSERT_GT(one.pairs.size(), 4096u) << "needs more than one block of pairs";
+  ASSERT_GT(one.counters.sliding, 0u);
+  for (int threads : {2, 4})
+    expect_bitwise_equal(one, run_with_threads(granular_pack, "auto", threads, 400),
+                         std::to_string(threads) + " threads");
+}
+
+TEST(Trajectory, SimdAndScalarAgreeOverThousandStepsOfABondedBlock) {
+  for (Isa isa : compiled_isas()) {
+    if (isa == Isa::scalar) continue;
+    core::System a = bonded_block("scalar"), b = bonded_block(isa_name(isa));
+    for (int k = 0; k < 1000; ++k) {
+      a.advance();
+      b.advance();
+    }
+    // Same IEEE operations lane by lane: the trajectories should coincide. Bound: 1e-12 of the
+    // block size, the rounding budget of 1000 steps if a single operation ever differed.
+    double worst = 0;
+    ASSERT_EQ(a.particles.size(), b.particles.size());
+    for (std::size_t k = 0; k < a.particles.size(); ++k)
+      worst = std::max({worst, std::abs(a.particles.x[k] - b.particles.x[k]),
+                        std::abs(a.particles.z[k] - b.particles.z[k])});
+    std::printf(
+        "[measured] %s vs scalar, 1000 steps bonded block: max position difference %.3e m\n",
+        isa_name(isa), worst);
+    EXPECT_LE(worst, 1e-12 * 6e-3);
+    EXPECT_EQ(a.bonds_broken, b.bonds_broken);
+    EXPECT_GT(a.bonds_broken, 0u);
+  }
+}
+
+TEST(Dispatch, ProfilesSelectTheirFeatureSets) {
+  struct Expect {
+    const char* file;
+    bool friction, contact_plasticity, bond_plasticity, periodic;
+  };
+  // What each shipped profile is made of (see the files): the dispatcher must not pay for
+  // more, and must not drop what the scene needs.
+  const Expect expect[] = {
+      {"impact.toml", false, false, false, false},
+      {"packing.toml", true, false, false, true},
+      {"bonded_block.toml", true, true, false, false},
+      {"default.toml", true, false, false, false},
+  };
+  for (const auto& e : expect) {
+    const auto path = std::filesystem::path(FRACDEM_SOURCE_DIR) / "profiles" / e.file;
+    if (!std::filesystem::exists(path)) {
+      ADD_FAILURE() << "missing profile " << path;
+      continue;
+    }
+    core::System s;
+    core::build_system(core::read_case_file(path), s);
+    const SceneFeatures f = core::scene_features(s);
+    EXPECT_EQ(f.friction, e.friction) << e.file;
+    EXPECT_EQ(f.contact_plasticity, e.contact_plasticity) << e.file;
+    EXPECT_EQ(f.bond_plasticity, e.bond_plasticity) << e.file;
+    EXPECT_EQ(f.periodic, e.periodic) << e.file;
+    EXPECT_EQ(s.kernel_set.features.friction, e.friction) << e.file;
+    EXPECT_NE(s.kernel_set.name.find(feature_name(f)), std::string::npos) << s.kernel_set.name;
+  }
+}
+
+}  // namespace
