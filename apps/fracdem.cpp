@@ -269,12 +269,14 @@ void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep) {
   std::printf("case        %s (%s)\n", spec.simulation.name.c_str(), spec.file.c_str());
   for (std::size_t k = 0; k < spec.generate.size(); ++k) {
     const auto& g = spec.generate[k];
-    const char* kind = g.kind == core::GenerateKind::lattice  ? "lattice"
-                       : g.kind == core::GenerateKind::random ? "random"
-                                                              : "sphere";
+    const char* kind = g.kind == core::GenerateKind::lattice   ? "lattice"
+                       : g.kind == core::GenerateKind::random  ? "random"
+                       : g.kind == core::GenerateKind::packing ? "packing"
+                                                               : "sphere";
     std::printf("generate %zu  %-8s %-10s %zu particles\n", k + 1, kind, g.material.c_str(),
                 rep.particles_per_generate[k]);
   }
+  for (const auto& note : rep.notes) std::printf("            %s\n", note.c_str());
   std::printf("particles   %zu\n", rep.particles);
   std::printf("bonds       %zu (%.2f per particle)\n", rep.bonds, rep.bonds_per_particle);
   std::printf("walls       %zu\n", spec.walls.size());
@@ -427,7 +429,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   io::RunMeta meta;
   meta.version = k_version;
   meta.git_revision = FRACDEM_GIT_REVISION;
-  meta.kernel = "scalar";
+  meta.kernel = "scalar";  // the only kernels built so far; "auto" selects them
   meta.threads = static_cast<std::int64_t>(n_threads);
   meta.dt = s.dt;
   meta.precision = spec.simulation.precision;
@@ -548,6 +550,9 @@ int main(int argc, char** argv) {
   run->add_option("--threads,-t", threads,
                   "worker threads (default: [simulation] threads, else all)")
       ->check(CLI::NonNegativeNumber);
+  std::string kernel;
+  run->add_option("--kernel,-k", kernel,
+                  "force kernels: auto or scalar (overrides [simulation] kernel)");
   run->add_option("--set", sets, "override a case key, e.g. --set simulation.dt='\"1 us\"'")
       ->expected(1)
       ->take_all();
@@ -569,6 +574,8 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   try {
+    // --kernel is the [simulation] key set from the command line, validated like the case.
+    if (!kernel.empty()) sets.push_back("simulation.kernel=\"" + kernel + "\"");
     if (run->parsed()) return command_run(case_path, out_dir, threads, sets);
     if (check->parsed()) return command_check(case_path, sets);
     if (plot->parsed()) return command_plot(run_dir);

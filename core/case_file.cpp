@@ -464,8 +464,8 @@ void require_inside(Reader& r, std::string_view key, const Vec3d& v, const Domai
 GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, const Domain& d) {
   GenerateSpec g;
   g.line = r.line();
-  const std::string kind = r.choice("kind", {"lattice", "random", "sphere"}, "");
-  if (kind.empty()) r.fail_missing("kind", "one of lattice, random, sphere");
+  const std::string kind = r.choice("kind", {"lattice", "random", "packing", "sphere"}, "");
+  if (kind.empty()) r.fail_missing("kind", "one of lattice, random, packing, sphere");
   const toml::node* mat = r.node("material");
   if (!mat) r.fail_missing("material", "the name of a [[material]]");
   g.material = names[material_index(r, "material", *mat, names)];
@@ -493,8 +493,8 @@ GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, con
       r.fail("spacing", *r.node("spacing"),
              "a centre distance >= 2 * radius = " + std::to_string(2.0 * g.radius) +
                  " m (closer spheres would overlap)");
-  } else if (kind == "random") {
-    g.kind = GenerateKind::random;
+  } else if (kind == "random" || kind == "packing") {
+    g.kind = kind == "random" ? GenerateKind::random : GenerateKind::packing;
     const auto radius = r.quantity("radius", dim::length, k_positive);
     const auto rmin = r.quantity("radius_min", dim::length, k_positive);
     const auto rmax = r.quantity("radius_max", dim::length, k_positive);
@@ -509,12 +509,25 @@ GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, con
       r.fail("radius_max", *r.node("radius_max"), "a length >= radius_min");
     g.radius = g.radius_max;
     region();
-    const auto count = r.integer("count", 1, 100'000'000);
-    const auto phi = r.quantity("solid_fraction", dim::dimensionless, {0.0, 0.5, true, false});
-    if (count && phi) r.fail("count", *r.node("count"), "either count or solid_fraction, not both");
-    if (!count && !phi) r.fail_missing("count", "the number of spheres, or give solid_fraction");
-    g.count = count ? static_cast<std::size_t>(*count) : 0;
-    g.solid_fraction = phi.value_or(0.0);
+    if (g.kind == GenerateKind::packing) {
+      // Radius expansion reaches any porosity a random packing can have; above ~0.64 solid
+      // fraction it cannot relax its overlaps, which the builder reports.
+      const auto phi = r.quantity("solid_fraction", dim::dimensionless, {0.0, 0.74, true, false});
+      const auto porosity = r.quantity("porosity", dim::dimensionless, {0.26, 1.0, false, true});
+      if (phi && porosity)
+        r.fail("porosity", *r.node("porosity"), "either porosity or solid_fraction, not both");
+      if (!phi && !porosity)
+        r.fail_missing("porosity", "the target porosity, or give solid_fraction");
+      g.solid_fraction = phi ? *phi : 1.0 - *porosity;
+    } else {
+      const auto count = r.integer("count", 1, 100'000'000);
+      const auto phi = r.quantity("solid_fraction", dim::dimensionless, {0.0, 0.5, true, false});
+      if (count && phi)
+        r.fail("count", *r.node("count"), "either count or solid_fraction, not both");
+      if (!count && !phi) r.fail_missing("count", "the number of spheres, or give solid_fraction");
+      g.count = count ? static_cast<std::size_t>(*count) : 0;
+      g.solid_fraction = phi.value_or(0.0);
+    }
   } else {
     g.kind = GenerateKind::sphere;
     g.radius = r.required_quantity("radius", dim::length, k_positive);
@@ -1045,8 +1058,184 @@ std::vector<Placed> random_spheres(const CaseSpec& spec, const GenerateSpec& g,
   return out;
 }
 
+// Mean of r^3 for radii uniform in [a, b]: (b^4 - a^4) / (4 (b - a)).
+double mean_cube(double a, double b) {
+  return b > a ? (std::pow(b, 4) - std::pow(a, 4)) / (4.0 * (b - a)) : a * a * a;
+}
+
+struct Packed {
+  std::vector<Placed> spheres;
+  double solid_fraction = 0, coordination = 0, mean_overlap = 0, max_overlap = 0;
+  std::uint64_t steps = 0;
+};
+
+struct OverlapStats {
+  double mean = 0, max = 0;  // overlap / smaller radius over touching pairs
+  std::size_t contacts = 0;
+};
+
+OverlapStats overlap_stats(const System& t) {
+  const ParticleStore& p = t.particles;
+  OverlapStats st;
+  double sum = 0.0;
+  for (std::size_t k = 0; k < t.pairs.size(); ++k) {
+    const std::uint32_t i = t.pairs.i[k], j = t.pairs.j[k];
+    const double dx = p.x[j] + t.pairs.sx[k] * t.domain.length(0) - p.x[i];
+    const double dy = p.y[j] + t.pairs.sy[k] * t.domain.length(1) - p.y[i];
+    const double dz = p.z[j] - p.z[i];
+    const double un = p.radius[i] + p.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
+    if (un <= 0) continue;
+    const double rel = un / std::min(p.radius[i], p.radius[j]);
+    sum += rel;
+    st.max = std::max(st.max, rel);
+    ++st.contacts;
+  }
+  st.mean = st.contacts > 0 ? sum / static_cast<double>(st.contacts) : 0.0;
+  return st;
+}
+
+void set_radius(ParticleStore& p, std::size_t k, double r, double density) {
+  const double mass = density * 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  p.radius[k] = r;
+  p.inv_mass[k] = 1.0 / mass;
+  p.inv_inertia[k] = 1.0 / (0.4 * mass * r * r);
+}
+
+// Dense random packing by radius expansion (DESIGN §4): spheres start at random positions with
+// radii shrunk to a 5 % solid fraction, then grow in small increments inside the region (walls on
+// bounded axes, periodic where the region spans a periodic box axis) with frictionless, heavily
+// damped contacts relaxing the overlaps after each increment. The radii and their count fix the
+// solid fraction; what expansion must achieve is a non-overlapping assembly, so a target denser
+// than random packing allows is refused by the overlaps left.
+Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t mat) {
+  const Domain& d = spec.domain;
+  const double rmin = g.radius_min, rmax = g.radius_max;
+  double vol = 1.0;
+  for (int a = 0; a < 3; ++a) vol *= g.hi[a] - g.lo[a];
+  const double n_real =
+      g.solid_fraction * vol / (4.0 / 3.0 * std::numbers::pi * mean_cube(rmin, rmax));
+  if (n_real < 10.0)
+    fail_build(spec, g.line, generate_where(g),
+               "the region holds only " + fmt(n_real) +
+                   " spheres at this solid fraction; a packing needs at least 10");
+  if (n_real > 2e6)
+    fail_build(spec, g.line, generate_where(g),
+               "the packing would hold " + fmt(n_real) +
+                   " spheres; the radius-expansion builder is limited to 2 million");
+  // Radii are drawn until their volume is the target's nearest: the solid fraction is then met
+  // to half a sphere, not to the sampling error of the mean volume.
+  std::mt19937_64 rng(spec.simulation.seed * 0x9E3779B97F4A7C15ull + 0x5851F42D4C957F2Dull +
+                      g.index);
+  const double target = g.solid_fraction * vol;
+  std::vector<double> radii;
+  double solid_drawn = 0.0;
+  while (true) {
+    const double r = rmin + (rmax - rmin) * uniform01(rng);
+    const double v = 4.0 / 3.0 * std::numbers::pi * r * r * r;
+    if (solid_drawn + 0.5 * v > target) break;
+    radii.push_back(r);
+    solid_drawn += v;
+  }
+  const std::size_t count = radii.size();
+
+  System t;
+  t.track_energy = false;
+  std::array<bool, 3> wraps{};
+  for (int a = 0; a < 3; ++a) {
+    wraps[a] = d.periodic(a) && g.lo[a] <= d.lo[a] && g.hi[a] >= d.hi[a];
+    t.domain.lo[a] = wraps[a] ? d.lo[a] : g.lo[a] - rmax;
+    t.domain.hi[a] = wraps[a] ? d.hi[a] : g.hi[a] + rmax;
+    if (!wraps[a] && g.hi[a] - g.lo[a] < 2.0 * rmax)
+      fail_build(spec, g.line, generate_where(g),
+                 "the region is " + fmt(g.hi[a] - g.lo[a]) + " m wide along axis " +
+                     std::to_string(a) + ", less than a sphere diameter " + fmt(2.0 * rmax) + " m");
+  }
+  t.domain.periodic_x = wraps[0];
+  t.domain.periodic_y = wraps[1];
+  Material m = spec.materials[mat];
+  m.friction = 0.0;
+  m.damping = 0.7;
+  m.yield_stress = k_inf;
+  t.materials.materials = {m};
+  for (int a = 0; a < 3; ++a) {
+    if (wraps[a]) continue;
+    for (int side = 0; side < 2; ++side) {
+      Wall w;
+      w.name = "packing_" + std::to_string(a) + std::to_string(side);
+      w.point = {0, 0, 0};
+      w.point[a] = side == 0 ? g.lo[a] : g.hi[a];
+      w.normal = {0, 0, 0};
+      w.normal[a] = side == 0 ? 1.0 : -1.0;
+      t.walls.push_back(w);
+    }
+  }
+  const double s0 = std::min(1.0, std::cbrt(0.05 / g.solid_fraction));
+  for (std::size_t k = 0; k < count; ++k) {
+    Vec3d x{};
+    const double r = s0 * radii[k];
+    for (int a = 0; a < 3; ++a) {
+      const double lo = wraps[a] ? g.lo[a] : g.lo[a] + r, hi = wraps[a] ? g.hi[a] : g.hi[a] - r;
+      x[a] = lo + (hi - lo) * uniform01(rng);
+    }
+    t.particles.add(x[0], x[1], x[2], r, m.density, 0);
+  }
+  t.neighbors = NeighborSearch(NeighborSettings{0.2 * rmax, ReorderPolicy::every, 1});
+  try {
+    t.prepare();
+  } catch (const std::invalid_argument& e) {
+    fail_build(spec, g.line, generate_where(g),
+               std::string("cannot set up the packing: ") + e.what());
+  }
+  t.dt = 0.2 * critical_time_step(t);
+
+  // Radii grow by 1/k_increments of the way each time; growing only increases the critical step
+  // (mass grows faster than stiffness), so the step of the last increment stays safe.
+  constexpr int k_increments = 60, k_steps_per_increment = 80, k_final_steps = 20000;
+  Packed out;
+  auto relax = [&](int steps) {
+    for (int n = 0; n < steps; ++n) t.advance();
+    out.steps += static_cast<std::uint64_t>(steps);
+  };
+  for (int i = 1; i <= k_increments; ++i) {
+    const double scale = s0 + (1.0 - s0) * i / k_increments;
+    // Indices follow Morton reorders; the stable id names the sphere's drawn radius.
+    for (std::size_t k = 0; k < t.particles.size(); ++k)
+      set_radius(t.particles, k, scale * radii[t.particles.id[k]], m.density);
+    t.neighbors.invalidate();
+    relax(1);
+    t.dt = 0.2 * critical_time_step(t);
+    relax(k_steps_per_increment - 1);
+  }
+  // Relax at full size until the overlaps are those of touching, not interpenetrating, spheres.
+  OverlapStats st = overlap_stats(t);
+  for (int n = 0; n < k_final_steps && st.mean > 1e-3; n += 200) {
+    relax(200);
+    st = overlap_stats(t);
+  }
+  if (st.mean > 1e-2)
+    fail_build(spec, g.line, generate_where(g),
+               "solid fraction " + fmt(g.solid_fraction) + " (porosity " +
+                   fmt(1.0 - g.solid_fraction) +
+                   ") is unreachable: after radius expansion the spheres still overlap by " +
+                   fmt(100.0 * st.mean) +
+                   " % of their radius on average (random packings of spheres jam near a solid "
+                   "fraction of 0.64); ask for a larger porosity");
+  double solid = 0.0;
+  for (std::size_t k = 0; k < t.particles.size(); ++k) {
+    Vec3d x{t.particles.x[k], t.particles.y[k], t.particles.z[k]};
+    for (int a = 0; a < 2; ++a) t.domain.wrap(a, x[a]);
+    out.spheres.push_back({x, t.particles.radius[k]});
+    solid += 4.0 / 3.0 * std::numbers::pi * std::pow(t.particles.radius[k], 3);
+  }
+  out.solid_fraction = solid / vol;
+  out.coordination = 2.0 * static_cast<double>(st.contacts) / static_cast<double>(count);
+  out.mean_overlap = st.mean;
+  out.max_overlap = st.max;
+  return out;
+}
+
 void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::uint32_t mat,
-                   std::size_t& added) {
+                   std::size_t& added, std::vector<std::string>& notes) {
   const double density = spec.materials[mat].density;
   const std::uint32_t flags = g.fixed ? k_fixed : 0u;
   auto add = [&](const Vec3d& x, double r) {
@@ -1080,6 +1269,24 @@ void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::
     }
     case GenerateKind::random: {
       for (const Placed& p : random_spheres(spec, g, s.particles)) add(p.x, p.r);
+      break;
+    }
+    case GenerateKind::packing: {
+      const Packed pk = packed_spheres(spec, g, mat);
+      OverlapGrid grid(spec.domain, 2.0 * std::max(g.radius_max, max_radius(s.particles)));
+      for (std::size_t k = 0; k < s.particles.size(); ++k)
+        grid.add({s.particles.x[k], s.particles.y[k], s.particles.z[k]},
+                 0.99 * s.particles.radius[k]);
+      for (const Placed& p : pk.spheres)
+        if (grid.overlaps(p.x, 0.99 * p.r))
+          fail_build(spec, g.line, generate_where(g),
+                     "the packing region overlaps particles of an earlier [[generate]] entry");
+      for (const Placed& p : pk.spheres) add(p.x, p.r);
+      notes.push_back(generate_where(g) + " packing: solid fraction " + fmt(pk.solid_fraction) +
+                      " (porosity " + fmt(1.0 - pk.solid_fraction) + "), mean coordination " +
+                      fmt(pk.coordination) + ", overlap mean " + fmt(100.0 * pk.mean_overlap) +
+                      " % / max " + fmt(100.0 * pk.max_overlap) + " % of the radius, " +
+                      std::to_string(pk.steps) + " relaxation steps");
       break;
     }
     case GenerateKind::sphere: {
@@ -1175,7 +1382,7 @@ BuildReport build_system(const CaseSpec& spec, System& s) {
     const auto mat = static_cast<std::uint32_t>(std::find(names.begin(), names.end(), g.material) -
                                                 names.begin());
     std::size_t added = 0;
-    add_generated(spec, g, s, mat, added);
+    add_generated(spec, g, s, mat, added, rep.notes);
     if (added == 0)
       fail_build(spec, g.line, generate_where(g),
                  "makes no particles (the region holds none of this radius)");

@@ -36,7 +36,7 @@ struct SimulationSpec {
   bool track_energy = true;
 };
 
-enum class GenerateKind { lattice, random, sphere };
+enum class GenerateKind { lattice, random, packing, sphere };
 enum class LatticeKind { cubic, hcp };
 
 struct GenerateSpec {
@@ -50,7 +50,7 @@ struct GenerateSpec {
   Vec3d lo{}, hi{};                           // [m] region (lattice, random)
   double spacing = 0.0;                       // [m] lattice centre distance; 0: 2 * radius
   std::size_t count = 0;                      // random: number of spheres
-  double solid_fraction = 0.0;                // random: alternative to count
+  double solid_fraction = 0.0;                // random: alternative to count; packing: target
   Vec3d position{};                           // [m] sphere
   Vec3d velocity{};                           // [m/s] initial, every generated particle
   Vec3d angular_velocity{};                   // [rad/s]
@@ -136,7 +136,8 @@ struct BuildReport {
   bool dt_exceeds_critical = false;
   double skin = 0.0;
   std::size_t pairs = 0;
-  std::size_t memory_bytes = 0;  // estimate of the run's resident state
+  std::size_t memory_bytes = 0;    // estimate of the run's resident state
+  std::vector<std::string> notes;  // what the builders reached (packing porosity, coordination)
 };
 
 // Assembles the scene: domain, materials, particles, walls, bonds, neighbour lists, first forces

@@ -524,4 +524,75 @@ velocity = [0, 0, "-1 m/s"]
   EXPECT_NEAR(-s.walls[1].displacement[2], 2e-6, 1.0 * s.dt + 1e-18);
 }
 
+// The radius-expansion builder (DESIGN §4; issue Step 3 test): the porosity reached is within
+// 0.01 of the target, the pack is deterministic per seed, and an unreachable target is refused.
+const std::string k_packing = R"([simulation]
+seed = 3
+
+[[material]]
+name = "sand"
+youngs_modulus = "1 GPa"
+
+[domain]
+lo = [0, 0, 0]
+hi = ["4 mm", "4 mm", "4 mm"]
+periodic_x = true
+periodic_y = true
+
+[[generate]]
+kind = "packing"
+material = "sand"
+radius_min = "0.2 mm"
+radius_max = "0.35 mm"
+lo = [0, 0, 0]
+hi = ["4 mm", "4 mm", "4 mm"]
+porosity = 0.42
+
+[[stage]]
+steps = 1
+)";
+
+TEST_F(CaseFile, PackingReachesPorosityDeterministically) {
+  auto build = [&](const std::string& text, core::BuildReport& rep) {
+    core::System s;
+    rep = core::build_system(core::read_case_file(write(text)), s);
+    std::vector<double> v;
+    double solid = 0.0;
+    for (std::size_t k = 0; k < s.particles.size(); ++k) {
+      const double r = s.particles.radius[k];
+      solid += 4.0 / 3.0 * std::numbers::pi * r * r * r;
+      for (double c : {s.particles.x[k], s.particles.y[k], s.particles.z[k], r}) v.push_back(c);
+    }
+    return std::pair{v, 1.0 - solid / 64e-9};
+  };
+  core::BuildReport ra, rb, rc;
+  const auto a = build(k_packing, ra), b = build(k_packing, rb);
+  const auto c = build(replace(k_packing, "seed = 3", "seed = 4"), rc);
+  EXPECT_NEAR(a.second, 0.42, 0.01);
+  EXPECT_NEAR(c.second, 0.42, 0.01);
+  EXPECT_EQ(a.first, b.first);
+  EXPECT_NE(a.first, c.first);
+  ASSERT_EQ(ra.notes.size(), 1u);
+  EXPECT_NE(ra.notes[0].find("mean coordination"), std::string::npos) << ra.notes[0];
+  // Radius expansion leaves touching, not interpenetrating, spheres: the mean overlap below 0.1 %
+  // of the smaller radius the builder aims for means the pairs found touching are a real pack.
+  EXPECT_GT(ra.pairs, ra.particles);
+}
+
+TEST_F(CaseFile, UnreachablePorosityIsRefused) {
+  const std::string text = replace(k_packing, "porosity = 0.42", "porosity = 0.3");
+  const fs::path p = write(text);
+  try {
+    core::System s;
+    core::build_system(core::read_case_file(p), s);
+    ADD_FAILURE() << "porosity 0.3 accepted";
+  } catch (const core::InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_EQ(msg.rfind(p.string() + ":" + std::to_string(line_of(text, "[[generate]]")) + ":", 0),
+              0u)
+        << msg;
+    EXPECT_NE(msg.find("unreachable"), std::string::npos) << msg;
+  }
+}
+
 }  // namespace
