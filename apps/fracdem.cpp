@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -28,6 +29,7 @@
 #include "core/input_error.hpp"
 #include "core/output_h5.hpp"
 #include "core/stage_runner.hpp"
+#include "kernels/dispatch.hpp"
 
 namespace fs = std::filesystem;
 using namespace fracdem;
@@ -265,7 +267,7 @@ class Progress {
 
 // ---------------------------------------------------------------- commands
 
-void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep) {
+void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep, const core::System& s) {
   std::printf("case        %s (%s)\n", spec.simulation.name.c_str(), spec.file.c_str());
   for (std::size_t k = 0; k < spec.generate.size(); ++k) {
     const auto& g = spec.generate[k];
@@ -298,9 +300,7 @@ void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep) {
   std::printf("stages      %zu, at most %llu steps%s\n", spec.stages.size(),
               static_cast<unsigned long long>(bound),
               time_bounded ? " (time bounds at the initial dt)" : "");
-  std::printf("kernel      %s, %s precision\n",
-              spec.simulation.kernel == "auto" ? "scalar (auto)" : spec.simulation.kernel.c_str(),
-              spec.simulation.precision.c_str());
+  std::printf("kernel      %s\n", s.kernel_set.name.c_str());
   std::printf("memory      about %s (machine: %s)\n", bytes_text(rep.memory_bytes).c_str(),
               bytes_text(core::physical_memory()).c_str());
   if (rep.dt_exceeds_critical)
@@ -314,7 +314,7 @@ int command_check(const std::string& case_path, const std::vector<std::string>& 
   const core::CaseSpec spec = core::read_case_file(case_path, sets);
   core::System s;
   const core::BuildReport rep = core::build_system(spec, s);
-  print_scene(spec, rep);
+  print_scene(spec, rep, s);
   std::printf("ok\n");
   return 0;
 }
@@ -423,13 +423,13 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   fs::remove(out / "summary.json", ec);
   fs::remove(out / "series.csv", ec);  // result.h5 / result.xmf: the ResultWriter removes them
 
-  print_scene(spec, rep);
+  print_scene(spec, rep, s);
   std::printf("threads     %zu\n\n", n_threads);
   write_atomically(out / "case.toml", spec.text);
   io::RunMeta meta;
   meta.version = k_version;
   meta.git_revision = FRACDEM_GIT_REVISION;
-  meta.kernel = "scalar";  // the only kernels built so far; "auto" selects them
+  meta.kernel = s.kernel_set.name;
   meta.threads = static_cast<std::int64_t>(n_threads);
   meta.dt = s.dt;
   meta.precision = spec.simulation.precision;
@@ -525,7 +525,10 @@ int command_plot(const std::string& run_dir) {
 int command_info() {
   std::printf("fracdem     %s\n", k_version);
   std::printf("SIMD        %s (compiled for this CPU with -march=native)\n", simd_level().c_str());
-  std::printf("kernels     scalar\n");
+  std::printf(
+      "kernels     scalar%s%s (auto picks the widest; FRACDEM_KERNEL or --kernel override)\n",
+      kernels::isa_supported(kernels::Isa::avx2) ? ", avx2" : "",
+      kernels::isa_supported(kernels::Isa::avx512) ? ", avx512" : "");
   std::printf("threads     %u hardware\n", std::thread::hardware_concurrency());
   std::printf("memory      %s\n", bytes_text(core::physical_memory()).c_str());
   std::printf("libraries   toml++ %d.%d.%d, CLI11 %s, TBB %s, Eigen %d.%d.%d, xsimd %d.%d.%d\n",
@@ -552,7 +555,8 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   std::string kernel;
   run->add_option("--kernel,-k", kernel,
-                  "force kernels: auto or scalar (overrides [simulation] kernel)");
+                  "force kernels: auto, scalar, avx2, avx512 (overrides $FRACDEM_KERNEL and "
+                  "[simulation] kernel)");
   run->add_option("--set", sets, "override a case key, e.g. --set simulation.dt='\"1 us\"'")
       ->expected(1)
       ->take_all();
@@ -575,6 +579,9 @@ int main(int argc, char** argv) {
   }
   try {
     // --kernel is the [simulation] key set from the command line, validated like the case.
+    // $FRACDEM_KERNEL overrides the case as --kernel would (STYLE 5); --kernel wins over both.
+    if (const char* env = std::getenv("FRACDEM_KERNEL"); kernel.empty() && env && *env)
+      kernel = env;
     if (!kernel.empty()) sets.push_back("simulation.kernel=\"" + kernel + "\"");
     if (run->parsed()) return command_run(case_path, out_dir, threads, sets);
     if (check->parsed()) return command_check(case_path, sets);

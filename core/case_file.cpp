@@ -18,6 +18,7 @@
 #include "core/input_error.hpp"
 #include "core/neighbor_search.hpp"
 #include "core/units.hpp"
+#include "kernels/dispatch.hpp"
 
 namespace fracdem::core {
 
@@ -333,10 +334,12 @@ SimulationSpec read_simulation(Reader& r) {
   s.safety = r.quantity_or("safety", dim::dimensionless, s.safety, {0.0, 1.0, true, false});
   s.seed = static_cast<std::uint64_t>(r.integer("seed", 0).value_or(1));
   s.threads = static_cast<std::uint32_t>(r.integer("threads", 0, 4096).value_or(0));
-  s.kernel = r.choice("kernel", {"auto", "scalar"}, "auto",
-                      {{"simd", "is not built yet: only the scalar kernels exist"}});
-  s.precision = r.choice("precision", {"double"}, "double",
-                         {{"float", "is not built yet: only double-precision kernels exist"}});
+  s.kernel = r.choice("kernel", {"auto", "scalar", "avx2", "avx512"}, "");
+  if (!s.kernel.empty() && s.kernel != "auto" &&
+      !kernels::isa_supported(kernels::parse_isa(s.kernel)))
+    r.fail("kernel", *r.node("kernel"),
+           "an instruction set this CPU has: '" + s.kernel + "' is not supported here (try auto)");
+  s.precision = r.choice("precision", {"double", "float"}, "double");
   s.skin = r.quantity_or("skin", dim::length, 0.0, k_positive);
   s.dt_update_interval =
       static_cast<std::uint64_t>(r.integer("dt_update_interval", 1).value_or(1000));
@@ -1376,6 +1379,9 @@ BuildReport build_system(const CaseSpec& spec, System& s) {
   s.materials.bond_models = spec.bond_models;
   s.gravity = spec.simulation.gravity;
   s.track_energy = spec.simulation.track_energy;
+  s.kernel_request = spec.simulation.kernel;
+  s.precision =
+      spec.simulation.precision == "float" ? kernels::Precision::f32 : kernels::Precision::f64;
   std::vector<std::string> names;
   for (const auto& m : spec.materials) names.push_back(m.name);
   for (const GenerateSpec& g : spec.generate) {

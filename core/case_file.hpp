@@ -23,14 +23,14 @@ namespace fracdem::core {
 using Vec3d = std::array<double, 3>;
 
 struct SimulationSpec {
-  std::string name;             // case name; default the file's stem
-  double dt = 0.0;              // [s] fixed step; 0: safety * critical step
-  double safety = 0.2;          // s in dt = s * dt_crit
-  std::uint64_t seed = 1;       // random builders
-  std::uint32_t threads = 0;    // 0: all hardware threads
-  std::string kernel = "auto";  // auto | scalar
-  std::string precision = "double";
-  double skin = 0.0;                        // [m] neighbour skin; 0: 0.2 * largest radius
+  std::string name;                  // case name; default the file's stem
+  double dt = 0.0;                   // [s] fixed step; 0: safety * critical step
+  double safety = 0.2;               // s in dt = s * dt_crit
+  std::uint64_t seed = 1;            // random builders
+  std::uint32_t threads = 0;         // 0: all hardware threads
+  std::string kernel;                // auto | scalar | avx2 | avx512; "": $FRACDEM_KERNEL or auto
+  std::string precision = "double";  // double | float (force kernels)
+  double skin = 0.0;                 // [m] neighbour skin; 0: 0.2 * largest radius
   std::uint64_t dt_update_interval = 1000;  // steps between re-evaluations of dt_crit
   Vec3d gravity{0, 0, 0};                   // [m/s^2] until a stage changes it
   bool track_energy = true;

@@ -240,10 +240,10 @@ std::vector<BadCase> bad_cases() {
   c.push_back(
       edit("integer key given a float", "steps = 10", "steps = 1.5", {"'steps'", "an integer"}));
   c.push_back(edit("negative step count", "steps = 10", "steps = -5", {"'steps'", ">= 1"}));
-  c.push_back(
-      edit("kernel not built", "seed = 4", "kernel = \"simd\"", {"'kernel'", "not built yet"}));
-  c.push_back(edit("precision not built", "seed = 4", "precision = \"float\"",
-                   {"'precision'", "not built yet"}));
+  c.push_back(edit("unknown kernel with suggestion", "seed = 4", "kernel = \"avx51\"",
+                   {"'kernel'", "did you mean 'avx512'"}));
+  c.push_back(edit("unknown precision", "seed = 4", "precision = \"half\"",
+                   {"'precision'", "one of double, float"}));
   c.push_back(
       edit("threads as a word", "seed = 4", "threads = \"four\"", {"'threads'", "integer"}));
   c.push_back(edit("box upside down", "hi = [\"4 mm\", \"4 mm\", \"4 mm\"]",
