@@ -310,8 +310,6 @@ void System::advance() {
   if (!prepared_) throw std::logic_error("System::prepare() must run before advance()");
   ParticleStore& p = particles;
   const double h = 0.5 * dt;
-  const double g[3] = {gravity[0], gravity[1], gravity[2]};
-  kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
 
   auto boundary_work = [&]() {
     // Prescribed-velocity particles push the rest with -F: work -F . v over the half step.

@@ -72,7 +72,7 @@ WallStats wall_forces(std::vector<Wall>& walls, ParticleStore& p, const Material
       if (s <= 1e-12 * r)
         in.dx = (1e-12 * r) * nw;  // centre on or behind the plane: push out along +n
       const kernels::ContactHistory<double> old{
-          {w.fs_x[c], w.fs_y[c], w.fs_z[c]}, 0.0, w.active[c] != 0};
+          {w.fs_x[c], w.fs_y[c], w.fs_z[c]}, 0.0, w.active[c] ? 1.0 : 0.0};
       k_one = std::max(k_one, in.kn);
       const auto out = kernels::contact_law(in, old);
       w.fs_x[c] = out.hist.fs.x;

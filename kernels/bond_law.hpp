@@ -97,11 +97,11 @@ inline PlasticFlow<T> normal_flow(const T& f, const T& k, const T& y0, const T& 
 }
 
 template <BondFeatures F = k_all_bond_features, class T>
-inline BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
-                              const BondState<T>& old) {
+FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
+                                      const BondState<T>& old) {
   using std::abs;
   using std::sqrt;
-  BondOutput<T> out{};
+  BondOutput<T> out;  // every field is set below
   const T zero(0), half(0.5);
   const T d = sqrt(norm2(in.dx));
   const Vec3<T> n = (T(1) / d) * in.dx;

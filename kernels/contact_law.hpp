@@ -48,9 +48,10 @@ struct ContactOutput {
 };
 
 template <ContactFeatures F = k_all_contact_features, class T>
-inline ContactOutput<T> contact_law(const ContactInput<T>& in, const ContactHistory<T>& old) {
+FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
+                                            const ContactHistory<T>& old) {
   using std::sqrt;
-  ContactOutput<T> out{};
+  ContactOutput<T> out;  // every field is set below
   const T zero(0), half(0.5), one(1);
   const Vec3<T> zero3{zero, zero, zero};
   const T d = sqrt(norm2(in.dx));

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <limits>
 #include <numbers>
+#include <type_traits>
 
 #include "kernels/bond_law.hpp"
 #include "kernels/contact_law.hpp"
@@ -64,6 +65,34 @@ inline void set_bond_strengths(BondParams<T>& bp, const T& sigma_c, const T& coh
   bp.ductility_length = ductility * (ri + rj);
 }
 
+// True when B is a batch of doubles: full batches then gather particle data with hardware
+// gathers and move per-item columns with vector loads and stores.
+template <class B>
+inline constexpr bool k_fast_path =
+    Lanes<B>::W > 1 && std::is_same_v<typename Lanes<B>::Real, double>;
+
+// Gathers of particle columns through one index batch (full batches of doubles only).
+template <class B>
+struct Gather {
+  using A = typename B::arch_type;
+  using I = xsimd::batch<std::int64_t, A>;
+  I idx;
+  Gather(std::span<const std::uint32_t> items, std::size_t k0)
+      : idx(load_index<A>(items.data() + k0)) {}
+  // xsimd 8.1's batch::gather passes the element type as a second explicit template argument,
+  // which rules out the architecture's own double gather and falls back to a lane loop; name
+  // the architecture kernel directly.
+  B operator()(cspan col) const { return xsimd::kernel::gather<A>(col.data(), idx, A{}); }
+};
+
+// Per-lane values of a small table (per material or per model) selected by a per-item index.
+template <class B, class Key>
+inline B lookup(cspan table, const Key& key) {
+  alignas(64) double buf[Lanes<B>::W];
+  for (std::size_t l = 0; l < Lanes<B>::W; ++l) buf[l] = table[key(l)];
+  return Lanes<B>::load(buf);
+}
+
 template <class B, ContactFeatures F, bool Periodic>
 ContactStats contact_block(const ParticleView& p, const PairView& pr, const ItemOut& out,
                            const ContactTables& t, double lx, double ly, double dt,
@@ -110,91 +139,178 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
   const std::size_t nm = t.n_mat;
   B slip(0), plastic(0), touching(0), sliding(0);
   const B dtb(static_cast<Real>(dt)), pi(static_cast<Real>(std::numbers::pi));
+  const B zero(0), one(1);
+  const Vec3<B> zero3{zero, zero, zero};
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
-    for (std::size_t l = 0; l < W; ++l) {
-      const std::size_t k = k0 + (l < nl ? l : nl - 1);
-      const std::uint32_t i = pr.i[k], j = pr.j[k];
-      double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
-      if constexpr (Periodic) {
-        dx += pr.sx[k] * lx;
-        dy += pr.sy[k] * ly;
-      }
-      in_buf[DX][l] = static_cast<Real>(dx);
-      in_buf[DY][l] = static_cast<Real>(dy);
-      in_buf[DZ][l] = static_cast<Real>(p.z[j] - p.z[i]);
-      const double ri = p.radius[i], rj = p.radius[j];
-      const std::uint32_t mi = p.material[i], mj = p.material[j];
-      in_buf[RI][l] = static_cast<Real>(ri);
-      in_buf[RJ][l] = static_cast<Real>(rj);
-      in_buf[KI][l] = static_cast<Real>(t.kn_const[mi] + t.kn_per_r[mi] * ri);
-      in_buf[KJ][l] = static_cast<Real>(t.kn_const[mj] + t.kn_per_r[mj] * rj);
-      in_buf[VALID][l] = l < nl ? Real(1) : Real(0);
-      if constexpr (F.plasticity) {
-        in_buf[SY][l] = static_cast<Real>(t.yield_stress[mi * nm + mj]);
-        in_buf[ETA][l] = static_cast<Real>(t.hardening[mi * nm + mj]);
-        in_buf[UP][l] = static_cast<Real>(pr.u_p[k]);
-      }
-      if constexpr (F.friction) {
-        in_buf[SI][l] = static_cast<Real>(t.ks_const[mi] + t.ks_per_r[mi] * ri);
-        in_buf[SJ][l] = static_cast<Real>(t.ks_const[mj] + t.ks_per_r[mj] * rj);
-        in_buf[MU][l] = static_cast<Real>(t.friction[mi * nm + mj]);
-        in_buf[VIX][l] = static_cast<Real>(p.vx[i]);
-        in_buf[VIY][l] = static_cast<Real>(p.vy[i]);
-        in_buf[VIZ][l] = static_cast<Real>(p.vz[i]);
-        in_buf[VJX][l] = static_cast<Real>(p.vx[j]);
-        in_buf[VJY][l] = static_cast<Real>(p.vy[j]);
-        in_buf[VJZ][l] = static_cast<Real>(p.vz[j]);
-        in_buf[WIX][l] = static_cast<Real>(p.wx[i]);
-        in_buf[WIY][l] = static_cast<Real>(p.wy[i]);
-        in_buf[WIZ][l] = static_cast<Real>(p.wz[i]);
-        in_buf[WJX][l] = static_cast<Real>(p.wx[j]);
-        in_buf[WJY][l] = static_cast<Real>(p.wy[j]);
-        in_buf[WJZ][l] = static_cast<Real>(p.wz[j]);
-        in_buf[FSX][l] = static_cast<Real>(pr.fs_x[k]);
-        in_buf[FSY][l] = static_cast<Real>(pr.fs_y[k]);
-        in_buf[FSZ][l] = static_cast<Real>(pr.fs_z[k]);
-        in_buf[ACT][l] = pr.active[k] ? Real(1) : Real(0);
-      }
-    }
-    auto ld = [&](int f) { return L::load(in_buf[f]); };
     ContactInput<B> in;
     ContactHistory<B> old;
-    const B zero(0), one(1);
-    in.dx = {ld(DX), ld(DY), ld(DZ)};
-    in.ri = ld(RI);
-    in.rj = ld(RJ);
-    in.kn = series_spring(ld(KI), ld(KJ));
-    in.dt = dtb;
+    B valid = one;
+    // Material-pair constants: stiffness of i and j, and what the features need.
+    B ki, kj, si = zero, sj = zero, mu = zero, sy = zero, eta = zero;
     old.up = zero;
+    old.fs = zero3;
+    old.active = zero;
+    in.vi = in.vj = in.wi = in.wj = zero3;
+    bool fast = false;
+    if constexpr (k_fast_path<B>) fast = nl == W;
+    if constexpr (k_fast_path<B>) {
+      if (fast) {
+        const Gather<B> gi(pr.i, k0), gj(pr.j, k0);
+        B dx = gj(p.x) - gi(p.x), dy = gj(p.y) - gi(p.y);
+        if constexpr (Periodic) {
+          using A = typename B::arch_type;
+          dx = dx + load_i8_as_double<A>(pr.sx.data() + k0) * B(lx);
+          dy = dy + load_i8_as_double<A>(pr.sy.data() + k0) * B(ly);
+        }
+        in.dx = {dx, dy, gj(p.z) - gi(p.z)};
+        in.ri = gi(p.radius);
+        in.rj = gj(p.radius);
+        auto mat_i = [&](std::size_t l) { return p.material[pr.i[k0 + l]]; };
+        auto mat_j = [&](std::size_t l) { return p.material[pr.j[k0 + l]]; };
+        auto mat_ij = [&](std::size_t l) { return mat_i(l) * nm + mat_j(l); };
+        if (nm == 1) {
+          ki = B(t.kn_const[0]) + B(t.kn_per_r[0]) * in.ri;
+          kj = B(t.kn_const[0]) + B(t.kn_per_r[0]) * in.rj;
+        } else {
+          ki = lookup<B>(t.kn_const, mat_i) + lookup<B>(t.kn_per_r, mat_i) * in.ri;
+          kj = lookup<B>(t.kn_const, mat_j) + lookup<B>(t.kn_per_r, mat_j) * in.rj;
+        }
+        if constexpr (F.plasticity) {
+          sy = nm == 1 ? B(t.yield_stress[0]) : lookup<B>(t.yield_stress, mat_ij);
+          eta = nm == 1 ? B(t.hardening[0]) : lookup<B>(t.hardening, mat_ij);
+          old.up = B::load_unaligned(pr.u_p.data() + k0);
+        }
+        if constexpr (F.friction) {
+          if (nm == 1) {
+            si = B(t.ks_const[0]) + B(t.ks_per_r[0]) * in.ri;
+            sj = B(t.ks_const[0]) + B(t.ks_per_r[0]) * in.rj;
+            mu = B(t.friction[0]);
+          } else {
+            si = lookup<B>(t.ks_const, mat_i) + lookup<B>(t.ks_per_r, mat_i) * in.ri;
+            sj = lookup<B>(t.ks_const, mat_j) + lookup<B>(t.ks_per_r, mat_j) * in.rj;
+            mu = lookup<B>(t.friction, mat_ij);
+          }
+          in.vi = {gi(p.vx), gi(p.vy), gi(p.vz)};
+          in.vj = {gj(p.vx), gj(p.vy), gj(p.vz)};
+          in.wi = {gi(p.wx), gi(p.wy), gi(p.wz)};
+          in.wj = {gj(p.wx), gj(p.wy), gj(p.wz)};
+          old.fs = {B::load_unaligned(pr.fs_x.data() + k0), B::load_unaligned(pr.fs_y.data() + k0),
+                    B::load_unaligned(pr.fs_z.data() + k0)};
+          old.active = load_u8_as_double<typename B::arch_type>(pr.active.data() + k0);
+        }
+      }
+    }
+    if (!fast) {
+      for (std::size_t l = 0; l < W; ++l) {
+        const std::size_t k = k0 + (l < nl ? l : nl - 1);
+        const std::uint32_t i = pr.i[k], j = pr.j[k];
+        double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
+        if constexpr (Periodic) {
+          dx += pr.sx[k] * lx;
+          dy += pr.sy[k] * ly;
+        }
+        in_buf[DX][l] = static_cast<Real>(dx);
+        in_buf[DY][l] = static_cast<Real>(dy);
+        in_buf[DZ][l] = static_cast<Real>(p.z[j] - p.z[i]);
+        const double ri = p.radius[i], rj = p.radius[j];
+        const std::uint32_t mi = p.material[i], mj = p.material[j];
+        in_buf[RI][l] = static_cast<Real>(ri);
+        in_buf[RJ][l] = static_cast<Real>(rj);
+        in_buf[KI][l] = static_cast<Real>(t.kn_const[mi] + t.kn_per_r[mi] * ri);
+        in_buf[KJ][l] = static_cast<Real>(t.kn_const[mj] + t.kn_per_r[mj] * rj);
+        in_buf[VALID][l] = l < nl ? Real(1) : Real(0);
+        if constexpr (F.plasticity) {
+          in_buf[SY][l] = static_cast<Real>(t.yield_stress[mi * nm + mj]);
+          in_buf[ETA][l] = static_cast<Real>(t.hardening[mi * nm + mj]);
+          in_buf[UP][l] = static_cast<Real>(pr.u_p[k]);
+        }
+        if constexpr (F.friction) {
+          in_buf[SI][l] = static_cast<Real>(t.ks_const[mi] + t.ks_per_r[mi] * ri);
+          in_buf[SJ][l] = static_cast<Real>(t.ks_const[mj] + t.ks_per_r[mj] * rj);
+          in_buf[MU][l] = static_cast<Real>(t.friction[mi * nm + mj]);
+          in_buf[VIX][l] = static_cast<Real>(p.vx[i]);
+          in_buf[VIY][l] = static_cast<Real>(p.vy[i]);
+          in_buf[VIZ][l] = static_cast<Real>(p.vz[i]);
+          in_buf[VJX][l] = static_cast<Real>(p.vx[j]);
+          in_buf[VJY][l] = static_cast<Real>(p.vy[j]);
+          in_buf[VJZ][l] = static_cast<Real>(p.vz[j]);
+          in_buf[WIX][l] = static_cast<Real>(p.wx[i]);
+          in_buf[WIY][l] = static_cast<Real>(p.wy[i]);
+          in_buf[WIZ][l] = static_cast<Real>(p.wz[i]);
+          in_buf[WJX][l] = static_cast<Real>(p.wx[j]);
+          in_buf[WJY][l] = static_cast<Real>(p.wy[j]);
+          in_buf[WJZ][l] = static_cast<Real>(p.wz[j]);
+          in_buf[FSX][l] = static_cast<Real>(pr.fs_x[k]);
+          in_buf[FSY][l] = static_cast<Real>(pr.fs_y[k]);
+          in_buf[FSZ][l] = static_cast<Real>(pr.fs_z[k]);
+          in_buf[ACT][l] = pr.active[k] ? Real(1) : Real(0);
+        }
+      }
+      auto ld = [&](int f) { return L::load(in_buf[f]); };
+      in.dx = {ld(DX), ld(DY), ld(DZ)};
+      in.ri = ld(RI);
+      in.rj = ld(RJ);
+      ki = ld(KI);
+      kj = ld(KJ);
+      valid = ld(VALID);
+      if constexpr (F.plasticity) {
+        sy = ld(SY);
+        eta = ld(ETA);
+        old.up = ld(UP);
+      }
+      if constexpr (F.friction) {
+        si = ld(SI);
+        sj = ld(SJ);
+        mu = ld(MU);
+        in.vi = {ld(VIX), ld(VIY), ld(VIZ)};
+        in.vj = {ld(VJX), ld(VJY), ld(VJZ)};
+        in.wi = {ld(WIX), ld(WIY), ld(WIZ)};
+        in.wj = {ld(WJX), ld(WJY), ld(WJZ)};
+        old.fs = {ld(FSX), ld(FSY), ld(FSZ)};
+        old.active = ld(ACT);
+      }
+    }
+    in.kn = series_spring(ki, kj);
+    in.dt = dtb;
     in.fy = zero;
     in.h = zero;
     if constexpr (F.plasticity) {
       const B rmin = select(in.ri < in.rj, in.ri, in.rj);
-      const B eta = ld(ETA);
-      in.fy = ld(SY) * pi * rmin * rmin;
+      in.fy = sy * pi * rmin * rmin;
       in.h = eta * in.kn / (one - eta);
-      old.up = ld(UP);
     }
-    const Vec3<B> zero3{zero, zero, zero};
-    in.vi = in.vj = in.wi = in.wj = old.fs = zero3;
-    in.ks = in.mu = old.active = zero;
+    in.ks = zero;
+    in.mu = zero;
     if constexpr (F.friction) {
-      in.ks = series_spring(ld(SI), ld(SJ));
-      in.mu = ld(MU);
-      in.vi = {ld(VIX), ld(VIY), ld(VIZ)};
-      in.vj = {ld(VJX), ld(VJY), ld(VJZ)};
-      in.wi = {ld(WIX), ld(WIY), ld(WIZ)};
-      in.wj = {ld(WJX), ld(WJY), ld(WJZ)};
-      old.fs = {ld(FSX), ld(FSY), ld(FSZ)};
-      old.active = ld(ACT);
+      in.ks = series_spring(si, sj);
+      in.mu = mu;
     }
     const ContactOutput<B> r = contact_law<F>(in, old);
-    const B valid = ld(VALID);
     slip = slip + valid * r.slip_work;
     plastic = plastic + valid * r.plastic_work;
     touching = touching + valid * r.hist.active;
     sliding = sliding + valid * r.slipped;
+    if constexpr (k_fast_path<B>) {
+      if (fast) {
+        r.f.x.store_unaligned(out.fx.data() + k0);
+        r.f.y.store_unaligned(out.fy.data() + k0);
+        r.f.z.store_unaligned(out.fz.data() + k0);
+        r.ti.x.store_unaligned(out.tix.data() + k0);
+        r.ti.y.store_unaligned(out.tiy.data() + k0);
+        r.ti.z.store_unaligned(out.tiz.data() + k0);
+        r.tj.x.store_unaligned(out.tjx.data() + k0);
+        r.tj.y.store_unaligned(out.tjy.data() + k0);
+        r.tj.z.store_unaligned(out.tjz.data() + k0);
+        r.hist.fs.x.store_unaligned(pr.fs_x.data() + k0);
+        r.hist.fs.y.store_unaligned(pr.fs_y.data() + k0);
+        r.hist.fs.z.store_unaligned(pr.fs_z.data() + k0);
+        r.hist.up.store_unaligned(pr.u_p.data() + k0);
+        L::store(r.hist.active, out_buf[HACT]);
+        for (std::size_t l = 0; l < W; ++l) pr.active[k0 + l] = out_buf[HACT][l] > Real(0);
+        continue;
+      }
+    }
     L::store(r.f.x, out_buf[OFX]);
     L::store(r.f.y, out_buf[OFY]);
     L::store(r.f.z, out_buf[OFZ]);
@@ -281,22 +397,10 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     BZ,
     UPN,
     UPS,
-    KNB,
-    KSB,
-    MOD,
-    RATIO,
-    SIGC,
-    COH,
-    TANPHI,
-    BETA,
-    YT,
-    YC,
-    YS,
-    HARD,
-    DUCT,
     VALID,
     N_IN
   };
+  enum : int { KNB, KSB, MOD, RATIO, SIGC, COH, TANPHI, BETA, YT, YC, YS, HARD, DUCT, N_MODEL };
   enum : int {
     OFX,
     OFY,
@@ -322,119 +426,193 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
   };
   alignas(64) Real in_buf[N_IN][W];
   alignas(64) Real out_buf[N_OUT][W];
+  const cspan model_col[N_MODEL] = {t.kn_bar,   t.ks_bar,    t.modulus,  t.ratio,   t.sigma_c,
+                                    t.cohesion, t.tan_phi,   t.beta,     t.yield_t, t.yield_c,
+                                    t.yield_s,  t.hardening, t.ductility};
+  const bool one_model = t.kn_bar.size() == 1;
   B plastic(0);
   std::size_t broken = 0;
-  const B dtb(static_cast<Real>(dt));
+  const B dtb(static_cast<Real>(dt)), zero(0), one(1);
+  const B inf(std::numeric_limits<Real>::infinity());
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
-    for (std::size_t l = 0; l < W; ++l) {
-      const std::size_t k = k0 + (l < nl ? l : nl - 1);
-      const std::uint32_t i = b.i[k], j = b.j[k], m = b.model[k];
-      double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
-      if constexpr (Periodic) {
-        dx += b.sx[k] * lx;
-        dy += b.sy[k] * ly;
-      }
-      Real* c = &in_buf[0][0];
-      auto put = [&](int f, double v) { c[f * W + l] = static_cast<Real>(v); };
-      put(DX, dx);
-      put(DY, dy);
-      put(DZ, p.z[j] - p.z[i]);
-      put(RI, p.radius[i]);
-      put(RJ, p.radius[j]);
-      put(RBAR, b.rbar[k]);
-      put(VIX, p.vx[i]);
-      put(VIY, p.vy[i]);
-      put(VIZ, p.vz[i]);
-      put(VJX, p.vx[j]);
-      put(VJY, p.vy[j]);
-      put(VJZ, p.vz[j]);
-      put(WIX, p.wx[i]);
-      put(WIY, p.wy[i]);
-      put(WIZ, p.wz[i]);
-      put(WJX, p.wx[j]);
-      put(WJY, p.wy[j]);
-      put(WJZ, p.wz[j]);
-      put(N, b.n_force[k]);
-      put(SX, b.s_x[k]);
-      put(SY, b.s_y[k]);
-      put(SZ, b.s_z[k]);
-      put(T, b.t_moment[k]);
-      put(BX, b.b_x[k]);
-      put(BY, b.b_y[k]);
-      put(BZ, b.b_z[k]);
-      put(KNB, t.kn_bar[m]);
-      put(KSB, t.ks_bar[m]);
-      put(MOD, t.modulus[m]);
-      put(RATIO, t.ratio[m]);
-      put(SIGC, t.sigma_c[m]);
-      put(COH, t.cohesion[m]);
-      put(TANPHI, t.tan_phi[m]);
-      put(BETA, t.beta[m]);
-      put(VALID, l < nl ? 1.0 : 0.0);
-      if constexpr (F.plasticity) {
-        put(UPN, b.up_n[k]);
-        put(UPS, b.up_s[k]);
-        put(YT, t.yield_t[m]);
-        put(YC, t.yield_c[m]);
-        put(YS, t.yield_s[m]);
-        put(HARD, t.hardening[m]);
-        put(DUCT, t.ductility[m]);
+    BondInput<B> in;
+    BondState<B> old;
+    B rbar, valid = one;
+    B mc[N_MODEL];
+    old.up_n = old.up_s = zero;
+    bool fast = false;
+    if constexpr (k_fast_path<B>) fast = nl == W;
+    if constexpr (k_fast_path<B>) {
+      if (fast) {
+        using A = typename B::arch_type;
+        const Gather<B> gi(b.i, k0), gj(b.j, k0);
+        B dx = gj(p.x) - gi(p.x), dy = gj(p.y) - gi(p.y);
+        if constexpr (Periodic) {
+          dx = dx + load_i8_as_double<A>(b.sx.data() + k0) * B(lx);
+          dy = dy + load_i8_as_double<A>(b.sy.data() + k0) * B(ly);
+        }
+        in.dx = {dx, dy, gj(p.z) - gi(p.z)};
+        in.ri = gi(p.radius);
+        in.rj = gj(p.radius);
+        in.vi = {gi(p.vx), gi(p.vy), gi(p.vz)};
+        in.vj = {gj(p.vx), gj(p.vy), gj(p.vz)};
+        in.wi = {gi(p.wx), gi(p.wy), gi(p.wz)};
+        in.wj = {gj(p.wx), gj(p.wy), gj(p.wz)};
+        auto col = [&](mspan c) { return B::load_unaligned(c.data() + k0); };
+        rbar = B::load_unaligned(b.rbar.data() + k0);
+        old.n = col(b.n_force);
+        old.s = {col(b.s_x), col(b.s_y), col(b.s_z)};
+        old.t = col(b.t_moment);
+        old.b = {col(b.b_x), col(b.b_y), col(b.b_z)};
+        if constexpr (F.plasticity) {
+          old.up_n = col(b.up_n);
+          old.up_s = col(b.up_s);
+        }
+        for (int c = 0; c < N_MODEL; ++c)
+          mc[c] = one_model
+                      ? B(model_col[c][0])
+                      : lookup<B>(model_col[c], [&](std::size_t l) { return b.model[k0 + l]; });
       }
     }
-    auto ld = [&](int f) { return L::load(in_buf[f]); };
-    BondInput<B> in;
-    in.dx = {ld(DX), ld(DY), ld(DZ)};
-    in.ri = ld(RI);
-    in.rj = ld(RJ);
-    in.vi = {ld(VIX), ld(VIY), ld(VIZ)};
-    in.vj = {ld(VJX), ld(VJY), ld(VJZ)};
-    in.wi = {ld(WIX), ld(WIY), ld(WIZ)};
-    in.wj = {ld(WJX), ld(WJY), ld(WJZ)};
+    if (!fast) {
+      alignas(64) Real model_buf[N_MODEL][W];
+      for (std::size_t l = 0; l < W; ++l) {
+        const std::size_t k = k0 + (l < nl ? l : nl - 1);
+        const std::uint32_t i = b.i[k], j = b.j[k], m = b.model[k];
+        double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
+        if constexpr (Periodic) {
+          dx += b.sx[k] * lx;
+          dy += b.sy[k] * ly;
+        }
+        Real* c = &in_buf[0][0];
+        auto put = [&](int f, double v) { c[f * W + l] = static_cast<Real>(v); };
+        put(DX, dx);
+        put(DY, dy);
+        put(DZ, p.z[j] - p.z[i]);
+        put(RI, p.radius[i]);
+        put(RJ, p.radius[j]);
+        put(RBAR, b.rbar[k]);
+        put(VIX, p.vx[i]);
+        put(VIY, p.vy[i]);
+        put(VIZ, p.vz[i]);
+        put(VJX, p.vx[j]);
+        put(VJY, p.vy[j]);
+        put(VJZ, p.vz[j]);
+        put(WIX, p.wx[i]);
+        put(WIY, p.wy[i]);
+        put(WIZ, p.wz[i]);
+        put(WJX, p.wx[j]);
+        put(WJY, p.wy[j]);
+        put(WJZ, p.wz[j]);
+        put(N, b.n_force[k]);
+        put(SX, b.s_x[k]);
+        put(SY, b.s_y[k]);
+        put(SZ, b.s_z[k]);
+        put(T, b.t_moment[k]);
+        put(BX, b.b_x[k]);
+        put(BY, b.b_y[k]);
+        put(BZ, b.b_z[k]);
+        put(VALID, l < nl ? 1.0 : 0.0);
+        if constexpr (F.plasticity) {
+          put(UPN, b.up_n[k]);
+          put(UPS, b.up_s[k]);
+        }
+        for (int f = 0; f < N_MODEL; ++f) model_buf[f][l] = static_cast<Real>(model_col[f][m]);
+      }
+      auto ld = [&](int f) { return L::load(in_buf[f]); };
+      in.dx = {ld(DX), ld(DY), ld(DZ)};
+      in.ri = ld(RI);
+      in.rj = ld(RJ);
+      in.vi = {ld(VIX), ld(VIY), ld(VIZ)};
+      in.vj = {ld(VJX), ld(VJY), ld(VJZ)};
+      in.wi = {ld(WIX), ld(WIY), ld(WIZ)};
+      in.wj = {ld(WJX), ld(WJY), ld(WJZ)};
+      rbar = ld(RBAR);
+      valid = ld(VALID);
+      old.n = ld(N);
+      old.s = {ld(SX), ld(SY), ld(SZ)};
+      old.t = ld(T);
+      old.b = {ld(BX), ld(BY), ld(BZ)};
+      if constexpr (F.plasticity) {
+        old.up_n = ld(UPN);
+        old.up_s = ld(UPS);
+      }
+      for (int f = 0; f < N_MODEL; ++f) mc[f] = L::load(model_buf[f]);
+    }
     in.dt = dtb;
-    const B zero(0), inf(std::numeric_limits<Real>::infinity());
-    BondParams<B> bp =
-        make_bond_params(ld(KNB), ld(KSB), ld(MOD), ld(RATIO), ld(RBAR), in.ri, in.rj);
+    BondParams<B> bp = make_bond_params(mc[KNB], mc[KSB], mc[MOD], mc[RATIO], rbar, in.ri, in.rj);
     if constexpr (F.plasticity) {
-      set_bond_strengths(bp, ld(SIGC), ld(COH), ld(TANPHI), ld(BETA), ld(YT), ld(YC), ld(YS),
-                         ld(HARD), ld(DUCT), in.ri, in.rj);
+      set_bond_strengths(bp, mc[SIGC], mc[COH], mc[TANPHI], mc[BETA], mc[YT], mc[YC], mc[YS],
+                         mc[HARD], mc[DUCT], in.ri, in.rj);
     } else {
-      set_bond_strengths(bp, ld(SIGC), ld(COH), ld(TANPHI), ld(BETA), inf, inf, inf, zero, inf,
+      set_bond_strengths(bp, mc[SIGC], mc[COH], mc[TANPHI], mc[BETA], inf, inf, inf, zero, inf,
                          in.ri, in.rj);
     }
-    BondState<B> old;
-    old.n = ld(N);
-    old.s = {ld(SX), ld(SY), ld(SZ)};
-    old.t = ld(T);
-    old.b = {ld(BX), ld(BY), ld(BZ)};
-    old.up_n = old.up_s = zero;
-    if constexpr (F.plasticity) {
-      old.up_n = ld(UPN);
-      old.up_s = ld(UPS);
-    }
     const BondOutput<B> r = bond_law<F>(in, bp, old);
-    plastic = plastic + ld(VALID) * r.plastic_work;
-    const B intact = select(r.broken > zero, zero, B(1));
-    L::store(intact * r.f.x, out_buf[OFX]);
-    L::store(intact * r.f.y, out_buf[OFY]);
-    L::store(intact * r.f.z, out_buf[OFZ]);
-    L::store(intact * r.mi.x, out_buf[OTIX]);
-    L::store(intact * r.mi.y, out_buf[OTIY]);
-    L::store(intact * r.mi.z, out_buf[OTIZ]);
-    L::store(intact * r.mj.x, out_buf[OTJX]);
-    L::store(intact * r.mj.y, out_buf[OTJY]);
-    L::store(intact * r.mj.z, out_buf[OTJZ]);
-    L::store(r.state.n, out_buf[SN]);
-    L::store(r.state.s.x, out_buf[SSX]);
-    L::store(r.state.s.y, out_buf[SSY]);
-    L::store(r.state.s.z, out_buf[SSZ]);
-    L::store(r.state.t, out_buf[ST]);
-    L::store(r.state.b.x, out_buf[SBX]);
-    L::store(r.state.b.y, out_buf[SBY]);
-    L::store(r.state.b.z, out_buf[SBZ]);
-    L::store(r.state.up_n, out_buf[SUPN]);
-    L::store(r.state.up_s, out_buf[SUPS]);
+    plastic = plastic + valid * r.plastic_work;
+    // A broken bond exerts nothing this step and keeps the state of the step before, whose
+    // energy the caller books as released.
+    const auto intact = !(r.broken > zero);
+    const Vec3<B> zero3{zero, zero, zero};
+    const Vec3<B> f = select(intact, r.f, zero3), mi = select(intact, r.mi, zero3),
+                  mj = select(intact, r.mj, zero3);
+    const BondState<B> st{
+        select(intact, r.state.n, old.n),       select(intact, r.state.s, old.s),
+        select(intact, r.state.t, old.t),       select(intact, r.state.b, old.b),
+        select(intact, r.state.up_n, old.up_n), select(intact, r.state.up_s, old.up_s)};
     L::store(r.broken, out_buf[BRK]);
+    if constexpr (k_fast_path<B>) {
+      if (fast) {
+        auto put = [&](const B& v, mspan c) { v.store_unaligned(c.data() + k0); };
+        put(f.x, out.fx);
+        put(f.y, out.fy);
+        put(f.z, out.fz);
+        put(mi.x, out.tix);
+        put(mi.y, out.tiy);
+        put(mi.z, out.tiz);
+        put(mj.x, out.tjx);
+        put(mj.y, out.tjy);
+        put(mj.z, out.tjz);
+        put(st.n, b.n_force);
+        put(st.s.x, b.s_x);
+        put(st.s.y, b.s_y);
+        put(st.s.z, b.s_z);
+        put(st.t, b.t_moment);
+        put(st.b.x, b.b_x);
+        put(st.b.y, b.b_y);
+        put(st.b.z, b.b_z);
+        if constexpr (F.plasticity) {
+          put(st.up_n, b.up_n);
+          put(st.up_s, b.up_s);
+        }
+        for (std::size_t l = 0; l < W; ++l) {
+          const auto code = static_cast<std::uint8_t>(out_buf[BRK][l]);
+          b.broken[k0 + l] = code;
+          broken += code != 0;
+        }
+        continue;
+      }
+    }
+    L::store(f.x, out_buf[OFX]);
+    L::store(f.y, out_buf[OFY]);
+    L::store(f.z, out_buf[OFZ]);
+    L::store(mi.x, out_buf[OTIX]);
+    L::store(mi.y, out_buf[OTIY]);
+    L::store(mi.z, out_buf[OTIZ]);
+    L::store(mj.x, out_buf[OTJX]);
+    L::store(mj.y, out_buf[OTJY]);
+    L::store(mj.z, out_buf[OTJZ]);
+    L::store(st.n, out_buf[SN]);
+    L::store(st.s.x, out_buf[SSX]);
+    L::store(st.s.y, out_buf[SSY]);
+    L::store(st.s.z, out_buf[SSZ]);
+    L::store(st.t, out_buf[ST]);
+    L::store(st.b.x, out_buf[SBX]);
+    L::store(st.b.y, out_buf[SBY]);
+    L::store(st.b.z, out_buf[SBZ]);
+    L::store(st.up_n, out_buf[SUPN]);
+    L::store(st.up_s, out_buf[SUPS]);
     for (std::size_t l = 0; l < nl; ++l) {
       const std::size_t k = k0 + l;
       out.fx[k] = out_buf[OFX][l];
@@ -448,11 +626,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
       out.tjz[k] = out_buf[OTJZ][l];
       const auto code = static_cast<std::uint8_t>(out_buf[BRK][l]);
       b.broken[k] = code;
-      if (code) {
-        // A broken bond keeps the state of the step before, whose energy is then released.
-        ++broken;
-        continue;
-      }
+      broken += code != 0;
       b.n_force[k] = out_buf[SN][l];
       b.s_x[k] = out_buf[SSX][l];
       b.s_y[k] = out_buf[SSY][l];

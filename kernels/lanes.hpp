@@ -2,7 +2,12 @@
 // xsimd batch (W lanes), staging gathered values through aligned buffers.
 #pragma once
 
+#include <immintrin.h>
+
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <type_traits>
 #include <xsimd/xsimd.hpp>
 
 #include "kernels/vec3.hpp"
@@ -25,6 +30,38 @@ struct Lanes<xsimd::batch<T, A>> {
   static xsimd::batch<T, A> load(const Real* p) { return xsimd::batch<T, A>::load_aligned(p); }
   static void store(const xsimd::batch<T, A>& v, Real* p) { v.store_aligned(p); }
 };
+
+// Widening loads straight into registers. Building an index batch through memory (eight
+// 4-byte stores, one 64-byte load) defeats store-to-load forwarding and stalls for ~20 cycles
+// per batch; these convert in registers instead. Defined for the two x86 instruction sets the
+// kernels are compiled for; only the matching translation unit instantiates each.
+template <class A>
+inline xsimd::batch<std::int64_t, A> load_index(const std::uint32_t* p) {
+  if constexpr (std::is_same_v<A, xsimd::avx512f>)
+    return _mm512_cvtepu32_epi64(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+  else
+    return _mm256_cvtepu32_epi64(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+}
+
+template <class A>
+inline xsimd::batch<double, A> load_i8_as_double(const std::int8_t* p) {
+  if constexpr (std::is_same_v<A, xsimd::avx512f>)
+    return _mm512_cvtepi32_pd(
+        _mm256_cvtepi8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
+  else
+    return _mm256_cvtepi32_pd(
+        _mm_cvtepi8_epi32(_mm_cvtsi32_si128(*reinterpret_cast<const int*>(p))));
+}
+
+template <class A>
+inline xsimd::batch<double, A> load_u8_as_double(const std::uint8_t* p) {
+  if constexpr (std::is_same_v<A, xsimd::avx512f>)
+    return _mm512_cvtepi32_pd(
+        _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
+  else
+    return _mm256_cvtepi32_pd(
+        _mm_cvtepu8_epi32(_mm_cvtsi32_si128(*reinterpret_cast<const int*>(p))));
+}
 
 }  // namespace FRACDEM_ISA
 }  // namespace fracdem::kernels

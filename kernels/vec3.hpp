@@ -15,6 +15,9 @@
 #define FRACDEM_ISA isa_baseline
 #endif
 
+// The laws return several batches by value; left out of line they go through the stack.
+#define FRACDEM_INLINE inline __attribute__((always_inline))
+
 namespace fracdem::kernels {
 inline namespace FRACDEM_ISA {
 

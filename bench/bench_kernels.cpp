@@ -1,0 +1,265 @@
+// Force-kernel and full-step throughput against the scalar reference, in one run (issue
+// Step 4). Scenes, 100k spheres each:
+//   granular: jittered simple-cubic pack pressed to 0.5 % overlap, friction 0.5, periodic x/y
+//             (6 contacts per sphere, 3 pairs per sphere counted once, as LAMMPS counts);
+//   bonded:   the same lattice bonded to its 6 neighbours (3 bonds per sphere counted once,
+//             ~300k bonds; LAMMPS' bpm/rotational reference scene has 330k).
+// Names are stable across commits: contacts/<kernel>/threads:<n>, bonds/<kernel>/threads:<n>,
+// step/<scene>/<kernel>/threads:<n>, contacts-features/<kernel>/<features>.
+#include <benchmark/benchmark.h>
+#include <tbb/task_arena.h>
+
+#include <map>
+#include <memory>
+#include <random>
+
+#include "core/parallel.hpp"
+#include "core/system.hpp"
+
+using namespace fracdem;
+
+namespace {
+
+constexpr int k_side = 46;  // 46^3 = 97336 spheres
+constexpr double k_r = 0.25e-3;
+
+core::System make_scene(bool bonded, const std::string& kernel, kernels::Precision prec) {
+  core::System s;
+  core::Material m;
+  m.name = "shale";
+  m.youngs_modulus = 10e9;
+  m.stiffness_ratio = 2.5;
+  m.friction = 0.5;
+  m.damping = bonded ? 0.7 : 0.0;
+  s.materials.materials = {m};
+  const double a = 2 * k_r * 0.995;
+  s.domain.lo = {0, 0, 0};
+  s.domain.hi = {k_side * a, k_side * a, k_side * a};
+  s.domain.periodic_x = s.domain.periodic_y = true;
+  if (bonded) {
+    core::BondModel b;
+    b.bond_modulus = 10e9;
+    b.stiffness_ratio = 2.5;
+    b.gap_tolerance = 0.02;
+    b.tensile_strength = 1e12;  // the benchmark measures the loop, not a collapse
+    b.cohesion = 1e12;
+    s.materials.bond_models = {b};
+  }
+  s.neighbors = core::NeighborSearch({0.1 * k_r, core::ReorderPolicy::every, 1});
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int iz = 0; iz < k_side; ++iz)
+    for (int iy = 0; iy < k_side; ++iy)
+      for (int ix = 0; ix < k_side; ++ix) {
+        const std::size_t k = s.particles.add((ix + 0.5) * a + 1e-3 * k_r * u(rng),
+                                              (iy + 0.5) * a + 1e-3 * k_r * u(rng),
+                                              (iz + 0.5) * a + 1e-3 * k_r * u(rng), k_r, 2650, 0);
+        s.particles.vx[k] = 1e-3 * u(rng);
+        s.particles.vy[k] = 1e-3 * u(rng);
+        s.particles.vz[k] = 1e-3 * u(rng);
+        s.particles.wz[k] = 1.0 * u(rng);
+      }
+  if (bonded) core::install_bonds(s);
+  s.kernel_request = kernel;
+  s.precision = prec;
+  s.track_energy = false;
+  s.prepare();
+  s.dt = 0.2 * core::critical_time_step(s);
+  for (int k = 0; k < 5; ++k) s.advance();  // histories and bonds loaded
+  return s;
+}
+
+struct KernelArg {
+  const char* isa;
+  kernels::Precision prec;
+  const char* label;
+};
+
+const KernelArg k_kernels[] = {{"scalar", kernels::Precision::f64, "scalar"},
+                               {"avx2", kernels::Precision::f64, "avx2"},
+                               {"avx512", kernels::Precision::f64, "avx512"},
+                               {"scalar", kernels::Precision::f32, "scalar-f32"},
+                               {"avx512", kernels::Precision::f32, "avx512-f32"}};
+
+// Scenes are built once per (scene, kernel) and reused across thread counts.
+core::System& scene(bool bonded, const KernelArg& k) {
+  static std::map<std::string, std::unique_ptr<core::System>> cache;
+  const std::string key = std::string(bonded ? "b/" : "g/") + k.label;
+  auto& slot = cache[key];
+  if (!slot) slot = std::make_unique<core::System>(make_scene(bonded, k.isa, k.prec));
+  return *slot;
+}
+
+kernels::ParticleView pview(const core::System& s) {
+  const auto& p = s.particles;
+  const std::size_t n = p.size();
+  auto c = [n](const core::AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
+  return {c(p.x),
+          c(p.y),
+          c(p.z),
+          c(p.vx),
+          c(p.vy),
+          c(p.vz),
+          c(p.wx),
+          c(p.wy),
+          c(p.wz),
+          c(p.radius),
+          std::span<const std::uint32_t>(p.material.data(), n)};
+}
+
+void contacts(benchmark::State& state, KernelArg k, int threads) {
+  core::System& s = scene(false, k);
+  core::PairList& pr = s.pairs;
+  const kernels::PairView pv{pr.i,    pr.j,    pr.sx,  pr.sy,    pr.fs_x,
+                             pr.fs_y, pr.fs_z, pr.u_p, pr.active};
+  core::ItemForces& o = s.pair_out;
+  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tix, o.tiy, o.tiz, o.tjx, o.tjy, o.tjz};
+  const kernels::ContactTables t{s.kn_const,
+                                 s.kn_per_r,
+                                 s.ks_const,
+                                 s.ks_per_r,
+                                 s.materials.friction,
+                                 s.materials.yield_stress,
+                                 s.materials.hardening,
+                                 s.materials.n};
+  const auto view = pview(s);
+  const double lx = s.domain.length(0), ly = s.domain.length(1);
+  // The history update is the kernel's job, so it runs on live state; dt = 0 keeps the state
+  // fixed from one iteration to the next.
+  tbb::task_arena arena(threads);
+  std::size_t in_contact = 0;
+  for (auto _ : state)
+    arena.execute([&] {
+      for (const auto& b :
+           core::map_blocks<kernels::ContactStats>(pr.size(), [&](auto lo, auto hi) {
+             return s.kernel_set.contact(view, pv, out, t, lx, ly, 0.0, lo, hi);
+           }))
+        in_contact += b.in_contact;
+    });
+  state.counters["contacts/s"] =
+      benchmark::Counter(double(pr.size()) * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["pairs"] = double(pr.size());
+  state.counters["touching_fraction"] =
+      double(in_contact) / (double(pr.size()) * state.iterations());
+  state.SetLabel(s.kernel_set.name);
+}
+
+void bonds(benchmark::State& state, KernelArg k, int threads) {
+  core::System& s = scene(true, k);
+  core::BondList& b = s.bonds;
+  s.bond_broken.assign(b.size(), 0);
+  const kernels::BondView bv{b.i,       b.j,   b.sx,   b.sy,   b.model,      b.rbar,
+                             b.n_force, b.s_x, b.s_y,  b.s_z,  b.t_moment,   b.b_x,
+                             b.b_y,     b.b_z, b.up_n, b.up_s, s.bond_broken};
+  s.bond_out.resize(b.size());
+  core::ItemForces& o = s.bond_out;
+  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tix, o.tiy, o.tiz, o.tjx, o.tjy, o.tjz};
+  const auto view = pview(s);
+  const auto bt = s.bond_tables.view();
+  const double lx = s.domain.length(0), ly = s.domain.length(1);
+  tbb::task_arena arena(threads);
+  for (auto _ : state)
+    arena.execute([&] {
+      core::for_blocks(b.size(), [&](auto lo, auto hi) {
+        s.kernel_set.bond(view, bv, out, bt, lx, ly, 0.0, lo, hi);
+      });
+    });
+  state.counters["bonds/s"] =
+      benchmark::Counter(double(b.size()) * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["bonds"] = double(b.size());
+  state.SetLabel(s.kernel_set.name);
+}
+
+std::size_t state_bytes(core::System& s) {
+  std::size_t bytes = 0;
+  auto add = [&](const auto& v) { bytes += v.capacity() * sizeof(v[0]); };
+  s.particles.for_each_column(add, add);
+  s.bonds.for_each_column(add, add, add);
+  for (const auto* v : {&s.pairs.i, &s.pairs.j}) add(*v);
+  for (const auto* v : {&s.pairs.sx, &s.pairs.sy}) add(*v);
+  for (const auto* v : {&s.pairs.fs_x, &s.pairs.fs_y, &s.pairs.fs_z, &s.pairs.u_p}) add(*v);
+  add(s.pairs.active);
+  add(s.pairs.csr_start);
+  add(s.pairs.csr_entry);
+  add(s.bonds.csr_start);
+  add(s.bonds.csr_entry);
+  for (const auto* f : {&s.pair_out, &s.bond_out})
+    for (const auto* v :
+         {&f->fx, &f->fy, &f->fz, &f->tix, &f->tiy, &f->tiz, &f->tjx, &f->tjy, &f->tjz})
+      add(*v);
+  for (const auto* v : {&s.dfx, &s.dfy, &s.dfz, &s.dtx, &s.dty, &s.dtz}) add(*v);
+  return bytes;
+}
+
+void step(benchmark::State& state, bool bonded, KernelArg k, int threads) {
+  core::System& s = scene(bonded, k);
+  tbb::task_arena arena(threads);
+  for (auto _ : state) arena.execute([&] { s.advance(); });
+  state.counters["particle-steps/s"] = benchmark::Counter(
+      double(s.particles.size()) * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["bytes_per_particle"] = double(state_bytes(s)) / double(s.particles.size());
+  state.counters["pairs_per_particle"] = double(s.pairs.size()) / double(s.particles.size());
+  state.counters["bonds_per_particle"] = double(s.bonds.size()) / double(s.particles.size());
+  state.SetLabel(s.kernel_set.name);
+}
+
+// What each skipped feature saves: the contact kernel on the granular scene's pairs with a
+// feature set forced (friction and plasticity off or on; periodic always needed here).
+void features(benchmark::State& state, const char* isa, int index) {
+  core::System& s = scene(false, k_kernels[2]);
+  const kernels::KernelTable t = std::string(isa) == "scalar" ? kernels::kernel_table_scalar()
+                                                              : kernels::kernel_table_avx512();
+  const kernels::ContactFn fn = t.contact[0][index];
+  core::PairList pr = s.pairs;  // a copy: forced features must not alter the shared scene
+  const kernels::PairView pv{pr.i,    pr.j,    pr.sx,  pr.sy,    pr.fs_x,
+                             pr.fs_y, pr.fs_z, pr.u_p, pr.active};
+  core::ItemForces o = s.pair_out;
+  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tix, o.tiy, o.tiz, o.tjx, o.tjy, o.tjz};
+  core::MaterialTable mt = s.materials;
+  for (auto& y : mt.yield_stress) y = 1e12;  // plastic branch evaluated, never taken
+  const kernels::ContactTables tab{s.kn_const,  s.kn_per_r,      s.ks_const,   s.ks_per_r,
+                                   mt.friction, mt.yield_stress, mt.hardening, mt.n};
+  const auto view = pview(s);
+  for (auto _ : state)
+    fn(view, pv, out, tab, s.domain.length(0), s.domain.length(1), 0.0, 0, pr.size());
+  state.counters["contacts/s"] =
+      benchmark::Counter(double(pr.size()) * state.iterations(), benchmark::Counter::kIsRate);
+}
+
+void register_all() {
+  for (const auto& k : k_kernels)
+    for (int th : {1, 2}) {
+      const std::string suffix = std::string(k.label) + "/threads:" + std::to_string(th);
+      if (!kernels::isa_supported(kernels::parse_isa(k.isa))) continue;
+      benchmark::RegisterBenchmark(("contacts/" + suffix).c_str(), contacts, k, th)
+          ->Unit(benchmark::kMillisecond);
+      benchmark::RegisterBenchmark(("bonds/" + suffix).c_str(), bonds, k, th)
+          ->Unit(benchmark::kMillisecond);
+      if (k.prec == kernels::Precision::f64) {
+        benchmark::RegisterBenchmark(("step/granular/" + suffix).c_str(), step, false, k, th)
+            ->Unit(benchmark::kMillisecond);
+        benchmark::RegisterBenchmark(("step/bonded/" + suffix).c_str(), step, true, k, th)
+            ->Unit(benchmark::kMillisecond);
+      }
+    }
+  for (const char* isa : {"scalar", "avx512"}) {
+    if (!kernels::isa_supported(kernels::parse_isa(isa))) continue;
+    const std::pair<int, const char*> sets[] = {
+        {4, "periodic"}, {5, "friction+periodic"}, {7, "friction+plasticity+periodic"}};
+    for (const auto& [index, name] : sets)
+      benchmark::RegisterBenchmark((std::string("contacts-features/") + isa + "/" + name).c_str(),
+                                   features, isa, index)
+          ->Unit(benchmark::kMillisecond);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  register_all();
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
