@@ -31,6 +31,14 @@ if(BUILD_TESTING)
   add_test(NAME fracdem_cli.usage_error
            COMMAND ${CMAKE_COMMAND} "-DCMD=$<TARGET_FILE:fracdem>;run;--no-such-option" -DEXPECT_RC=nonzero
                    -P ${cli_expect})
+  # A runtime guard stops an unstable run: status 3, the reason on stderr, the files finished
+  # with the stopped status.
+  add_test(NAME fracdem_cli.run_unstable
+           COMMAND ${CMAKE_COMMAND}
+                   "-DCMD=$<TARGET_FILE:fracdem>;run;${PROJECT_SOURCE_DIR}/profiles/impact.toml;--out;${cli_runs}/unstable;--set;simulation.dt=1e-4;--set;stage.0.check_interval=10"
+                   -DEXPECT_RC=3 "-DSTDERR_REGEX=run stopped: stage 'impact'.*particle"
+                   -DPRESENT_FILE=${cli_runs}/unstable/summary.json "-DFILE_REGEX=\"status\": \"stopped"
+                   -P ${cli_expect})
   add_test(NAME fracdem_cli.check_default COMMAND fracdem check ${PROJECT_SOURCE_DIR}/profiles/default.toml)
   add_test(NAME fracdem_cli.info COMMAND fracdem info)
   add_test(NAME fracdem_cli.run_impact

@@ -183,7 +183,12 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
   double ke_before = k_inf;
   std::uint64_t n = 0;
   while (true) {
-    s.advance();
+    try {
+      s.advance();
+    } catch (const InstabilityError& e) {
+      throw RunFailure("stage '" + st.name + "', t = " + fmt(s.time) + " s: " + e.what() +
+                       hint(spec));
+    }
     ++n;
     const double elapsed = s.time - res.start_time;
     double f = 0.0;

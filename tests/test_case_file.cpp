@@ -595,4 +595,53 @@ TEST_F(CaseFile, UnreachablePorosityIsRefused) {
   }
 }
 
+// Runtime guards (DESIGN §8): a time step far above the critical one blows the impact up; the run
+// stops with the stage, the step, the particle id and a hint at the time step.
+TEST_F(CaseFile, UnstableRunStopsWithStepParticleAndHint) {
+  const std::string text = R"([simulation]
+dt = "0.1 ms"
+
+[[material]]
+name = "grain"
+kn = "1e6 N/m"
+
+[domain]
+lo = ["-50 mm", "-50 mm", "-50 mm"]
+hi = ["50 mm", "50 mm", "50 mm"]
+
+[[generate]]
+kind = "sphere"
+material = "grain"
+radius = "1 mm"
+position = ["-1.05 mm", 0, 0]
+velocity = ["0.25 m/s", 0, 0]
+
+[[generate]]
+kind = "sphere"
+material = "grain"
+radius = "1 mm"
+position = ["1.05 mm", 0, 0]
+velocity = ["-0.25 m/s", 0, 0]
+
+[[stage]]
+name = "impact"
+steps = 100000
+check_interval = 10
+)";
+  const core::CaseSpec spec = core::read_case_file(write(text));
+  core::System s;
+  const core::BuildReport rep = core::build_system(spec, s);
+  ASSERT_TRUE(rep.dt_exceeds_critical);  // 0.1 ms against about 3.3 us
+  try {
+    core::run_stage(s, spec, 0, nullptr);
+    ADD_FAILURE() << "an impact at 30 times the critical step ran to the end";
+  } catch (const core::RunFailure& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("stage 'impact'"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("step "), std::string::npos) << msg;
+    EXPECT_NE(msg.find("particle"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("dt"), std::string::npos) << msg;
+  }
+}
+
 }  // namespace
