@@ -360,6 +360,8 @@ void System::gather(const std::vector<std::uint32_t>& start,
 }
 
 void System::damp_all() {
+  // A scene without local damping pays nothing for it (the damping columns stay zero).
+  if (std::none_of(damping.begin(), damping.end(), [](double a) { return a > 0.0; })) return;
   const kernels::DynamicsView s = dynamics_view(particles);
   const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
   const kernels::DampFn damp = kernel_set.damp;

@@ -55,14 +55,12 @@ KickWork kick_block(const DynamicsView& s, double h, const double g[3], const Da
                     bool track_energy, std::size_t begin, std::size_t end) {
   using L = Lanes<B>;
   constexpr std::size_t W = L::W;
-  alignas(64) double free_buf[W];
   const B hb(h), zero(0);
   const B gb[3] = {B(g[0]), B(g[1]), B(g[2])};
   const bool with_damping = track_energy && !d.fx.empty();
   B w_gravity(0), w_damping(0);
   for (std::size_t k = begin; k < end; k += W) {
-    for (std::size_t l = 0; l < W; ++l) free_buf[l] = (s.flags[k + l] & k_not_free) ? 0.0 : 1.0;
-    const B free = L::load(free_buf);
+    const B free = clear_lanes<B>(s.flags.data() + k, k_not_free);
     const B im = L::load(s.inv_mass.data() + k), ii = L::load(s.inv_inertia.data() + k);
     mspan v[6] = {s.vx, s.vy, s.vz, s.wx, s.wy, s.wz};
     mspan f[6] = {s.fx, s.fy, s.fz, s.tx, s.ty, s.tz};
@@ -97,12 +95,9 @@ void drift_block(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
                  std::size_t end) {
   using L = Lanes<B>;
   constexpr std::size_t W = L::W;
-  alignas(64) double move_buf[W];
   const B dtb(dt);
   for (std::size_t k = begin; k < end; k += W) {
-    for (std::size_t l = 0; l < W; ++l)
-      move_buf[l] = (flags[k + l] & (core::k_fixed | core::k_padding)) ? 0.0 : 1.0;
-    const B step = L::load(move_buf) * dtb;
+    const B step = clear_lanes<B>(flags.data() + k, core::k_fixed | core::k_padding) * dtb;
     L::store(L::load(x.data() + k) + step * L::load(vx.data() + k), x.data() + k);
     L::store(L::load(y.data() + k) + step * L::load(vy.data() + k), y.data() + k);
     L::store(L::load(z.data() + k) + step * L::load(vz.data() + k), z.data() + k);

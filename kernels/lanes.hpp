@@ -63,5 +63,22 @@ inline xsimd::batch<double, A> load_u8_as_double(const std::uint8_t* p) {
         _mm_cvtepu8_epi32(_mm_cvtsi32_si128(*reinterpret_cast<const int*>(p))));
 }
 
+// 1 where (flags & bits) == 0, else 0, for the particles [k, k + W).
+template <class B>
+inline B clear_lanes(const std::uint32_t* flags, std::uint32_t bits) {
+  if constexpr (Lanes<B>::W == 1) {
+    return (flags[0] & bits) ? B(0) : B(1);
+  } else if constexpr (std::is_same_v<typename B::arch_type, xsimd::avx512f>) {
+    const __m256i f = _mm256_and_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(flags)),
+                                       _mm256_set1_epi32(static_cast<int>(bits)));
+    // cmpeq gives -1 where clear; converted and negated that is 1.0.
+    return -B(_mm512_cvtepi32_pd(_mm256_cmpeq_epi32(f, _mm256_setzero_si256())));
+  } else {
+    const __m128i f = _mm_and_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(flags)),
+                                    _mm_set1_epi32(static_cast<int>(bits)));
+    return -B(_mm256_cvtepi32_pd(_mm_cmpeq_epi32(f, _mm_setzero_si128())));
+  }
+}
+
 }  // namespace FRACDEM_ISA
 }  // namespace fracdem::kernels
