@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <limits>
 #include <numbers>
@@ -719,13 +720,29 @@ void apply_override(toml::table& root, const std::string& o) {
     if (parts.back().empty()) bad_override(o, "empty key segment in '" + path + "'");
     a = b + 1;
   }
-  // The value as TOML; a bare word that is no TOML value is taken as a string.
+  // The value as TOML; a bare word that is no TOML value is taken as a string (quoted here so
+  // that it, too, carries the option as its source).
   toml::table parsed;
   try {
     parsed = toml::parse("v = " + text, "--set " + o);
   } catch (const toml::parse_error&) {
-    parsed = toml::parse("v = \"\"", "--set " + o);
-    parsed.insert_or_assign("v", text);
+    std::string quoted = "v = \"";
+    for (const char c : text) {
+      if (c == '"' || c == '\\') quoted += '\\';
+      if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
+        char buf[8];
+        std::snprintf(buf, sizeof buf, "\\u%04x", c);
+        quoted += buf;
+      } else {
+        quoted += c;
+      }
+    }
+    try {
+      parsed = toml::parse(quoted + "\"", "--set " + o);
+    } catch (const toml::parse_error& e) {
+      bad_override(o,
+                   "the value is neither TOML nor a plain string: " + std::string(e.description()));
+    }
   }
   toml::node* value = parsed.get("v");
   toml::table* t = &root;
@@ -1036,8 +1053,13 @@ std::vector<Placed> random_spheres(const CaseSpec& spec, const GenerateSpec& g,
   for (std::size_t k = 0; k < existing.size(); ++k)
     grid.add({existing.x[k], existing.y[k], existing.z[k]}, existing.radius[k]);
   std::mt19937_64 rng(spec.simulation.seed * 0x9E3779B97F4A7C15ull + g.index);
+  const std::size_t memory = physical_memory();
+  if (memory > 0 && estimate_memory(count, 6 * count, 0) > memory / 2)
+    fail_build(spec, g.line, generate_where(g),
+               std::to_string(count) + " spheres would need more than half the machine's " +
+                   fmt(static_cast<double>(memory) / 1e9) + " GB");
   std::vector<Placed> out;
-  out.reserve(count);
+  out.reserve(std::min<std::size_t>(count, 1u << 20));
   constexpr int k_attempts = 2000;
   for (std::size_t n = 0; n < count; ++n) {
     const double r = rmin + (rmax - rmin) * uniform01(rng);
