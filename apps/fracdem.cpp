@@ -267,7 +267,27 @@ class Progress {
 
 // ---------------------------------------------------------------- commands
 
-void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep, const core::System& s) {
+// Wall-clock seconds per step, timed on a throwaway copy of the scene for up to ~0.3 s, so that
+// check can say how long the run will take without running the case.
+double seconds_per_step(const core::System& s) {
+  core::System copy = s;
+  const auto start = std::chrono::steady_clock::now();
+  int steps = 0;
+  double elapsed = 0.0;
+  try {
+    while (steps < 2000 && elapsed < 0.3) {
+      copy.advance();
+      ++steps;
+      elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+  } catch (const std::exception&) {
+    return -1.0;  // the copy went unstable without its stage settings: no estimate
+  }
+  return steps > 0 ? elapsed / steps : -1.0;
+}
+
+void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep, const core::System& s,
+                 double estimated_seconds = -1.0) {
   std::printf("case        %s (%s)\n", spec.simulation.name.c_str(), spec.file.c_str());
   for (std::size_t k = 0; k < spec.generate.size(); ++k) {
     const auto& g = spec.generate[k];
@@ -300,6 +320,10 @@ void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep, const
   std::printf("stages      %zu, at most %llu steps%s\n", spec.stages.size(),
               static_cast<unsigned long long>(bound),
               time_bounded ? " (time bounds at the initial dt)" : "");
+  if (estimated_seconds >= 0)
+    std::printf("run time    at most about %s (the step bound at %.0f steps/s, timed on a copy)\n",
+                duration_text(estimated_seconds * static_cast<double>(bound)).c_str(),
+                estimated_seconds > 0 ? 1.0 / estimated_seconds : 0.0);
   std::printf("kernel      %s\n", s.kernel_set.name.c_str());
   std::printf("memory      about %s (machine: %s)\n", bytes_text(rep.memory_bytes).c_str(),
               bytes_text(core::physical_memory()).c_str());
@@ -314,7 +338,7 @@ int command_check(const std::string& case_path, const std::vector<std::string>& 
   const core::CaseSpec spec = core::read_case_file(case_path, sets);
   core::System s;
   const core::BuildReport rep = core::build_system(spec, s);
-  print_scene(spec, rep, s);
+  print_scene(spec, rep, s, seconds_per_step(s));
   std::printf("ok\n");
   return 0;
 }
