@@ -16,6 +16,7 @@
 
 #include "kernels/bond_law.hpp"
 #include "kernels/contact_law.hpp"
+#include "kernels/fast_io.hpp"
 #include "kernels/lanes.hpp"
 #include "kernels/views.hpp"
 
@@ -65,31 +66,17 @@ inline void set_bond_strengths(BondParams<T>& bp, const T& sigma_c, const T& coh
   bp.ductility_length = ductility * (ri + rj);
 }
 
-// True when B is a batch of doubles: full batches then gather particle data with hardware
-// gathers and move per-item columns with vector loads and stores.
+// Full batches of any SIMD type take the fast path of fast_io.hpp; the scalar twin and the
+// tails go through the lane buffers.
 template <class B>
-inline constexpr bool k_fast_path =
-    Lanes<B>::W > 1 && std::is_same_v<typename Lanes<B>::Real, double>;
-
-// Gathers of particle columns through one index batch (full batches of doubles only).
-template <class B>
-struct Gather {
-  using A = typename B::arch_type;
-  using I = xsimd::batch<std::int64_t, A>;
-  I idx;
-  Gather(std::span<const std::uint32_t> items, std::size_t k0)
-      : idx(load_index<A>(items.data() + k0)) {}
-  // xsimd 8.1's batch::gather passes the element type as a second explicit template argument,
-  // which rules out the architecture's own double gather and falls back to a lane loop; name
-  // the architecture kernel directly.
-  B operator()(cspan col) const { return xsimd::kernel::gather<A>(col.data(), idx, A{}); }
-};
+inline constexpr bool k_fast_path = Lanes<B>::W > 1;
 
 // Per-lane values of a small table (per material or per model) selected by a per-item index.
 template <class B, class Key>
 inline B lookup(cspan table, const Key& key) {
-  alignas(64) double buf[Lanes<B>::W];
-  for (std::size_t l = 0; l < Lanes<B>::W; ++l) buf[l] = table[key(l)];
+  using Real = typename Lanes<B>::Real;
+  alignas(64) Real buf[Lanes<B>::W];
+  for (std::size_t l = 0; l < Lanes<B>::W; ++l) buf[l] = static_cast<Real>(table[key(l)]);
   return Lanes<B>::load(buf);
 }
 
@@ -156,48 +143,44 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     if constexpr (k_fast_path<B>) fast = nl == W;
     if constexpr (k_fast_path<B>) {
       if (fast) {
-        const Gather<B> gi(pr.i, k0), gj(pr.j, k0);
-        B dx = gj(p.x) - gi(p.x), dy = gj(p.y) - gi(p.y);
-        if constexpr (Periodic) {
-          using A = typename B::arch_type;
-          dx = dx + load_i8_as_double<A>(pr.sx.data() + k0) * B(lx);
-          dy = dy + load_i8_as_double<A>(pr.sy.data() + k0) * B(ly);
-        }
-        in.dx = {dx, dy, gj(p.z) - gi(p.z)};
-        in.ri = gi(p.radius);
-        in.rj = gj(p.radius);
+        const FastIo<B> io(pr.i, pr.j, k0);
+        if constexpr (Periodic)
+          in.dx = {io.diff(p.x, pr.sx, lx), io.diff(p.y, pr.sy, ly), io.diff(p.z)};
+        else
+          in.dx = {io.diff(p.x), io.diff(p.y), io.diff(p.z)};
+        in.ri = io.pi(p.radius);
+        in.rj = io.pj(p.radius);
         auto mat_i = [&](std::size_t l) { return p.material[pr.i[k0 + l]]; };
         auto mat_j = [&](std::size_t l) { return p.material[pr.j[k0 + l]]; };
         auto mat_ij = [&](std::size_t l) { return mat_i(l) * nm + mat_j(l); };
         if (nm == 1) {
-          ki = B(t.kn_const[0]) + B(t.kn_per_r[0]) * in.ri;
-          kj = B(t.kn_const[0]) + B(t.kn_per_r[0]) * in.rj;
+          ki = B(Real(t.kn_const[0])) + B(Real(t.kn_per_r[0])) * in.ri;
+          kj = B(Real(t.kn_const[0])) + B(Real(t.kn_per_r[0])) * in.rj;
         } else {
           ki = lookup<B>(t.kn_const, mat_i) + lookup<B>(t.kn_per_r, mat_i) * in.ri;
           kj = lookup<B>(t.kn_const, mat_j) + lookup<B>(t.kn_per_r, mat_j) * in.rj;
         }
         if constexpr (F.plasticity) {
-          sy = nm == 1 ? B(t.yield_stress[0]) : lookup<B>(t.yield_stress, mat_ij);
-          eta = nm == 1 ? B(t.hardening[0]) : lookup<B>(t.hardening, mat_ij);
-          old.up = B::load_unaligned(pr.u_p.data() + k0);
+          sy = nm == 1 ? B(Real(t.yield_stress[0])) : lookup<B>(t.yield_stress, mat_ij);
+          eta = nm == 1 ? B(Real(t.hardening[0])) : lookup<B>(t.hardening, mat_ij);
+          old.up = io.item(pr.u_p);
         }
         if constexpr (F.friction) {
           if (nm == 1) {
-            si = B(t.ks_const[0]) + B(t.ks_per_r[0]) * in.ri;
-            sj = B(t.ks_const[0]) + B(t.ks_per_r[0]) * in.rj;
-            mu = B(t.friction[0]);
+            si = B(Real(t.ks_const[0])) + B(Real(t.ks_per_r[0])) * in.ri;
+            sj = B(Real(t.ks_const[0])) + B(Real(t.ks_per_r[0])) * in.rj;
+            mu = B(Real(t.friction[0]));
           } else {
             si = lookup<B>(t.ks_const, mat_i) + lookup<B>(t.ks_per_r, mat_i) * in.ri;
             sj = lookup<B>(t.ks_const, mat_j) + lookup<B>(t.ks_per_r, mat_j) * in.rj;
             mu = lookup<B>(t.friction, mat_ij);
           }
-          in.vi = {gi(p.vx), gi(p.vy), gi(p.vz)};
-          in.vj = {gj(p.vx), gj(p.vy), gj(p.vz)};
-          in.wi = {gi(p.wx), gi(p.wy), gi(p.wz)};
-          in.wj = {gj(p.wx), gj(p.wy), gj(p.wz)};
-          old.fs = {B::load_unaligned(pr.fs_x.data() + k0), B::load_unaligned(pr.fs_y.data() + k0),
-                    B::load_unaligned(pr.fs_z.data() + k0)};
-          old.active = load_u8_as_double<typename B::arch_type>(pr.active.data() + k0);
+          in.vi = {io.pi(p.vx), io.pi(p.vy), io.pi(p.vz)};
+          in.vj = {io.pj(p.vx), io.pj(p.vy), io.pj(p.vz)};
+          in.wi = {io.pi(p.wx), io.pi(p.wy), io.pi(p.wz)};
+          in.wj = {io.pj(p.wx), io.pj(p.wy), io.pj(p.wz)};
+          old.fs = {io.item(pr.fs_x), io.item(pr.fs_y), io.item(pr.fs_z)};
+          old.active = io.flag(pr.active);
         }
       }
     }
@@ -293,19 +276,20 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     sliding = sliding + valid * r.slipped;
     if constexpr (k_fast_path<B>) {
       if (fast) {
-        r.f.x.store_unaligned(out.fx.data() + k0);
-        r.f.y.store_unaligned(out.fy.data() + k0);
-        r.f.z.store_unaligned(out.fz.data() + k0);
-        r.ti.x.store_unaligned(out.tix.data() + k0);
-        r.ti.y.store_unaligned(out.tiy.data() + k0);
-        r.ti.z.store_unaligned(out.tiz.data() + k0);
-        r.tj.x.store_unaligned(out.tjx.data() + k0);
-        r.tj.y.store_unaligned(out.tjy.data() + k0);
-        r.tj.z.store_unaligned(out.tjz.data() + k0);
-        r.hist.fs.x.store_unaligned(pr.fs_x.data() + k0);
-        r.hist.fs.y.store_unaligned(pr.fs_y.data() + k0);
-        r.hist.fs.z.store_unaligned(pr.fs_z.data() + k0);
-        r.hist.up.store_unaligned(pr.u_p.data() + k0);
+        const FastIo<B> io(pr.i, pr.j, k0);
+        io.store(r.f.x, out.fx);
+        io.store(r.f.y, out.fy);
+        io.store(r.f.z, out.fz);
+        io.store(r.ti.x, out.tix);
+        io.store(r.ti.y, out.tiy);
+        io.store(r.ti.z, out.tiz);
+        io.store(r.tj.x, out.tjx);
+        io.store(r.tj.y, out.tjy);
+        io.store(r.tj.z, out.tjz);
+        io.store(r.hist.fs.x, pr.fs_x);
+        io.store(r.hist.fs.y, pr.fs_y);
+        io.store(r.hist.fs.z, pr.fs_z);
+        io.store(r.hist.up, pr.u_p);
         L::store(r.hist.active, out_buf[HACT]);
         for (std::size_t l = 0; l < W; ++l) pr.active[k0 + l] = out_buf[HACT][l] > Real(0);
         continue;
@@ -445,22 +429,19 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     if constexpr (k_fast_path<B>) fast = nl == W;
     if constexpr (k_fast_path<B>) {
       if (fast) {
-        using A = typename B::arch_type;
-        const Gather<B> gi(b.i, k0), gj(b.j, k0);
-        B dx = gj(p.x) - gi(p.x), dy = gj(p.y) - gi(p.y);
-        if constexpr (Periodic) {
-          dx = dx + load_i8_as_double<A>(b.sx.data() + k0) * B(lx);
-          dy = dy + load_i8_as_double<A>(b.sy.data() + k0) * B(ly);
-        }
-        in.dx = {dx, dy, gj(p.z) - gi(p.z)};
-        in.ri = gi(p.radius);
-        in.rj = gj(p.radius);
-        in.vi = {gi(p.vx), gi(p.vy), gi(p.vz)};
-        in.vj = {gj(p.vx), gj(p.vy), gj(p.vz)};
-        in.wi = {gi(p.wx), gi(p.wy), gi(p.wz)};
-        in.wj = {gj(p.wx), gj(p.wy), gj(p.wz)};
-        auto col = [&](mspan c) { return B::load_unaligned(c.data() + k0); };
-        rbar = B::load_unaligned(b.rbar.data() + k0);
+        const FastIo<B> io(b.i, b.j, k0);
+        if constexpr (Periodic)
+          in.dx = {io.diff(p.x, b.sx, lx), io.diff(p.y, b.sy, ly), io.diff(p.z)};
+        else
+          in.dx = {io.diff(p.x), io.diff(p.y), io.diff(p.z)};
+        in.ri = io.pi(p.radius);
+        in.rj = io.pj(p.radius);
+        in.vi = {io.pi(p.vx), io.pi(p.vy), io.pi(p.vz)};
+        in.vj = {io.pj(p.vx), io.pj(p.vy), io.pj(p.vz)};
+        in.wi = {io.pi(p.wx), io.pi(p.wy), io.pi(p.wz)};
+        in.wj = {io.pj(p.wx), io.pj(p.wy), io.pj(p.wz)};
+        auto col = [&](mspan c) { return io.item(c); };
+        rbar = io.item(b.rbar);
         old.n = col(b.n_force);
         old.s = {col(b.s_x), col(b.s_y), col(b.s_z)};
         old.t = col(b.t_moment);
@@ -564,7 +545,8 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     L::store(r.broken, out_buf[BRK]);
     if constexpr (k_fast_path<B>) {
       if (fast) {
-        auto put = [&](const B& v, mspan c) { v.store_unaligned(c.data() + k0); };
+        const FastIo<B> io(b.i, b.j, k0);
+        auto put = [&](const B& v, mspan c) { io.store(v, c); };
         put(f.x, out.fx);
         put(f.y, out.fy);
         put(f.z, out.fz);
