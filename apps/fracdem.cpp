@@ -294,6 +294,7 @@ void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep, const
     const char* kind = g.kind == core::GenerateKind::lattice   ? "lattice"
                        : g.kind == core::GenerateKind::random  ? "random"
                        : g.kind == core::GenerateKind::packing ? "packing"
+                       : g.kind == core::GenerateKind::file    ? "file"
                                                                : "sphere";
     std::printf("generate %zu  %-8s %-10s %zu particles\n", k + 1, kind, g.material.c_str(),
                 rep.particles_per_generate[k]);

@@ -465,11 +465,108 @@ void require_inside(Reader& r, std::string_view key, const Vec3d& v, const Domai
                  std::to_string(d.lo[a]) + ", " + std::to_string(d.hi[a]) + "] m)");
 }
 
+// US standard sieve openings [mm] by mesh number (ASTM E11), for proppant sizes such as 20/40.
+constexpr std::array<std::pair<int, double>, 19> k_sieves{{{8, 2.38},
+                                                           {10, 2.00},
+                                                           {12, 1.68},
+                                                           {14, 1.41},
+                                                           {16, 1.19},
+                                                           {18, 1.00},
+                                                           {20, 0.841},
+                                                           {25, 0.707},
+                                                           {30, 0.595},
+                                                           {35, 0.500},
+                                                           {40, 0.420},
+                                                           {45, 0.354},
+                                                           {50, 0.297},
+                                                           {60, 0.250},
+                                                           {70, 0.210},
+                                                           {80, 0.177},
+                                                           {100, 0.149},
+                                                           {140, 0.105},
+                                                           {200, 0.074}}};
+
+double sieve_opening(int mesh) {
+  for (const auto& [m, mm] : k_sieves)
+    if (m == mesh) return mm * 1e-3;
+  return 0.0;
+}
+
+// The size distribution of a random or packing entry: one radius, uniform radii between bounds
+// (given directly or as a sieve range "20/40": grains passing the coarser sieve and retained on
+// the finer one), or a log-normal truncated to the bounds.
+void read_radii(Reader& r, GenerateSpec& g) {
+  const bool lognormal =
+      r.choice("distribution", {"uniform", "lognormal"}, "uniform") == "lognormal";
+  const auto radius = r.quantity("radius", dim::length, k_positive);
+  auto rmin = r.quantity("radius_min", dim::length, k_positive);
+  auto rmax = r.quantity("radius_max", dim::length, k_positive);
+  const auto sieve = r.string("sieve");
+  const auto median = r.quantity("radius_median", dim::length, k_positive);
+  const auto sigma = r.quantity("sigma", dim::dimensionless, {0.0, 2.0, true, false});
+  if (sieve) {
+    const toml::node& n = *r.node("sieve");
+    int coarse = 0, fine = 0;
+    const auto slash = sieve->find('/');
+    const auto a =
+        std::from_chars(sieve->data(), sieve->data() + std::min(slash, sieve->size()), coarse);
+    const auto b =
+        slash == std::string::npos
+            ? std::from_chars_result{sieve->data(), std::errc::invalid_argument}
+            : std::from_chars(sieve->data() + slash + 1, sieve->data() + sieve->size(), fine);
+    std::string meshes;
+    for (const auto& [m, mm] : k_sieves) {
+      if (!meshes.empty()) meshes += ' ';
+      meshes += std::to_string(m);
+    }
+    if (a.ec != std::errc{} || b.ec != std::errc{} || b.ptr != sieve->data() + sieve->size() ||
+        sieve_opening(coarse) == 0.0 || sieve_opening(fine) == 0.0 || coarse >= fine)
+      r.fail(
+          "sieve", n,
+          "a mesh range \"coarse/fine\" such as \"20/40\" of US standard sieves (" + meshes + ")");
+    if (rmin || rmax || radius) r.fail("sieve", n, "either sieve or radius bounds, not both");
+    rmax = 0.5 * sieve_opening(coarse);
+    rmin = 0.5 * sieve_opening(fine);
+  }
+  if (lognormal) {
+    g.distribution = RadiusDistribution::lognormal;
+    if (radius)
+      r.fail("radius", *r.node("radius"), "no single radius with distribution = \"lognormal\"");
+    if (!median)
+      r.fail_missing("radius_median", "the median radius of the log-normal distribution");
+    if (!sigma) r.fail_missing("sigma", "the standard deviation of ln(radius), e.g. 0.2");
+    g.radius_median = *median;
+    g.sigma = *sigma;
+    // Unbounded tails would make one giant grain the cell size; three sigma keeps 99.7 %.
+    g.radius_min = rmin.value_or(*median * std::exp(-3.0 * *sigma));
+    g.radius_max = rmax.value_or(*median * std::exp(3.0 * *sigma));
+    if (g.radius_max < g.radius_min || g.radius_min > *median * std::exp(3.0 * *sigma) ||
+        g.radius_max < *median * std::exp(-3.0 * *sigma))
+      r.fail_table(
+          "radius_min and radius_max must bracket a part of the distribution within "
+          "three sigma of radius_median");
+  } else {
+    if (median)
+      r.fail("radius_median", *r.node("radius_median"),
+             "distribution = \"lognormal\" for a median");
+    if (sigma) r.fail("sigma", *r.node("sigma"), "distribution = \"lognormal\" for sigma");
+    if (radius && (rmin || rmax))
+      r.fail("radius", *r.node("radius"), "either radius or radius_min with radius_max, not both");
+    if (!radius && !(rmin && rmax))
+      r.fail_missing(rmin ? "radius_max" : "radius_min",
+                     "radius, radius_min and radius_max, or a sieve range such as \"20/40\"");
+    g.radius_min = radius ? *radius : *rmin;
+    g.radius_max = radius ? *radius : *rmax;
+    if (g.radius_max < g.radius_min)
+      r.fail("radius_max", *r.node("radius_max"), "a length >= radius_min");
+  }
+}
+
 GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, const Domain& d) {
   GenerateSpec g;
   g.line = r.line();
-  const std::string kind = r.choice("kind", {"lattice", "random", "packing", "sphere"}, "");
-  if (kind.empty()) r.fail_missing("kind", "one of lattice, random, packing, sphere");
+  const std::string kind = r.choice("kind", {"lattice", "random", "packing", "sphere", "file"}, "");
+  if (kind.empty()) r.fail_missing("kind", "one of lattice, random, packing, sphere, file");
   const toml::node* mat = r.node("material");
   if (!mat) r.fail_missing("material", "the name of a [[material]]");
   g.material = names[material_index(r, "material", *mat, names)];
@@ -499,18 +596,7 @@ GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, con
                  " m (closer spheres would overlap)");
   } else if (kind == "random" || kind == "packing") {
     g.kind = kind == "random" ? GenerateKind::random : GenerateKind::packing;
-    const auto radius = r.quantity("radius", dim::length, k_positive);
-    const auto rmin = r.quantity("radius_min", dim::length, k_positive);
-    const auto rmax = r.quantity("radius_max", dim::length, k_positive);
-    if (radius && (rmin || rmax))
-      r.fail("radius", *r.node("radius"), "either radius or radius_min with radius_max, not both");
-    if (!radius && !(rmin && rmax))
-      r.fail_missing(rmin ? "radius_max" : "radius_min",
-                     "radius, or radius_min and radius_max for uniformly distributed radii");
-    g.radius_min = radius ? *radius : *rmin;
-    g.radius_max = radius ? *radius : *rmax;
-    if (g.radius_max < g.radius_min)
-      r.fail("radius_max", *r.node("radius_max"), "a length >= radius_min");
+    read_radii(r, g);
     g.radius = g.radius_max;
     region();
     if (g.kind == GenerateKind::packing) {
@@ -531,6 +617,24 @@ GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, con
       if (!count && !phi) r.fail_missing("count", "the number of spheres, or give solid_fraction");
       g.count = count ? static_cast<std::size_t>(*count) : 0;
       g.solid_fraction = phi.value_or(0.0);
+    }
+  } else if (kind == "file") {
+    g.kind = GenerateKind::file;
+    const auto path = r.string("path");
+    if (!path || path->empty())
+      r.fail_missing("path", "the CSV file of the particles, relative to the case");
+    g.path = *path;
+    if (const auto unit = r.string("unit")) {
+      Quantity q;
+      try {
+        q = parse_unit(*unit);
+      } catch (const std::invalid_argument& e) {
+        r.fail("unit", *r.node("unit"), std::string("a length unit such as \"mm\"; ") + e.what());
+      }
+      if (q.dimension != dim::length)
+        r.fail("unit", *r.node("unit"),
+               "a length unit such as \"mm\", not " + describe(q.dimension));
+      g.unit_scale = q.value;
     }
   } else {
     g.kind = GenerateKind::sphere;
@@ -1018,24 +1122,72 @@ struct Placed {
   double r;
 };
 
+// One radius from the entry's distribution; the log-normal by Box-Muller, truncated to the
+// bounds by rejection (read_radii keeps the bounds within three sigma, so few are rejected).
+double draw_radius(const GenerateSpec& g, std::mt19937_64& rng) {
+  if (g.distribution == RadiusDistribution::uniform)
+    return g.radius_min + (g.radius_max - g.radius_min) * uniform01(rng);
+  while (true) {
+    const double u1 = 1.0 - uniform01(rng), u2 = uniform01(rng);
+    const double z = std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+    const double r = g.radius_median * std::exp(g.sigma * z);
+    if (r >= g.radius_min && r <= g.radius_max) return r;
+  }
+}
+
+// Radii drawn until their volume is the target's nearest (to half a sphere), so a requested
+// solid fraction is met without the sampling error of the mean grain volume.
+std::vector<double> radii_for_volume(const GenerateSpec& g, std::mt19937_64& rng, double target) {
+  std::vector<double> radii;
+  double drawn = 0.0;
+  while (true) {
+    const double r = draw_radius(g, rng);
+    const double v = 4.0 / 3.0 * std::numbers::pi * r * r * r;
+    if (drawn + 0.5 * v > target) break;
+    radii.push_back(r);
+    drawn += v;
+  }
+  return radii;
+}
+
+// Mean of r^3 of the entry's distribution: uniform (b^4 - a^4) / (4 (b - a)); log-normal
+// median^3 exp(9 sigma^2 / 2), ignoring the truncation (used for size checks only).
+double mean_cube(const GenerateSpec& g) {
+  const double a = g.radius_min, b = g.radius_max;
+  if (g.distribution == RadiusDistribution::lognormal)
+    return std::pow(g.radius_median, 3) * std::exp(4.5 * g.sigma * g.sigma);
+  return b > a ? (std::pow(b, 4) - std::pow(a, 4)) / (4.0 * (b - a)) : a * a * a;
+}
+
 std::vector<Placed> random_spheres(const CaseSpec& spec, const GenerateSpec& g,
                                    const ParticleStore& existing) {
   const Domain& d = spec.domain;
-  const double rmin = g.radius_min, rmax = g.radius_max;
+  const double rmax = g.radius_max;
   double vol = 1.0;
   for (int a = 0; a < 3; ++a) vol *= g.hi[a] - g.lo[a];
-  std::size_t count = g.count;
-  if (count == 0) {
-    // Mean sphere volume for uniform radii: (4/3) pi E[r^3], E[r^3] = (b^4 - a^4) / (4 (b - a)).
-    const double r3 = rmax > rmin ? (std::pow(rmax, 4) - std::pow(rmin, 4)) / (4.0 * (rmax - rmin))
-                                  : rmin * rmin * rmin;
-    count = static_cast<std::size_t>(
-        std::llround(g.solid_fraction * vol / (4.0 / 3.0 * std::numbers::pi * r3)));
-    if (count == 0)
-      fail_build(
-          spec, g.line, generate_where(g),
-          "solid_fraction " + fmt(g.solid_fraction) + " of this region is less than one sphere");
+  const double estimate =
+      g.count > 0 ? static_cast<double>(g.count)
+                  : g.solid_fraction * vol / (4.0 / 3.0 * std::numbers::pi * mean_cube(g));
+  const std::size_t memory = physical_memory();
+  if (estimate > 1e9 ||
+      (memory > 0 && estimate_memory(static_cast<std::size_t>(estimate),
+                                     6 * static_cast<std::size_t>(estimate), 0) > memory / 2))
+    fail_build(spec, g.line, generate_where(g),
+               fmt(estimate) + " spheres would need more than half the machine's " +
+                   fmt(static_cast<double>(memory) / 1e9) + " GB");
+  std::mt19937_64 rng(spec.simulation.seed * 0x9E3779B97F4A7C15ull + g.index);
+  std::vector<double> radii;
+  if (g.count > 0) {
+    radii.resize(g.count);
+    for (auto& r : radii) r = draw_radius(g, rng);
+  } else {
+    radii = radii_for_volume(g, rng, g.solid_fraction * vol);
   }
+  const std::size_t count = radii.size();
+  if (count == 0)
+    fail_build(
+        spec, g.line, generate_where(g),
+        "solid_fraction " + fmt(g.solid_fraction) + " of this region is less than one sphere");
   std::array<double, 3> lo{}, hi{};
   for (int a = 0; a < 3; ++a) {
     const bool wraps = d.periodic(a) && g.lo[a] <= d.lo[a] && g.hi[a] >= d.hi[a];
@@ -1052,17 +1204,11 @@ std::vector<Placed> random_spheres(const CaseSpec& spec, const GenerateSpec& g,
   OverlapGrid grid(d, 2.0 * rmax_all);
   for (std::size_t k = 0; k < existing.size(); ++k)
     grid.add({existing.x[k], existing.y[k], existing.z[k]}, existing.radius[k]);
-  std::mt19937_64 rng(spec.simulation.seed * 0x9E3779B97F4A7C15ull + g.index);
-  const std::size_t memory = physical_memory();
-  if (memory > 0 && estimate_memory(count, 6 * count, 0) > memory / 2)
-    fail_build(spec, g.line, generate_where(g),
-               std::to_string(count) + " spheres would need more than half the machine's " +
-                   fmt(static_cast<double>(memory) / 1e9) + " GB");
   std::vector<Placed> out;
   out.reserve(std::min<std::size_t>(count, 1u << 20));
   constexpr int k_attempts = 2000;
   for (std::size_t n = 0; n < count; ++n) {
-    const double r = rmin + (rmax - rmin) * uniform01(rng);
+    const double r = radii[n];
     bool placed = false;
     for (int attempt = 0; attempt < k_attempts && !placed; ++attempt) {
       Vec3d x{};
@@ -1081,11 +1227,6 @@ std::vector<Placed> random_spheres(const CaseSpec& spec, const GenerateSpec& g,
                      "ask for fewer spheres or a larger region");
   }
   return out;
-}
-
-// Mean of r^3 for radii uniform in [a, b]: (b^4 - a^4) / (4 (b - a)).
-double mean_cube(double a, double b) {
-  return b > a ? (std::pow(b, 4) - std::pow(a, 4)) / (4.0 * (b - a)) : a * a * a;
 }
 
 struct Packed {
@@ -1134,11 +1275,10 @@ void set_radius(ParticleStore& p, std::size_t k, double r, double density) {
 // than random packing allows is refused by the overlaps left.
 Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t mat) {
   const Domain& d = spec.domain;
-  const double rmin = g.radius_min, rmax = g.radius_max;
+  const double rmax = g.radius_max;
   double vol = 1.0;
   for (int a = 0; a < 3; ++a) vol *= g.hi[a] - g.lo[a];
-  const double n_real =
-      g.solid_fraction * vol / (4.0 / 3.0 * std::numbers::pi * mean_cube(rmin, rmax));
+  const double n_real = g.solid_fraction * vol / (4.0 / 3.0 * std::numbers::pi * mean_cube(g));
   if (n_real < 10.0)
     fail_build(spec, g.line, generate_where(g),
                "the region holds only " + fmt(n_real) +
@@ -1147,20 +1287,9 @@ Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t
     fail_build(spec, g.line, generate_where(g),
                "the packing would hold " + fmt(n_real) +
                    " spheres; the radius-expansion builder is limited to 2 million");
-  // Radii are drawn until their volume is the target's nearest: the solid fraction is then met
-  // to half a sphere, not to the sampling error of the mean volume.
   std::mt19937_64 rng(spec.simulation.seed * 0x9E3779B97F4A7C15ull + 0x5851F42D4C957F2Dull +
                       g.index);
-  const double target = g.solid_fraction * vol;
-  std::vector<double> radii;
-  double solid_drawn = 0.0;
-  while (true) {
-    const double r = rmin + (rmax - rmin) * uniform01(rng);
-    const double v = 4.0 / 3.0 * std::numbers::pi * r * r * r;
-    if (solid_drawn + 0.5 * v > target) break;
-    radii.push_back(r);
-    solid_drawn += v;
-  }
+  const std::vector<double> radii = radii_for_volume(g, rng, g.solid_fraction * vol);
   const std::size_t count = radii.size();
 
   System t;
@@ -1259,6 +1388,98 @@ Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t
   return out;
 }
 
+struct Imported {
+  Placed sphere;
+  Vec3d velocity{};
+};
+
+std::string_view trim_cell(std::string_view c) {
+  while (!c.empty() && (c.front() == ' ' || c.front() == '\t')) c.remove_prefix(1);
+  while (!c.empty() && (c.back() == ' ' || c.back() == '\t' || c.back() == '\r'))
+    c.remove_suffix(1);
+  return c;
+}
+
+std::vector<std::string_view> split_csv(std::string_view line) {
+  std::vector<std::string_view> cells;
+  for (std::size_t a = 0; a <= line.size();) {
+    const std::size_t b = std::min(line.find(',', a), line.size());
+    cells.push_back(trim_cell(line.substr(a, b - a)));
+    a = b + 1;
+  }
+  return cells;
+}
+
+// Particles from a CSV file (header x, y, z, radius and optionally vx, vy, vz [m/s]; other
+// columns are ignored; '#' starts a comment line). Positions and radii are in `unit`.
+std::vector<Imported> csv_spheres(const CaseSpec& spec, const GenerateSpec& g) {
+  const std::filesystem::path path = std::filesystem::path(spec.file).parent_path() / g.path;
+  std::ifstream in(path);
+  if (!in)
+    fail_build(spec, g.line, generate_where(g),
+               "cannot read the particle file '" + path.string() + "'");
+  const std::string where = path.string();
+  std::string line;
+  std::size_t line_no = 0;
+  std::vector<std::string> header;
+  while (header.empty() && std::getline(in, line)) {
+    ++line_no;
+    const std::string_view t = trim_cell(line);
+    if (t.empty() || t.front() == '#') continue;
+    for (auto c : split_csv(t)) header.emplace_back(c);
+  }
+  auto column = [&](const char* name) -> int {
+    const auto it = std::find(header.begin(), header.end(), name);
+    return it == header.end() ? -1 : static_cast<int>(it - header.begin());
+  };
+  const int cx = column("x"), cy = column("y"), cz = column("z"), cr = column("radius");
+  const int cv[3] = {column("vx"), column("vy"), column("vz")};
+  if (cx < 0 || cy < 0 || cz < 0 || cr < 0)
+    throw InputError(where + ":" + std::to_string(line_no) +
+                     ": the header must name the columns x, y, z, radius (and optionally vx, vy, "
+                     "vz); it has: " +
+                     join(header));
+  std::vector<Imported> out;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::string_view t = trim_cell(line);
+    if (t.empty() || t.front() == '#') continue;
+    const auto cells = split_csv(t);
+    auto value = [&](int c, const char* name) {
+      if (c >= static_cast<int>(cells.size()))
+        throw InputError(where + ":" + std::to_string(line_no) + ": column '" + name +
+                         "' is missing (the row has " + std::to_string(cells.size()) + " cells)");
+      const std::string_view cell = cells[static_cast<std::size_t>(c)];
+      double v = 0.0;
+      const auto r = std::from_chars(cell.data(), cell.data() + cell.size(), v);
+      if (r.ec != std::errc{} || r.ptr != cell.data() + cell.size() || !std::isfinite(v))
+        throw InputError(where + ":" + std::to_string(line_no) + ": column '" + name + "' = '" +
+                         std::string(cell) + "': expected a finite number");
+      return v;
+    };
+    Imported im;
+    im.sphere.x = {value(cx, "x") * g.unit_scale, value(cy, "y") * g.unit_scale,
+                   value(cz, "z") * g.unit_scale};
+    im.sphere.r = value(cr, "radius") * g.unit_scale;
+    if (!(im.sphere.r > 0))
+      throw InputError(where + ":" + std::to_string(line_no) + ": column 'radius' = '" +
+                       std::string(cells[static_cast<std::size_t>(cr)]) +
+                       "': expected a radius > 0");
+    const char* vnames[3] = {"vx", "vy", "vz"};
+    for (int a = 0; a < 3; ++a) im.velocity[a] = cv[a] >= 0 ? value(cv[a], vnames[a]) : 0.0;
+    for (int a = 0; a < 3; ++a)
+      if (!spec.domain.periodic(a) &&
+          (im.sphere.x[a] < spec.domain.lo[a] || im.sphere.x[a] > spec.domain.hi[a]))
+        throw InputError(where + ":" + std::to_string(line_no) +
+                         ": the particle lies outside the "
+                         "[domain] box along axis " +
+                         std::to_string(a) + " (is 'unit' right?)");
+    out.push_back(im);
+  }
+  if (out.empty()) throw InputError(where + ": the file holds no particle rows");
+  return out;
+}
+
 void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::uint32_t mat,
                    std::size_t& added, std::vector<std::string>& notes) {
   const double density = spec.materials[mat].density;
@@ -1312,6 +1533,31 @@ void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::
                       fmt(pk.coordination) + ", overlap mean " + fmt(100.0 * pk.mean_overlap) +
                       " % / max " + fmt(100.0 * pk.max_overlap) + " % of the radius, " +
                       std::to_string(pk.steps) + " relaxation steps");
+      break;
+    }
+    case GenerateKind::file: {
+      const std::vector<Imported> rows = csv_spheres(spec, g);
+      double rmax = max_radius(s.particles);
+      for (const auto& im : rows) rmax = std::max(rmax, im.sphere.r);
+      OverlapGrid grid(spec.domain, 2.0 * rmax);
+      for (std::size_t k = 0; k < s.particles.size(); ++k)
+        grid.add({s.particles.x[k], s.particles.y[k], s.particles.z[k]},
+                 0.99 * s.particles.radius[k]);
+      for (std::size_t k = 0; k < rows.size(); ++k) {
+        // Imported packs are often written touching to rounding; 1 % of overlap is let through.
+        if (grid.overlaps(rows[k].sphere.x, 0.99 * rows[k].sphere.r))
+          fail_build(spec, g.line, generate_where(g),
+                     "particle row " + std::to_string(k + 1) + " of '" + g.path +
+                         "' overlaps another particle by more than 1 % of the radii");
+        grid.add(rows[k].sphere.x, 0.99 * rows[k].sphere.r);
+      }
+      for (const auto& im : rows) {
+        add(im.sphere.x, im.sphere.r);
+        const std::size_t k = s.particles.size() - 1;
+        s.particles.vx[k] += im.velocity[0];
+        s.particles.vy[k] += im.velocity[1];
+        s.particles.vz[k] += im.velocity[2];
+      }
       break;
     }
     case GenerateKind::sphere: {

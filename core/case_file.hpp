@@ -36,8 +36,9 @@ struct SimulationSpec {
   bool track_energy = true;
 };
 
-enum class GenerateKind { lattice, random, packing, sphere };
+enum class GenerateKind { lattice, random, packing, sphere, file };
 enum class LatticeKind { cubic, hcp };
+enum class RadiusDistribution { uniform, lognormal };
 
 struct GenerateSpec {
   GenerateKind kind = GenerateKind::lattice;
@@ -46,15 +47,19 @@ struct GenerateSpec {
   std::string material;
   LatticeKind lattice = LatticeKind::cubic;
   double radius = 0.0;                        // [m] lattice, sphere, random with one size
-  double radius_min = 0.0, radius_max = 0.0;  // [m] random: uniform radii
-  Vec3d lo{}, hi{};                           // [m] region (lattice, random)
-  double spacing = 0.0;                       // [m] lattice centre distance; 0: 2 * radius
-  std::size_t count = 0;                      // random: number of spheres
-  double solid_fraction = 0.0;                // random: alternative to count; packing: target
-  Vec3d position{};                           // [m] sphere
-  Vec3d velocity{};                           // [m/s] initial, every generated particle
-  Vec3d angular_velocity{};                   // [rad/s]
+  double radius_min = 0.0, radius_max = 0.0;  // [m] random, packing: bounds of the radii
+  RadiusDistribution distribution = RadiusDistribution::uniform;
+  double radius_median = 0.0, sigma = 0.0;  // lognormal: median [m], std of ln r
+  Vec3d lo{}, hi{};                         // [m] region (lattice, random)
+  double spacing = 0.0;                     // [m] lattice centre distance; 0: 2 * radius
+  std::size_t count = 0;                    // random: number of spheres
+  double solid_fraction = 0.0;              // random: alternative to count; packing: target
+  Vec3d position{};                         // [m] sphere
+  Vec3d velocity{};                         // [m/s] initial, every generated particle
+  Vec3d angular_velocity{};                 // [rad/s]
   bool fixed = false;
+  std::string path;         // file: CSV of x, y, z, radius [, vx, vy, vz], relative to the case
+  double unit_scale = 1.0;  // file: metres per unit of the position and radius columns
 };
 
 struct WallSpec {

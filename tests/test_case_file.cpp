@@ -2,6 +2,7 @@
 // describes, and bad input refused with a message that names the file, the line and the key.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -641,6 +642,74 @@ check_interval = 10
     EXPECT_NE(msg.find("step "), std::string::npos) << msg;
     EXPECT_NE(msg.find("particle"), std::string::npos) << msg;
     EXPECT_NE(msg.find("dt"), std::string::npos) << msg;
+  }
+}
+
+TEST_F(CaseFile, SieveAndLognormalRadii) {
+  const std::string random = replace(
+      replace(k_base, "kind = \"lattice\"", "kind = \"random\"\ncount = 40\nsieve = \"20/40\""),
+      "radius = \"0.5 mm\"\n", "");
+  const std::string big =
+      replace(random, "hi = [\"2 mm\", \"2 mm\", \"2 mm\"]", "hi = [\"4 mm\", \"4 mm\", \"4 mm\"]");
+  core::System s;
+  core::build_system(core::read_case_file(write(big)), s);
+  ASSERT_EQ(s.particles.size(), 40u);
+  for (std::size_t k = 0; k < s.particles.size(); ++k) {
+    // 20/40 mesh: passes the 0.841 mm sieve, stays on the 0.420 mm one.
+    EXPECT_GE(s.particles.radius[k], 0.210e-3);
+    EXPECT_LE(s.particles.radius[k], 0.4205e-3);
+  }
+  const std::string ln = replace(big, "sieve = \"20/40\"",
+                                 "distribution = \"lognormal\"\nradius_median = \"0.25 mm\"\n"
+                                 "sigma = 0.1\nradius_max = \"0.3 mm\"");
+  core::System t;
+  core::build_system(core::read_case_file(write(ln)), t);
+  std::vector<double> r(t.particles.radius.begin(),
+                        t.particles.radius.begin() + static_cast<long>(t.particles.size()));
+  std::sort(r.begin(), r.end());
+  EXPECT_LE(r.back(), 0.3e-3);
+  EXPECT_GE(r.front(), 0.25e-3 * std::exp(-0.3));  // the default lower bound, median e^-3 sigma
+  // The sample median of 40 draws is within about 2 sigma / sqrt(40) = 3 % of the median in ln r;
+  // 10 % leaves room.
+  EXPECT_NEAR(r[20], 0.25e-3, 0.025e-3);
+  // A sieve range must run from the coarse to the fine mesh.
+  try {
+    core::read_case_file(write(replace(big, "\"20/40\"", "\"40/20\"")));
+    ADD_FAILURE() << "sieve 40/20 accepted";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("'sieve'"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(CaseFile, ImportsParticlesFromCsv) {
+  std::ofstream(dir_ / "grains.csv") << "# exported grains\nid, x, y, z, radius, vx\n"
+                                        "1, 1.0, 2.0, 1.0, 0.5, 0.1\n"
+                                        "2, 2.2, 2.0, 1.0, 0.5, -0.1\n";
+  const std::string text =
+      replace(replace(k_base, "kind = \"lattice\"",
+                      "kind = \"file\"\npath = \"grains.csv\"\nunit = \"mm\""),
+              "radius = \"0.5 mm\"\nlo = [0, 0, 0]\nhi = [\"2 mm\", \"2 mm\", \"2 mm\"]\n", "");
+  core::System s;
+  core::build_system(core::read_case_file(write(text)), s);
+  ASSERT_EQ(s.particles.size(), 2u);
+  double xs = 0, vxs = 0;
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_DOUBLE_EQ(s.particles.radius[k], 0.5e-3);
+    xs += s.particles.x[k];
+    vxs += std::abs(s.particles.vx[k]);
+  }
+  EXPECT_NEAR(xs, 3.2e-3, 1e-15);
+  EXPECT_NEAR(vxs, 0.2, 1e-15);
+
+  // A bad cell names the CSV file, its line and the column.
+  std::ofstream(dir_ / "grains.csv", std::ios::trunc) << "x,y,z,radius\n1,1,1,0.5\n2,1,1,nan\n";
+  try {
+    core::build_system(core::read_case_file(write(text)), s);
+    ADD_FAILURE() << "a NaN radius in the CSV was accepted";
+  } catch (const core::InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_EQ(msg.rfind((dir_ / "grains.csv").string() + ":3:", 0), 0u) << msg;
+    EXPECT_NE(msg.find("column 'radius'"), std::string::npos) << msg;
   }
 }
 
