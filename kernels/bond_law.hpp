@@ -25,6 +25,7 @@ template <class T>
 struct BondParams {
   T kn_a, ks_a, ks_j, kn_i;      // K̄_n A, K̄_s A, K̄_s J, K̄_n I
   T area, rbar, inertia, polar;  // A, R̄, I, J
+  T inv_area, bend_factor;       // 1/A and R̄/I (= 2 R̄/J): peak fibre stress per moment
   T sigma_c, cohesion, tan_phi, beta;
   T yield_t, yield_c, yield_s;  // yield forces σ̄_y,t A, σ̄_y,c A, τ̄_y A (inf: elastic)
   T h_n, h_s;                   // hardening moduli for the normal and shear springs
@@ -144,9 +145,9 @@ FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T
   st.t = old.t - p.ks_j * wn * in.dt;
   st.b = rotate_into_plane(old.b, n, spin) - (p.kn_i * in.dt) * wb;
 
-  out.sigma = st.n / p.area + p.beta * sqrt(norm2(st.b)) * p.rbar / p.inertia;
-  out.tau = sqrt(norm2(st.s)) / p.area + p.beta * abs(st.t) * p.rbar / p.polar;
-  const T tau_c = p.cohesion + max0(-st.n) / p.area * p.tan_phi;
+  out.sigma = st.n * p.inv_area + p.beta * sqrt(norm2(st.b)) * p.bend_factor;
+  out.tau = sqrt(norm2(st.s)) * p.inv_area + p.beta * abs(st.t) * (half * p.bend_factor);
+  const T tau_c = p.cohesion + max0(-st.n) * p.inv_area * p.tan_phi;
   T ductile = zero;
   if constexpr (F.plasticity)
     ductile = select(abs(st.up_n) + st.up_s > p.ductility_length, T(3), zero);
