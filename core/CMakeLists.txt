@@ -10,6 +10,7 @@ add_library(fracdem_core
   output_h5.cpp
   pairs.cpp
   particles.cpp
+  scene_builder.cpp
   stage_runner.cpp
   system.cpp
   units.cpp

@@ -1,8 +1,8 @@
 // Case files (TOML) and the scene they describe (DESIGN §2, §4, §8). read_case_* turns the text
 // into a CaseSpec, refusing every bad input with an InputError that names the file, line, key,
 // the value and what was expected; unknown keys are errors with a did-you-mean suggestion.
-// build_system() then assembles a ready-to-run System from the spec. The key reference with
-// units and defaults is profiles/README.md.
+// build_system() (scene_builder.cpp) then assembles a ready-to-run System from the spec. The key
+// reference with units and defaults is profiles/README.md.
 #pragma once
 
 #include <array>
