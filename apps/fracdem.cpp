@@ -71,22 +71,6 @@ std::string bytes_text(std::size_t b) {
   return fmt(v / 1e3, 3) + " kB";
 }
 
-std::string simd_level() {
-#if defined(__AVX512F__)
-  return "AVX-512";
-#elif defined(__AVX2__)
-  return "AVX2";
-#elif defined(__AVX__)
-  return "AVX";
-#elif defined(__SSE4_2__)
-  return "SSE4.2";
-#elif defined(__ARM_NEON)
-  return "NEON";
-#else
-  return "none";
-#endif
-}
-
 // ---------------------------------------------------------------- JSON and files
 
 std::string json_string(const std::string& s) {
@@ -549,11 +533,14 @@ int command_plot(const std::string& run_dir) {
 
 int command_info() {
   std::printf("fracdem     %s\n", k_version);
-  std::printf("SIMD        %s (compiled for this CPU with -march=native)\n", simd_level().c_str());
+  const bool avx2 = kernels::isa_supported(kernels::Isa::avx2);
+  const bool avx512 = kernels::isa_supported(kernels::Isa::avx512);
+  std::printf("SIMD        %s (detected at run time)\n", avx512 ? "AVX-512 and AVX2"
+                                                         : avx2 ? "AVX2"
+                                                                : "neither AVX2 nor AVX-512");
   std::printf(
       "kernels     scalar%s%s (auto picks the widest; FRACDEM_KERNEL or --kernel override)\n",
-      kernels::isa_supported(kernels::Isa::avx2) ? ", avx2" : "",
-      kernels::isa_supported(kernels::Isa::avx512) ? ", avx512" : "");
+      avx2 ? ", avx2" : "", avx512 ? ", avx512" : "");
   std::printf("threads     %u hardware\n", std::thread::hardware_concurrency());
   std::printf("memory      %s\n", bytes_text(core::physical_memory()).c_str());
   std::printf("libraries   toml++ %d.%d.%d, CLI11 %s, TBB %s, Eigen %d.%d.%d, xsimd %d.%d.%d\n",
