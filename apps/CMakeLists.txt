@@ -40,11 +40,17 @@ if(BUILD_TESTING)
                    -DPRESENT_FILE=${cli_runs}/unstable/summary.json "-DFILE_REGEX=\"status\": \"stopped"
                    -P ${cli_expect})
   add_test(NAME fracdem_cli.check_default COMMAND fracdem check ${PROJECT_SOURCE_DIR}/profiles/default.toml)
+  # Every shipped profile must stay valid as the case format grows.
+  foreach(profile impact packing bonded_block)
+    add_test(NAME fracdem_cli.check_${profile}
+             COMMAND fracdem check ${PROJECT_SOURCE_DIR}/profiles/${profile}.toml)
+  endforeach()
   add_test(NAME fracdem_cli.info COMMAND fracdem info)
   add_test(NAME fracdem_cli.run_impact
            COMMAND ${CMAKE_COMMAND}
                    "-DCMD=$<TARGET_FILE:fracdem>;run;${PROJECT_SOURCE_DIR}/profiles/impact.toml;--out;${cli_runs}/impact"
                    -DEXPECT_RC=0 -DPRESENT_FILE=${cli_runs}/impact/summary.json
                    -DPRESENT_FILE2=${cli_runs}/impact/result.h5 -DPRESENT_FILE3=${cli_runs}/impact/result.xmf
+                   -DJSON_KEY=stages -DABSENT_FILE=${cli_runs}/impact/summary.json.tmp
                    "-DFILE_REGEX=\"status\": \"completed\".*\"end_reason\": \"time\"" -P ${cli_expect})
 endif()

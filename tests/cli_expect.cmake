@@ -1,6 +1,7 @@
 # Runs one fracdem command and checks its exit status, its stderr and the files it leaves.
 # Variables: CMD (a ;-list), EXPECT_RC (a status or "nonzero"), STDERR_REGEX, ABSENT_FILE,
-# PRESENT_FILE with FILE_REGEX, PRESENT_FILE2, PRESENT_FILE3 (must exist).
+# PRESENT_FILE with FILE_REGEX and JSON_KEY (the file parses as JSON and has this top-level key),
+# PRESENT_FILE2, PRESENT_FILE3 (must exist).
 execute_process(COMMAND ${CMD} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 if(EXPECT_RC STREQUAL "nonzero")
   if(rc EQUAL 0)
@@ -22,6 +23,12 @@ if(DEFINED PRESENT_FILE)
   file(READ "${PRESENT_FILE}" text)
   if(DEFINED FILE_REGEX AND NOT text MATCHES "${FILE_REGEX}")
     message(FATAL_ERROR "${PRESENT_FILE} does not match '${FILE_REGEX}':\n${text}")
+  endif()
+  if(DEFINED JSON_KEY)
+    string(JSON value ERROR_VARIABLE json_error GET "${text}" ${JSON_KEY})
+    if(json_error)
+      message(FATAL_ERROR "${PRESENT_FILE}: ${json_error}")
+    endif()
   endif()
 endif()
 foreach(extra PRESENT_FILE2 PRESENT_FILE3)
