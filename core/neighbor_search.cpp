@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "core/parallel.hpp"
+
 namespace fracdem::core {
 
 double max_radius(const ParticleStore& p) {
@@ -74,15 +76,15 @@ NeighborSearch::NeighborSearch(NeighborSettings s) : s_(s) {
 bool NeighborSearch::needs_rebuild(const ParticleStore& p) const {
   if (!valid_ || n_built_ != p.size()) return true;
   const double limit = 0.25 * s_.skin * s_.skin;
-  const std::size_t n = p.size();
-  double worst = 0.0;
-  for (std::size_t k = 0; k < n; ++k) {
-    const double dx = p.x[k] - x0_[k], dy = p.y[k] - y0_[k], dz = p.z[k] - z0_[k];
-    const double d2 = dx * dx + dy * dy + dz * dz;
-    if (!(d2 <= limit)) return true;  // also for NaN: the rebuild's checks then report it
-    worst = std::max(worst, d2);
-  }
-  return false;
+  const auto moved = map_blocks<char>(p.size(), [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      const double dx = p.x[k] - x0_[k], dy = p.y[k] - y0_[k], dz = p.z[k] - z0_[k];
+      // Also true for NaN: the rebuild's checks then report it.
+      if (!(dx * dx + dy * dy + dz * dz <= limit)) return char{1};
+    }
+    return char{0};
+  });
+  return std::any_of(moved.begin(), moved.end(), [](char c) { return c != 0; });
 }
 
 RebuildStats NeighborSearch::rebuild(ParticleStore& p, const Domain& d, PairList& pairs,

@@ -209,7 +209,6 @@ std::uint32_t System::load_index(ParticleId id) const {
 void System::compute_forces() {
   ParticleStore& p = particles;
   const std::size_t n = p.size();
-  for (auto* c : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz}) std::fill(c->begin(), c->end(), 0.0);
   const kernels::ParticleView pv = particle_view(p);
   const double lx = domain.length(0), ly = domain.length(1);
   const kernels::ContactTables tables{kn_const,
@@ -237,7 +236,9 @@ void System::compute_forces() {
   counters.sliding = cs.sliding;
   energy.friction += cs.slip_work;
   energy.plastic += cs.plastic_work;
-  gather(pairs.csr_start, pairs.csr_entry, pair_items);
+  // The contact gather assigns each particle's total (no separate zeroing pass); bonds, walls
+  // and loads then add to it.
+  gather(pairs.csr_start, pairs.csr_entry, pair_items, false);
 
   counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {
@@ -258,7 +259,7 @@ void System::compute_forces() {
       bs.broken += b.broken;
     }
     energy.plastic += bs.plastic_work;
-    gather(bonds.csr_start, bonds.csr_entry, bond_items);
+    gather(bonds.csr_start, bonds.csr_entry, bond_items, true);
     if (bs.broken > 0) {
       AlignedVector<std::uint8_t> keep(bonds.size());
       for (std::size_t k = 0; k < bonds.size(); ++k) {
@@ -352,10 +353,12 @@ void System::advance() {
 }
 
 void System::gather(const std::vector<std::uint32_t>& start,
-                    const std::vector<std::uint32_t>& entry, const kernels::ItemOut& items) {
+                    const std::vector<std::uint32_t>& entry, const kernels::ItemOut& items,
+                    bool accumulate) {
   ParticleStore& p = particles;
   for_blocks(p.size(), [&](std::size_t begin, std::size_t end) {
-    kernels::gather_range(start, entry, items, p.fx, p.fy, p.fz, p.tx, p.ty, p.tz, begin, end);
+    kernels::gather_range(start, entry, items, p.fx, p.fy, p.fz, p.tx, p.ty, p.tz, begin, end,
+                          accumulate);
   });
 }
 

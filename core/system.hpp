@@ -116,7 +116,7 @@ struct System {
  private:
   void compute_forces();
   void gather(const std::vector<std::uint32_t>& start, const std::vector<std::uint32_t>& entry,
-              const kernels::ItemOut& items);
+              const kernels::ItemOut& items, bool accumulate);
   void damp_all();
   kernels::KickWork kick_all(double h);
   void rebuild_neighbors();

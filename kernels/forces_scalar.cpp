@@ -56,7 +56,7 @@ BondStats bond_forces_scalar(const ParticleView& p, const BondView& bonds, const
 
 void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
                   const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty, mspan tz,
-                  std::size_t begin, std::size_t end) {
+                  std::size_t begin, std::size_t end, bool accumulate) {
   for (std::size_t q = begin; q < end; ++q) {
     double f0 = 0, f1 = 0, f2 = 0, t0 = 0, t1 = 0, t2 = 0;
     for (std::uint32_t e = start[q]; e < start[q + 1]; ++e) {
@@ -77,19 +77,28 @@ void gather_range(std::span<const std::uint32_t> start, std::span<const std::uin
         t2 += items.tiz[k];
       }
     }
-    fx[q] += f0;
-    fy[q] += f1;
-    fz[q] += f2;
-    tx[q] += t0;
-    ty[q] += t1;
-    tz[q] += t2;
+    if (accumulate) {
+      fx[q] += f0;
+      fy[q] += f1;
+      fz[q] += f2;
+      tx[q] += t0;
+      ty[q] += t1;
+      tz[q] += t2;
+    } else {
+      fx[q] = f0;
+      fy[q] = f1;
+      fz[q] = f2;
+      tx[q] = t0;
+      ty[q] = t1;
+      tz[q] = t2;
+    }
   }
 }
 
 void gather_scalar(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
                    const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty,
                    mspan tz) {
-  gather_range(start, entry, items, fx, fy, fz, tx, ty, tz, 0, start.size() - 1);
+  gather_range(start, entry, items, fx, fy, fz, tx, ty, tz, 0, start.size() - 1, true);
 }
 
 }  // namespace fracdem::kernels

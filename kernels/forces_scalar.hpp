@@ -33,10 +33,11 @@ BondStats bond_forces_scalar(const ParticleView& p, const BondView& bonds, const
                              std::span<const core::BondModel> models, double lx, double ly,
                              double dt);
 
-// gather_scalar for particles [begin, end) only (one block of a parallel gather).
+// gather_scalar for particles [begin, end) only (one block of a parallel gather); with
+// accumulate false the totals are assigned instead of added.
 void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
                   const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty, mspan tz,
-                  std::size_t begin, std::size_t end);
+                  std::size_t begin, std::size_t end, bool accumulate);
 
 // Fixed-order gather of per-item outputs into particle force and torque (DESIGN §6):
 // f[q] += sum over items (side 0: -f_item, side 1: +f_item), t[q] += t_i or t_j.
