@@ -90,23 +90,6 @@ core::System& scene(bool bonded, const KernelArg& k) {
   return *slot;
 }
 
-kernels::ParticleView pview(const core::System& s) {
-  const auto& p = s.particles;
-  const std::size_t n = p.size();
-  auto c = [n](const core::AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
-  return {c(p.x),
-          c(p.y),
-          c(p.z),
-          c(p.vx),
-          c(p.vy),
-          c(p.vz),
-          c(p.wx),
-          c(p.wy),
-          c(p.wz),
-          c(p.radius),
-          std::span<const std::uint32_t>(p.material.data(), n)};
-}
-
 void contacts(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(false, k);
   core::PairList& pr = s.pairs;
@@ -122,7 +105,7 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
                                  s.materials.yield_stress,
                                  s.materials.hardening,
                                  s.materials.n};
-  const auto view = pview(s);
+  const auto view = core::particle_view(s.particles);
   const double lx = s.domain.length(0), ly = s.domain.length(1);
   // The history update is the kernel's job, so it runs on live state; dt = 0 keeps the state
   // fixed from one iteration to the next.
@@ -154,7 +137,7 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   s.bond_out.resize(b.size());
   core::ItemForces& o = s.bond_out;
   const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tix, o.tiy, o.tiz, o.tjx, o.tjy, o.tjz};
-  const auto view = pview(s);
+  const auto view = core::particle_view(s.particles);
   const auto bt = s.bond_tables.view();
   const double lx = s.domain.length(0), ly = s.domain.length(1);
   tbb::task_arena arena(threads);
@@ -219,7 +202,7 @@ void features(benchmark::State& state, const char* isa, int index) {
   for (auto& y : mt.yield_stress) y = 1e12;  // plastic branch evaluated, never taken
   const kernels::ContactTables tab{s.kn_const,  s.kn_per_r,      s.ks_const,   s.ks_per_r,
                                    mt.friction, mt.yield_stress, mt.hardening, mt.n};
-  const auto view = pview(s);
+  const auto view = core::particle_view(s.particles);
   for (auto _ : state)
     fn(view, pv, out, tab, s.domain.length(0), s.domain.length(1), 0.0, 0, pr.size());
   state.counters["contacts/s"] =

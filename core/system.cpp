@@ -17,22 +17,6 @@ namespace {
 
 constexpr std::uint32_t k_not_free = k_fixed | k_prescribed_velocity | k_padding;
 
-kernels::ParticleView particle_view(const ParticleStore& p) {
-  const std::size_t n = p.size();
-  auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
-  return {c(p.x),
-          c(p.y),
-          c(p.z),
-          c(p.vx),
-          c(p.vy),
-          c(p.vz),
-          c(p.wx),
-          c(p.wy),
-          c(p.wz),
-          c(p.radius),
-          std::span<const std::uint32_t>(p.material.data(), n)};
-}
-
 kernels::ItemOut item_out(ItemForces& f) {
   return {f.fx, f.fy, f.fz, f.tix, f.tiy, f.tiz, f.tjx, f.tjy, f.tjz};
 }
@@ -94,6 +78,22 @@ double bond_energy(const kernels::BondParams<double>& bp, double n, double sx, d
 
 }  // namespace
 
+kernels::ParticleView particle_view(const ParticleStore& p) {
+  const std::size_t n = p.size();
+  auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
+  return {c(p.x),
+          c(p.y),
+          c(p.z),
+          c(p.vx),
+          c(p.vy),
+          c(p.vz),
+          c(p.wx),
+          c(p.wy),
+          c(p.wz),
+          c(p.radius),
+          std::span<const std::uint32_t>(p.material.data(), n)};
+}
+
 void ItemForces::resize(std::size_t n) {
   for (auto* c : {&fx, &fy, &fz, &tix, &tiy, &tiz, &tjx, &tjy, &tjz}) c->resize(n);
 }
@@ -128,14 +128,7 @@ void System::prepare() {
     if (!(len > 0)) throw std::invalid_argument("wall '" + w.name + "' has a zero normal");
     for (auto& c : w.normal) c /= len;
   }
-  std::string request = kernel_request;
-  if (request.empty()) {
-    const char* env = std::getenv("FRACDEM_KERNEL");
-    request = env ? env : "auto";
-  }
-  kernel_set =
-      kernels::select_kernels(scene_features(*this), kernels::parse_isa(request), precision);
-  bond_tables = kernels::BondTableStore(materials.bond_models);
+  select_kernels();
   neighbors.invalidate();
   rebuild_neighbors();
   // The first forces belong to the initial positions: nothing has moved yet, so the incremental

@@ -127,6 +127,9 @@ struct System {
   bool prepared_ = false;
 };
 
+// Read-only kernel view of the real particles' columns.
+kernels::ParticleView particle_view(const ParticleStore& p);
+
 // The force-kernel features a scene needs (DESIGN §6): friction if any material has it,
 // plasticity if any yield stress is finite, periodic if the domain is.
 kernels::SceneFeatures scene_features(const System& s);

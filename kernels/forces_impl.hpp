@@ -92,40 +92,17 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
   using L = Lanes<B>;
   using Real = typename L::Real;
   constexpr std::size_t W = L::W;
+  // clang-format off
   enum : int {
-    DX,
-    DY,
-    DZ,
-    RI,
-    RJ,
-    KI,
-    KJ,
-    SI,
-    SJ,
-    MU,
-    SY,
-    ETA,
-    VIX,
-    VIY,
-    VIZ,
-    VJX,
-    VJY,
-    VJZ,
-    WIX,
-    WIY,
-    WIZ,
-    WJX,
-    WJY,
-    WJZ,
-    FSX,
-    FSY,
-    FSZ,
-    UP,
-    ACT,
-    VALID,
-    N_IN
+    DX, DY, DZ, RI, RJ, KI, KJ, SI, SJ, MU, SY, ETA, VIX, VIY, VIZ, VJX, VJY, VJZ, WIX, WIY, WIZ,
+    WJX, WJY, WJZ, FSX, FSY, FSZ, UP, ACT, VALID, N_IN
   };
-  enum : int { OFX, OFY, OFZ, OTIX, OTIY, OTIZ, OTJX, OTJY, OTJZ, HFX, HFY, HFZ, HUP, HACT, N_OUT };
+  // clang-format on
+  // clang-format off
+  enum : int {
+    OFX, OFY, OFZ, OTIX, OTIY, OTIZ, OTJX, OTJY, OTJZ, HFX, HFY, HFZ, HUP, HACT, N_OUT
+  };
+  // clang-format on
   alignas(64) Real in_buf[N_IN][W];
   alignas(64) Real out_buf[N_OUT][W];
   const std::size_t nm = t.n_mat;
@@ -357,62 +334,23 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
   using L = Lanes<B>;
   using Real = typename L::Real;
   constexpr std::size_t W = L::W;
+  // clang-format off
   enum : int {
-    DX,
-    DY,
-    DZ,
-    RI,
-    RJ,
-    RBAR,
-    VIX,
-    VIY,
-    VIZ,
-    VJX,
-    VJY,
-    VJZ,
-    WIX,
-    WIY,
-    WIZ,
-    WJX,
-    WJY,
-    WJZ,
-    N,
-    SX,
-    SY,
-    SZ,
-    T,
-    BX,
-    BY,
-    BZ,
-    UPN,
-    UPS,
-    VALID,
-    N_IN
+    DX, DY, DZ, RI, RJ, RBAR, VIX, VIY, VIZ, VJX, VJY, VJZ, WIX, WIY, WIZ, WJX, WJY, WJZ, N, SX,
+    SY, SZ, T, BX, BY, BZ, UPN, UPS, VALID, N_IN
   };
-  enum : int { KNB, KSB, MOD, RATIO, SIGC, COH, TANPHI, BETA, YT, YC, YS, HARD, DUCT, N_MODEL };
+  // clang-format on
+  // clang-format off
   enum : int {
-    OFX,
-    OFY,
-    OFZ,
-    OTIX,
-    OTIY,
-    OTIZ,
-    OTJX,
-    OTJY,
-    OTJZ,
-    SN,
-    SSX,
-    SSY,
-    SSZ,
-    ST,
-    SBX,
-    SBY,
-    SBZ,
-    SUPN,
-    SUPS,
-    BRK,
-    N_OUT
+    KNB, KSB, MOD, RATIO, SIGC, COH, TANPHI, BETA, YT, YC, YS, HARD, DUCT, N_MODEL
   };
+  // clang-format on
+  // clang-format off
+  enum : int {
+    OFX, OFY, OFZ, OTIX, OTIY, OTIZ, OTJX, OTJY, OTJZ, SN, SSX, SSY, SSZ, ST, SBX, SBY, SBZ, SUPN,
+    SUPS, BRK, N_OUT
+  };
+  // clang-format on
   alignas(64) Real in_buf[N_IN][W];
   alignas(64) Real out_buf[N_OUT][W];
   const cspan model_col[N_MODEL] = {t.kn_bar,   t.ks_bar,    t.modulus,  t.ratio,   t.sigma_c,
