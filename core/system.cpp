@@ -178,7 +178,7 @@ void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step
     throw InstabilityError("step " + std::to_string(step) + ": particle id " +
                            std::to_string(p.id[k]) + " has " + what +
                            "; the run is unstable: lower the time-step safety factor "
-                           "([simulation] safety_factor) or check stiffness and loading rates");
+                           "([simulation] safety) or check stiffness and loading rates");
   }
 }
 
@@ -361,8 +361,9 @@ void System::damp_all() {
   const kernels::DynamicsView s = dynamics_view(particles);
   const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
   const kernels::DampFn damp = kernel_set.damp;
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
   for_blocks(particles.padded_size(),
-             [&](std::size_t begin, std::size_t end) { damp(s, damping, d, begin, end); });
+             [&](std::size_t begin, std::size_t end) { damp(s, damping, g, d, begin, end); });
 }
 
 kernels::KickWork System::kick_all(double h) {

@@ -28,8 +28,8 @@ using BondFn = BondStats (*)(const ParticleView&, const BondView&, const ItemOut
                              std::size_t end);
 using KickFn = KickWork (*)(const DynamicsView&, double h, const double g[3], const DampingView&,
                             bool track_energy, std::size_t begin, std::size_t end);
-using DampFn = void (*)(const DynamicsView&, cspan damping, const DampingView&, std::size_t begin,
-                        std::size_t end);
+using DampFn = void (*)(const DynamicsView&, cspan damping, const double g[3], const DampingView&,
+                        std::size_t begin, std::size_t end);
 using DriftFn = void (*)(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
                          std::span<const std::uint32_t> flags, double dt, std::size_t begin,
                          std::size_t end);

@@ -27,13 +27,17 @@ inline B damping_part(const B& alpha, const B& f, const B& v) {
   return select(v > zero, -m, select(v < zero, m, zero));
 }
 
+// Local damping acts on the total unbalanced force (DESIGN §3.5), gravity included: a grain
+// resting under gravity on its contacts then feels no damping, one falling freely is damped.
 template <class B>
-void damp_block(const DynamicsView& s, cspan damping, const DampingView& d, std::size_t begin,
-                std::size_t end) {
+void damp_block(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d,
+                std::size_t begin, std::size_t end) {
   using L = Lanes<B>;
   constexpr std::size_t W = L::W;
   alignas(64) double a_buf[W];
   const bool keep = !d.fx.empty();
+  const bool gravity = g[0] != 0.0 || g[1] != 0.0 || g[2] != 0.0;
+  const B gb[3] = {B(g[0]), B(g[1]), B(g[2])}, zero(0), one(1);
   for (std::size_t k = begin; k < end; k += W) {
     for (std::size_t l = 0; l < W; ++l)
       a_buf[l] = (s.flags[k + l] & k_not_free) ? 0.0 : damping[s.material[k + l]];
@@ -41,9 +45,15 @@ void damp_block(const DynamicsView& s, cspan damping, const DampingView& d, std:
     mspan f[6] = {s.fx, s.fy, s.fz, s.tx, s.ty, s.tz};
     cspan v[6] = {s.vx, s.vy, s.vz, s.wx, s.wy, s.wz};
     mspan out[6] = {d.fx, d.fy, d.fz, d.tx, d.ty, d.tz};
+    B mass = zero;
+    if (gravity) {
+      const B im = L::load(s.inv_mass.data() + k);
+      mass = select(im > zero, one / im, zero);  // padding and walls carry no weight
+    }
     for (int c = 0; c < 6; ++c) {
       const B fc = L::load(f[c].data() + k);
-      const B dc = damping_part(a, fc, L::load(v[c].data() + k));
+      const B total = c < 3 && gravity ? fc + mass * gb[c] : fc;
+      const B dc = damping_part(a, total, L::load(v[c].data() + k));
       L::store(fc + dc, f[c].data() + k);
       if (keep) L::store(dc, out[c].data() + k);
     }

@@ -5,8 +5,8 @@
 
 namespace fracdem::kernels {
 
-void damp_scalar(const DynamicsView& s, cspan damping, const DampingView& d) {
-  damp_block<double>(s, damping, d, 0, s.flags.size());
+void damp_scalar(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d) {
+  damp_block<double>(s, damping, g, d, 0, s.flags.size());
 }
 
 KickWork kick_scalar(const DynamicsView& s, double h, const double g[3], const DampingView& d,

@@ -28,9 +28,10 @@ struct KickWork {
   double damping = 0;  // energy removed by local damping (>= 0)
 };
 
-// F_k <- F_k - alpha |F_k| sign(v_k) per degree of freedom, alpha = damping[material]; the
-// removed part is written to `d` (when d is non-empty).
-void damp_scalar(const DynamicsView& s, cspan damping, const DampingView& d);
+// F_k <- F_k - alpha |F_k + m g_k| sign(v_k) per degree of freedom (the total unbalanced
+// force, gravity included), alpha = damping[material]; the removed part is written to `d`
+// (when d is non-empty).
+void damp_scalar(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d);
 
 // v += h (F/m + g), w += h T/I for free particles. With track_energy, returns the work of
 // gravity and of the damping forces in `d` over this half-kick (exact for a half-kick:

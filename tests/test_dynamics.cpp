@@ -24,7 +24,8 @@ TEST(Damping, OneStepMatchesTheFormulaByHand) {
   std::vector<std::uint32_t> flags{0}, mat{0};
   std::vector<double> d[6] = {{0}, {0}, {0}, {0}, {0}, {0}};
   kernels::DynamicsView s{vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, im, ii, flags, mat};
-  kernels::damp_scalar(s, alpha, {d[0], d[1], d[2], d[3], d[4], d[5]});
+  const double no_gravity[3] = {0, 0, 0};
+  kernels::damp_scalar(s, alpha, no_gravity, {d[0], d[1], d[2], d[3], d[4], d[5]});
   EXPECT_DOUBLE_EQ(fx[0], 3.0 - 0.3 * 3.0);   // v > 0
   EXPECT_DOUBLE_EQ(fy[0], 5.0 + 0.3 * 5.0);   // v < 0
   EXPECT_DOUBLE_EQ(fz[0], -7.0);              // v = 0: no damping
@@ -33,6 +34,24 @@ TEST(Damping, OneStepMatchesTheFormulaByHand) {
   EXPECT_DOUBLE_EQ(tz[0], 4.0 + 0.3 * 4.0);
   EXPECT_DOUBLE_EQ(d[0][0], -0.9);
   EXPECT_DOUBLE_EQ(d[5][0], 1.2);
+}
+
+TEST(Damping, ActsOnTheTotalForceIncludingGravity) {
+  // DESIGN §3.5: the unbalanced force is contacts + gravity. A grain whose contacts carry its
+  // weight (f = -m g) feels no damping; a grain falling freely (f = 0) is damped by alpha m g.
+  const double m = 2.0, g = -9.81, alpha = 0.4;
+  std::vector<double> vx{0.0, 0.0}, vy{0.0, 0.0}, vz{-0.1, -0.1}, w0{0.0, 0.0};
+  std::vector<double> wx = w0, wy = w0, wz = w0, tx = w0, ty = w0, tz = w0;
+  std::vector<double> fx = w0, fy = w0, fz{-m * g, 0.0};
+  std::vector<double> im{1 / m, 1 / m}, ii{1.0, 1.0}, a{alpha};
+  std::vector<std::uint32_t> flags{0, 0}, mat{0, 0};
+  std::vector<double> d[6] = {w0, w0, w0, w0, w0, w0};
+  kernels::DynamicsView s{vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, im, ii, flags, mat};
+  const double gravity[3] = {0, 0, g};
+  kernels::damp_scalar(s, a, gravity, {d[0], d[1], d[2], d[3], d[4], d[5]});
+  EXPECT_DOUBLE_EQ(d[2][0], 0.0);                      // supported: total force zero
+  EXPECT_DOUBLE_EQ(d[2][1], alpha * m * std::abs(g));  // falling (v < 0): damping pushes up
+  EXPECT_DOUBLE_EQ(fz[1], alpha * m * std::abs(g));
 }
 
 TEST(Damping, OscillatorLosesTheFractionThePredictionGives) {
@@ -265,7 +284,7 @@ TEST(Stability, BlowUpStopsWithStepAndParticle) {
     const std::string msg = e.what();
     EXPECT_NE(msg.find("step "), std::string::npos) << msg;
     EXPECT_NE(msg.find("particle id "), std::string::npos) << msg;
-    EXPECT_NE(msg.find("safety_factor"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("[simulation] safety"), std::string::npos) << msg;
   }
 }
 
