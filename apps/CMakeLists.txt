@@ -14,6 +14,12 @@ if(BUILD_TESTING)
   set(bad_case ${PROJECT_SOURCE_DIR}/tests/data/bad_unit.toml)
   set(cli_runs ${CMAKE_CURRENT_BINARY_DIR}/cli_runs)
   # Bad input: status 1, the message names file:line and the key, on stderr.
+  # Resume bitwise: from a checkpoint in the compression stage and one in the hold stage.
+  add_test(NAME fracdem_cli.resume_is_bitwise
+           COMMAND ${CMAKE_COMMAND} -DFRACDEM=$<TARGET_FILE:fracdem>
+                   -DCASE=${PROJECT_SOURCE_DIR}/profiles/default.toml -DDIR=${cli_runs}/resume
+                   -DINTERVAL=3000 "-DCHECKPOINTS=checkpoint_0000003000.h5;checkpoint_0000009000.h5"
+                   -P ${PROJECT_SOURCE_DIR}/tests/cli_resume.cmake)
   add_test(NAME fracdem_cli.check_bad_case
            COMMAND ${CMAKE_COMMAND} "-DCMD=$<TARGET_FILE:fracdem>;check;${bad_case}" -DEXPECT_RC=1
                    "-DSTDERR_REGEX=bad_unit\\.toml:6:[0-9]+: .*key 'density'.*expected a density"

@@ -19,6 +19,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -26,6 +27,7 @@
 #include <xsimd/config/xsimd_config.hpp>
 
 #include "core/case_file.hpp"
+#include "core/checkpoint.hpp"
 #include "core/input_error.hpp"
 #include "core/output_h5.hpp"
 #include "core/stage_runner.hpp"
@@ -411,8 +413,51 @@ void print_summary(const core::CaseSpec& spec, const core::System& s,
   (void)spec;
 }
 
+// The stage cursor travels in the checkpoint's extras (DESIGN §7: the stage and step belong to
+// the state a resumed run needs).
+io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c) {
+  return {{"stage", static_cast<std::int64_t>(stage)},
+          {"stage_steps", static_cast<std::int64_t>(c.steps)},
+          {"stage_start_time", c.start_time},
+          {"stage_broken0", static_cast<std::int64_t>(c.broken0)},
+          {"stage_disp0_x", c.disp0[0]},
+          {"stage_disp0_y", c.disp0[1]},
+          {"stage_disp0_z", c.disp0[2]},
+          {"stage_length0", c.length0},
+          {"stage_energy_budget0", c.energy_budget0},
+          {"stage_low_before", static_cast<std::int64_t>(c.low_before)},
+          {"stage_ke_before", c.ke_before}};
+}
+
+struct Resumed {
+  std::size_t stage = 0;
+  core::StageCursor cursor;
+};
+
+Resumed cursor_from(const io::AttributeList& extras, const std::string& path) {
+  auto get = [&](const std::string& key) -> const io::AttributeValue& {
+    for (const auto& [k, v] : extras)
+      if (k == key) return v;
+    throw core::InputError("checkpoint '" + path + "' lacks '" + key +
+                           "': it was not written by 'fracdem run'");
+  };
+  auto i64 = [&](const std::string& key) { return std::get<std::int64_t>(get(key)); };
+  auto f64 = [&](const std::string& key) { return std::get<double>(get(key)); };
+  Resumed r;
+  r.stage = static_cast<std::size_t>(i64("stage"));
+  r.cursor.steps = static_cast<std::uint64_t>(i64("stage_steps"));
+  r.cursor.start_time = f64("stage_start_time");
+  r.cursor.broken0 = static_cast<std::size_t>(i64("stage_broken0"));
+  r.cursor.disp0 = {f64("stage_disp0_x"), f64("stage_disp0_y"), f64("stage_disp0_z")};
+  r.cursor.length0 = f64("stage_length0");
+  r.cursor.energy_budget0 = f64("stage_energy_budget0");
+  r.cursor.low_before = i64("stage_low_before") != 0;
+  r.cursor.ke_before = f64("stage_ke_before");
+  return r;
+}
+
 int command_run(const std::string& case_path, const std::string& out_opt, int threads,
-                const std::vector<std::string>& sets) {
+                const std::vector<std::string>& sets, const std::string& resume_path) {
   const core::CaseSpec spec = core::read_case_file(case_path, sets);
   const std::size_t n_threads = threads > 0 ? static_cast<std::size_t>(threads)
                                 : spec.simulation.threads > 0
@@ -421,6 +466,26 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, n_threads);
   core::System s;
   const core::BuildReport rep = core::build_system(spec, s);
+  // A resumed run rebuilds the scene from the case, applies the stages up to the saved one
+  // (they set materials the checkpoint checks) and then takes the whole state from the file.
+  std::size_t first_stage = 0;
+  std::optional<core::StageCursor> resume_cursor;
+  if (!resume_path.empty()) {
+    io::AttributeList extras;
+    {
+      core::System probe = s;  // read the stage index without touching s
+      extras = io::read_checkpoint(resume_path, probe);
+    }
+    const Resumed r = cursor_from(extras, resume_path);
+    if (r.stage >= spec.stages.size())
+      throw core::InputError("checkpoint '" + resume_path + "' is in stage " +
+                             std::to_string(r.stage + 1) + ", but the case has " +
+                             std::to_string(spec.stages.size()) + " stages");
+    for (std::size_t k = 0; k <= r.stage; ++k) core::apply_stage(s, spec.stages[k]);
+    io::read_checkpoint(resume_path, s);
+    first_stage = r.stage;
+    resume_cursor = r.cursor;
+  }
   const fs::path out =
       out_opt.empty() ? fs::path("runs") / spec.simulation.name : fs::path(out_opt);
   std::error_code ec;
@@ -431,6 +496,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   // A summary from an earlier run in this folder must not pass for this one's.
   fs::remove(out / "summary.json", ec);
   fs::remove(out / "series.csv", ec);  // result.h5 / result.xmf: the ResultWriter removes them
+  fs::remove(out / "checkpoint_final.h5", ec);
 
   print_scene(spec, rep, s);
   std::printf("threads     %zu\n\n", n_threads);
@@ -464,11 +530,17 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   int exit_code = 0;
   series.record(s, spec, 0);
   try {
-    for (std::size_t k = 0; k < spec.stages.size(); ++k) {
+    for (std::size_t k = first_stage; k < spec.stages.size(); ++k) {
       progress.stage_started();
       stage_now = k;
       const auto observe = [&](const core::System& sys, const core::StageProgress& p) {
         progress.update(sys, p);
+        if (spec.checkpoint.interval > 0 && sys.step % spec.checkpoint.interval == 0) {
+          char name[40];
+          std::snprintf(name, sizeof name, "checkpoint_%010llu.h5",
+                        static_cast<unsigned long long>(sys.step));
+          io::write_checkpoint(out / name, sys, cursor_extras(k, p.cursor));
+        }
         if (sys.step % spec.output.series_interval == 0) {
           series.record(s, spec, k);
           result_row();
@@ -476,7 +548,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
         if (spec.output.frame_interval > 0 && sys.step % spec.output.frame_interval == 0)
           result.write_frame(s);
       };
-      results.push_back(core::run_stage(s, spec, k, observe));
+      const core::StageCursor* resume =
+          k == first_stage && resume_cursor ? &*resume_cursor : nullptr;
+      results.push_back(core::run_stage(s, spec, k, observe, resume));
       progress.end_line();
       if (!terminal)
         std::printf("stage %zu '%s' ended by %s after %llu steps\n", k + 1,
@@ -489,6 +563,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     status = std::string("stopped: ") + e.what();
     exit_code = k_exit_run;
   }
+  if (spec.checkpoint.at_end && exit_code == 0)
+    io::write_checkpoint(out / "checkpoint_final.h5", s,
+                         cursor_extras(stage_now, core::StageCursor{}));
   s.update_energy();
   series.record(s, spec, stage_now);
   result_row();
@@ -569,6 +646,10 @@ int main(int argc, char** argv) {
   run->add_option("--kernel,-k", kernel,
                   "force kernels: auto, scalar, avx2, avx512 (overrides $FRACDEM_KERNEL and "
                   "[simulation] kernel)");
+  std::string resume_path;
+  run->add_option("--resume", resume_path,
+                  "continue from a checkpoint written by an earlier run of the same case")
+      ->check(CLI::ExistingFile);
   run->add_option("--set", sets, "override a case key, e.g. --set simulation.dt='\"1 us\"'")
       ->expected(1)
       ->take_all();
@@ -595,7 +676,7 @@ int main(int argc, char** argv) {
     if (const char* env = std::getenv("FRACDEM_KERNEL"); kernel.empty() && env && *env)
       kernel = env;
     if (!kernel.empty()) sets.push_back("simulation.kernel=\"" + kernel + "\"");
-    if (run->parsed()) return command_run(case_path, out_dir, threads, sets);
+    if (run->parsed()) return command_run(case_path, out_dir, threads, sets, resume_path);
     if (check->parsed()) return command_check(case_path, sets);
     if (plot->parsed()) return command_plot(run_dir);
     return command_info();

@@ -781,6 +781,14 @@ OutputSpec read_output(Reader& r) {
   return o;
 }
 
+CheckpointSpec read_checkpoint_spec(Reader& r) {
+  CheckpointSpec c;
+  c.interval = static_cast<std::uint64_t>(r.integer("interval", 0).value_or(0));
+  c.at_end = r.boolean("at_end").value_or(true);
+  r.finish();
+  return c;
+}
+
 MeasureSpec read_measure(Reader& r, const std::vector<std::string>& walls) {
   MeasureSpec m;
   if (const toml::node* n = r.node("walls")) {
@@ -966,6 +974,10 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
   {
     Reader r(ctx, section("output"), "[output]");
     spec.output = read_output(r);
+  }
+  {
+    Reader r(ctx, section("checkpoint"), "[checkpoint]");
+    spec.checkpoint = read_checkpoint_spec(r);
   }
   {
     Reader r(ctx, section("measure"), "[measure]");

@@ -104,6 +104,11 @@ struct OutputSpec {
   double progress_interval = 1.0;       // [s] wall-clock between progress updates
 };
 
+struct CheckpointSpec {
+  std::uint64_t interval = 0;  // steps between checkpoints, 0: none during the run
+  bool at_end = true;          // write checkpoint_final.h5 when the run ends
+};
+
 struct MeasureSpec {
   std::vector<std::string> walls;  // walls recorded in the series; empty: all
   bool energy = true;
@@ -121,6 +126,7 @@ struct CaseSpec {
   std::vector<WallSpec> walls;
   std::vector<StageSpec> stages;
   OutputSpec output;
+  CheckpointSpec checkpoint;
   MeasureSpec measure;
 };
 

@@ -135,37 +135,43 @@ double extent_along(const ParticleStore& p, const std::array<double, 3>& n) {
 }
 
 StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
-                      const StepObserver& observe) {
+                      const StepObserver& observe, const StageCursor* resume) {
   const StageSpec& st = spec.stages[index];
-  apply_stage(s, st);
+  if (!resume) apply_stage(s, st);
   StageResult res;
   res.name = st.name;
-  res.start_time = s.time;
-  const std::size_t broken0 = s.bonds_broken;
-
+  StageCursor cur;
   const Wall* strain_wall = st.strain > 0 ? &wall_named(s, st.strain_wall) : nullptr;
   const Wall* stress_wall = st.stress > 0 ? &wall_named(s, st.stress_wall) : nullptr;
-  std::array<double, 3> disp0{};
-  double length0 = 0.0;
-  if (strain_wall) {
-    disp0 = strain_wall->displacement;
-    length0 =
-        st.strain_length > 0 ? st.strain_length : extent_along(s.particles, strain_wall->normal);
-    if (!(length0 > 0))
-      throw RunFailure("stage '" + st.name + "': the specimen has no extent along wall '" +
-                       st.strain_wall + "'");
+  const bool adaptive_dt = spec.simulation.dt <= 0;
+  if (resume) {
+    cur = *resume;
+  } else {
+    cur.start_time = s.time;
+    cur.broken0 = s.bonds_broken;
+    cur.ke_before = k_inf;
+    if (strain_wall) {
+      cur.disp0 = strain_wall->displacement;
+      cur.length0 =
+          st.strain_length > 0 ? st.strain_length : extent_along(s.particles, strain_wall->normal);
+      if (!(cur.length0 > 0))
+        throw RunFailure("stage '" + st.name + "': the specimen has no extent along wall '" +
+                         st.strain_wall + "'");
+    }
+    if (adaptive_dt) s.dt = spec.simulation.safety * critical_time_step(s);
+    s.update_energy();
+    cur.energy_budget0 = s.energy.total() - s.energy.work_in();
   }
+  res.start_time = cur.start_time;
+  const std::size_t broken0 = cur.broken0;
+  const double length0 = cur.length0, energy_budget0 = cur.energy_budget0;
+  const std::array<double, 3> disp0 = cur.disp0;
   auto strain_now = [&]() {
     const auto& w = *strain_wall;
     double d = 0.0;
     for (int a = 0; a < 3; ++a) d += (w.displacement[a] - disp0[a]) * w.normal[a];
     return d / length0;
   };
-
-  const bool adaptive_dt = spec.simulation.dt <= 0;
-  if (adaptive_dt) s.dt = spec.simulation.safety * critical_time_step(s);
-  s.update_energy();
-  const double energy_budget0 = s.energy.total() - s.energy.work_in();
 
   StageProgress prog;
   prog.stage = index;
@@ -179,9 +185,9 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
   };
   prog.step_bound = bound();
 
-  bool low_before = false;
-  double ke_before = k_inf;
-  std::uint64_t n = 0;
+  bool low_before = cur.low_before;
+  double ke_before = cur.ke_before;
+  std::uint64_t n = cur.steps;
   while (true) {
     try {
       s.advance();
@@ -251,6 +257,10 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
     }
     prog.stage_step = n;
     prog.fraction = std::clamp(f, 0.0, 1.0);
+    prog.cursor = cur;
+    prog.cursor.steps = n;
+    prog.cursor.low_before = low_before;
+    prog.cursor.ke_before = ke_before;
     if (!reason.empty()) {
       prog.fraction = 1.0;
       if (observe) observe(s, prog);

@@ -5,6 +5,7 @@
 // step, the particle id and a hint.
 #pragma once
 
+#include <array>
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -22,8 +23,22 @@ class RunFailure : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A stage's own running state. Checkpoints save it beside the System so that a resumed stage
+// continues exactly where it stopped (same end conditions, same quasi-static history).
+struct StageCursor {
+  std::uint64_t steps = 0;        // steps done in the stage
+  double start_time = 0.0;        // [s]
+  std::size_t broken0 = 0;        // broken-bond count at the stage start
+  std::array<double, 3> disp0{};  // strain wall's displacement at the stage start
+  double length0 = 0.0;           // specimen length for the strain
+  double energy_budget0 = 0.0;    // for the kinetic-energy guard
+  bool low_before = false;        // quasi-static: last check was below the threshold
+  double ke_before = 0.0;         // quasi-static: kinetic energy at the last check
+};
+
 struct StageProgress {
   std::size_t stage = 0;         // index into CaseSpec::stages
+  StageCursor cursor;            // the state a checkpoint must keep
   std::uint64_t stage_step = 0;  // steps done in this stage
   std::uint64_t step_bound = 0;  // the steps bound, or time / dt, of this stage
   double fraction = 0.0;         // furthest progress towards any end condition, in [0, 1]
@@ -52,7 +67,9 @@ double unbalanced_force_ratio(const System& s);
 // Extent of the particles along a unit direction: max(x.n + R) - min(x.n - R).
 double extent_along(const ParticleStore& p, const std::array<double, 3>& n);
 
+// Runs stage `index` to its end. With `resume`, the System is a restored checkpoint taken
+// inside this stage: the stage is not applied again and continues from the cursor.
 StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
-                      const StepObserver& observe);
+                      const StepObserver& observe, const StageCursor* resume = nullptr);
 
 }  // namespace fracdem::core

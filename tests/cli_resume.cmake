@@ -1,0 +1,24 @@
+# Resume is bitwise: run a case with checkpoints, resume a second run from a checkpoint taken in
+# each of its stages, and require the final checkpoints to be identical (h5diff: no difference
+# in any dataset or attribute). Variables: FRACDEM, CASE, DIR, CHECKPOINTS (a ;-list of
+# checkpoint file names inside the first run's folder), INTERVAL.
+execute_process(COMMAND ${FRACDEM} run ${CASE} --out ${DIR}/full --set checkpoint.interval=${INTERVAL}
+                RESULT_VARIABLE rc OUTPUT_QUIET ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "uninterrupted run failed (${rc}):\n${err}")
+endif()
+foreach(cp IN LISTS CHECKPOINTS)
+  if(NOT EXISTS ${DIR}/full/${cp})
+    message(FATAL_ERROR "the run left no ${cp}")
+  endif()
+  execute_process(COMMAND ${FRACDEM} run ${CASE} --out ${DIR}/from_${cp} --resume ${DIR}/full/${cp}
+                  RESULT_VARIABLE rc OUTPUT_QUIET ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "resumed run from ${cp} failed (${rc}):\n${err}")
+  endif()
+  execute_process(COMMAND h5diff ${DIR}/full/checkpoint_final.h5 ${DIR}/from_${cp}/checkpoint_final.h5
+                  RESULT_VARIABLE rc OUTPUT_VARIABLE out)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "resumed from ${cp}, the final state differs:\n${out}")
+  endif()
+endforeach()
