@@ -15,13 +15,16 @@ def rates(path):
     """name -> (counter name, rate) for every benchmark with a rate counter."""
     with open(path) as f:
         data = json.load(f)
+    # With --benchmark_repetitions the medians stand for the benchmark: these machines are
+    # shared, and one repetition can run at half speed.
+    benches = data.get("benchmarks", [])
+    medians = [b for b in benches if b.get("aggregate_name") == "median"]
     out = {}
-    for b in data.get("benchmarks", []):
-        if b.get("run_type", "iteration") != "iteration":
-            continue
+    for b in medians or [b for b in benches if b.get("run_type", "iteration") == "iteration"]:
+        name = b.get("run_name", b["name"]) if medians else b["name"]
         for key in RATE_KEYS:
             if key in b:
-                out[b["name"]] = (key, float(b[key]))
+                out[name] = (key, float(b[key]))
                 break
     return out, data.get("context", {})
 
