@@ -617,7 +617,7 @@ GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, con
     g.kind = GenerateKind::file;
     const auto path = r.string("path");
     if (!path || path->empty())
-      r.fail_missing("path", "the CSV file of the particles, relative to the case");
+      r.fail_missing("path", "the CSV or HDF5 (.h5) file of the particles, relative to the case");
     g.path = *path;
     if (const auto unit = r.string("unit")) {
       Quantity q;

@@ -58,7 +58,8 @@ struct GenerateSpec {
   Vec3d velocity{};                         // [m/s] initial, every generated particle
   Vec3d angular_velocity{};                 // [rad/s]
   bool fixed = false;
-  std::string path;         // file: CSV of x, y, z, radius [, vx, vy, vz], relative to the case
+  std::string
+      path;  // file: CSV or HDF5 (.h5) of x, y, z, radius [, vx, vy, vz], relative to the case
   double unit_scale = 1.0;  // file: metres per unit of the position and radius columns
 };
 

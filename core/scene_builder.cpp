@@ -19,6 +19,7 @@
 #include <unordered_map>
 
 #include "core/case_file.hpp"
+#include "core/h5_util.hpp"
 #include "core/input_error.hpp"
 #include "core/neighbor_search.hpp"
 
@@ -520,6 +521,90 @@ std::vector<Imported> csv_spheres(const CaseSpec& spec, const GenerateSpec& g) {
   return out;
 }
 
+// Particles from an HDF5 file: the last frame of a fracdem result (/frames/<last>/position N x 3,
+// radius, velocity), or 1-D datasets x, y, z, radius [, vx, vy, vz] at the root. Positions and
+// radii are in `unit`, velocities in m/s.
+std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
+  namespace h5 = fracdem::io::h5;
+  const std::filesystem::path path = std::filesystem::path(spec.file).parent_path() / g.path;
+  const std::string where = path.string();
+  std::vector<double> x, y, z, r, vx, vy, vz;
+  try {
+    h5::silence_errors();
+    const h5::Handle file = h5::open_file_readonly(path);
+    if (h5::exists(file, "frames")) {
+      const h5::Handle frames = h5::open_group(file, "frames");
+      H5G_info_t info;
+      h5::check(H5Gget_info(frames, &info), "listing /frames");
+      if (info.nlinks == 0) throw InputError(where + ": /frames holds no frame");
+      char name[64] = {};
+      // Frame names are zero-padded step numbers: the last by name is the last in time.
+      if (H5Lget_name_by_idx(frames, ".", H5_INDEX_NAME, H5_ITER_INC, info.nlinks - 1, name,
+                             sizeof name, H5P_DEFAULT) < 0)
+        h5::fail("reading the last frame's name");
+      const h5::Handle f = h5::open_group(frames, name);
+      std::vector<double> pos, vel;
+      h5::read_column(f, "position", pos);
+      h5::read_column(f, "radius", r);
+      if (pos.size() != 3 * r.size())
+        throw InputError(where + ": /frames/" + name + "/position holds " +
+                         std::to_string(pos.size()) + " values for " + std::to_string(r.size()) +
+                         " radii; expected N x 3");
+      if (h5::exists(f, "velocity")) h5::read_column(f, "velocity", vel);
+      for (std::size_t k = 0; k < r.size(); ++k) {
+        x.push_back(pos[3 * k]);
+        y.push_back(pos[3 * k + 1]);
+        z.push_back(pos[3 * k + 2]);
+        if (vel.size() == pos.size()) {
+          vx.push_back(vel[3 * k]);
+          vy.push_back(vel[3 * k + 1]);
+          vz.push_back(vel[3 * k + 2]);
+        }
+      }
+    } else {
+      for (const char* c : {"x", "y", "z", "radius"})
+        if (!h5::exists(file, c))
+          throw InputError(where + ": no /frames group and no root dataset '" + c +
+                           "'; expected a fracdem result or datasets x, y, z, radius");
+      h5::read_column(file, "x", x);
+      h5::read_column(file, "y", y);
+      h5::read_column(file, "z", z);
+      h5::read_column(file, "radius", r);
+      if (h5::exists(file, "vx") && h5::exists(file, "vy") && h5::exists(file, "vz")) {
+        h5::read_column(file, "vx", vx);
+        h5::read_column(file, "vy", vy);
+        h5::read_column(file, "vz", vz);
+      }
+      if (x.size() != r.size() || y.size() != r.size() || z.size() != r.size())
+        throw InputError(where + ": datasets x, y, z, radius differ in length");
+    }
+  } catch (const std::runtime_error& e) {
+    if (dynamic_cast<const InputError*>(&e)) throw;
+    fail_build(spec, g.line, generate_where(g),
+               "cannot read the particle file '" + where + "': " + e.what());
+  }
+  std::vector<Imported> out;
+  for (std::size_t k = 0; k < r.size(); ++k) {
+    Imported im;
+    im.sphere.x = {x[k] * g.unit_scale, y[k] * g.unit_scale, z[k] * g.unit_scale};
+    im.sphere.r = r[k] * g.unit_scale;
+    if (!(im.sphere.r > 0) || !std::isfinite(im.sphere.r) || !std::isfinite(x[k]) ||
+        !std::isfinite(y[k]) || !std::isfinite(z[k]))
+      throw InputError(where + ": particle " + std::to_string(k) +
+                       ": expected finite coordinates and a radius > 0");
+    if (vx.size() == r.size()) im.velocity = {vx[k], vy[k], vz[k]};
+    for (int a = 0; a < 3; ++a)
+      if (!spec.domain.periodic(a) &&
+          (im.sphere.x[a] < spec.domain.lo[a] || im.sphere.x[a] > spec.domain.hi[a]))
+        throw InputError(where + ": particle " + std::to_string(k) +
+                         " lies outside the [domain] box along axis " + std::to_string(a) +
+                         " (is 'unit' right?)");
+    out.push_back(im);
+  }
+  if (out.empty()) throw InputError(where + ": the file holds no particles");
+  return out;
+}
+
 void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::uint32_t mat,
                    std::size_t& added, std::vector<std::string>& notes) {
   const double density = spec.materials[mat].density;
@@ -576,7 +661,8 @@ void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::
       break;
     }
     case GenerateKind::file: {
-      const std::vector<Imported> rows = csv_spheres(spec, g);
+      const bool hdf5 = g.path.ends_with(".h5") || g.path.ends_with(".hdf5");
+      const std::vector<Imported> rows = hdf5 ? h5_spheres(spec, g) : csv_spheres(spec, g);
       double rmax = max_radius(s.particles);
       for (const auto& im : rows) rmax = std::max(rmax, im.sphere.r);
       OverlapGrid grid(spec.domain, 2.0 * rmax);

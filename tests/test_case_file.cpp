@@ -10,7 +10,9 @@
 #include <string>
 
 #include "core/case_file.hpp"
+#include "core/h5_util.hpp"
 #include "core/input_error.hpp"
+#include "core/output_h5.hpp"
 #include "core/stage_runner.hpp"
 #include "core/units.hpp"
 
@@ -710,6 +712,63 @@ TEST_F(CaseFile, ImportsParticlesFromCsv) {
     const std::string msg = e.what();
     EXPECT_EQ(msg.rfind((dir_ / "grains.csv").string() + ":3:", 0), 0u) << msg;
     EXPECT_NE(msg.find("column 'radius'"), std::string::npos) << msg;
+  }
+}
+
+TEST_F(CaseFile, ImportsParticlesFromHdf5RootDatasetsAndResultFrames) {
+  namespace h5 = fracdem::io::h5;
+  {
+    // Root datasets x, y, z, radius, vx, vy, vz in mm (velocities in m/s).
+    const h5::Handle f = h5::create_file(dir_ / "grains.h5");
+    h5::write_column(f, "x", std::vector<double>{1.0, 2.2});
+    h5::write_column(f, "y", std::vector<double>{2.0, 2.0});
+    h5::write_column(f, "z", std::vector<double>{1.0, 1.0});
+    h5::write_column(f, "radius", std::vector<double>{0.5, 0.5});
+    h5::write_column(f, "vx", std::vector<double>{0.1, -0.1});
+    h5::write_column(f, "vy", std::vector<double>{0.0, 0.0});
+    h5::write_column(f, "vz", std::vector<double>{0.0, 0.0});
+  }
+  const std::string text = replace(
+      replace(k_base, "kind = \"lattice\"", "kind = \"file\"\npath = \"grains.h5\"\nunit = \"mm\""),
+      "radius = \"0.5 mm\"\nlo = [0, 0, 0]\nhi = [\"2 mm\", \"2 mm\", \"2 mm\"]\n", "");
+  core::System s;
+  core::build_system(core::read_case_file(write(text)), s);
+  ASSERT_EQ(s.particles.size(), 2u);
+  double xs = 0, vxs = 0;
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_DOUBLE_EQ(s.particles.radius[k], 0.5e-3);
+    xs += s.particles.x[k];
+    vxs += std::abs(s.particles.vx[k]);
+  }
+  EXPECT_NEAR(xs, 3.2e-3, 1e-15);
+  EXPECT_NEAR(vxs, 0.2, 1e-15);
+
+  // The last frame of a fracdem result: the same particles come back (unit m).
+  io::RunMeta meta;
+  {
+    io::ResultWriter w(dir_ / "run", "case", meta);
+    w.write_frame(s);
+    s.particles.x[0] += 1e-4;  // a later frame, the one to import
+    w.write_frame(s);
+    w.finish(s, {});
+  }
+  const std::string from_result =
+      replace(text, "path = \"grains.h5\"\nunit = \"mm\"", "path = \"run/result.h5\"");
+  core::System r;
+  core::build_system(core::read_case_file(write(from_result)), r);
+  ASSERT_EQ(r.particles.size(), 2u);
+  double rxs = 0;
+  for (std::size_t k = 0; k < 2; ++k) rxs += r.particles.x[k];
+  EXPECT_NEAR(rxs, 3.2e-3 + 1e-4, 1e-15);
+
+  // A file without the datasets is refused with its name.
+  { const h5::Handle f = h5::create_file(dir_ / "empty.h5"); }
+  try {
+    core::build_system(core::read_case_file(write(replace(text, "grains.h5", "empty.h5"))), s);
+    ADD_FAILURE() << "an HDF5 file without particles was accepted";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("empty.h5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("radius"), std::string::npos) << e.what();
   }
 }
 
