@@ -509,6 +509,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   meta.dt = s.dt;
   meta.precision = spec.simulation.precision;
   io::ResultWriter result(out, spec.text, meta);
+  if (!spec.output.fields.empty()) result.set_frame_fields(spec.output.fields);
   std::size_t stage_now = 0;
   // The standard series of the result file plus the driver's own columns, same order every row.
   auto result_row = [&]() {

@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "core/input_error.hpp"
+#include "core/output_h5.hpp"
 #include "core/units.hpp"
 #include "kernels/dispatch.hpp"
 
@@ -777,6 +778,19 @@ OutputSpec read_output(Reader& r) {
   o.series_interval = static_cast<std::uint64_t>(r.integer("series_interval", 1).value_or(100));
   o.frame_interval = static_cast<std::uint64_t>(r.integer("frame_interval", 0).value_or(0));
   o.progress_interval = r.quantity_or("progress_interval", dim::time, 1.0, k_non_negative);
+  if (const toml::node* n = r.node("fields")) {
+    const auto& allowed = io::ResultWriter::frame_field_names();
+    const toml::array* a = n->as_array();
+    if (!a) r.fail("fields", *n, "an array of frame fields (" + join(allowed) + ")");
+    for (const auto& e : *a) {
+      if (!e.is_string() ||
+          std::find(allowed.begin(), allowed.end(), e.as_string()->get()) == allowed.end())
+        r.fail("fields", e,
+               "frame fields among " + join(allowed) +
+                   (e.is_string() ? did_you_mean(e.as_string()->get(), allowed) : ""));
+      o.fields.push_back(e.as_string()->get());
+    }
+  }
   r.finish();
   return o;
 }

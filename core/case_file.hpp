@@ -103,6 +103,7 @@ struct OutputSpec {
   std::uint64_t series_interval = 100;  // steps
   std::uint64_t frame_interval = 0;     // steps, 0: first and last frame only
   double progress_interval = 1.0;       // [s] wall-clock between progress updates
+  std::vector<std::string> fields;      // per-particle frame fields; empty: all
 };
 
 struct CheckpointSpec {

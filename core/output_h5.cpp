@@ -232,13 +232,13 @@ void ResultWriter::write_frame(const core::System& s) {
     h5::write_column(g, field, v);
   };
   vec3("position", p.x, p.y, p.z);
-  scalar("radius", p.radius);
-  vec3("velocity", p.vx, p.vy, p.vz);
-  vec3("angular_velocity", p.wx, p.wy, p.wz);
-  scalar("material", p.material);
-  scalar("id", p.id);
-  scalar("plastic", plastic_flags(s));
-  scalar("broken_bonds", broken_bond_counts(s));
+  if (writes("radius")) scalar("radius", p.radius);
+  if (writes("velocity")) vec3("velocity", p.vx, p.vy, p.vz);
+  if (writes("angular_velocity")) vec3("angular_velocity", p.wx, p.wy, p.wz);
+  if (writes("material")) scalar("material", p.material);
+  if (writes("id")) scalar("id", p.id);
+  if (writes("plastic")) scalar("plastic", plastic_flags(s));
+  if (writes("broken_bonds")) scalar("broken_bonds", broken_bond_counts(s));
   // XDMF readers differ on whether a Polyvertex topology may omit its connectivity; giving
   // it explicitly, once per particle count, satisfies all of them at 4 bytes per particle.
   Impl& m = *impl_;
@@ -350,6 +350,7 @@ std::string ResultWriter::xdmf_text() const {
     item(f, "position", true, "Float", 8);
     x << "        </Geometry>\n";
     for (const Field& fd : fields) {
+      if (!writes(fd.name)) continue;
       const bool vector = std::string_view(fd.type) == "Vector";
       x << "        <Attribute Name=\"" << fd.name << "\" AttributeType=\"" << fd.type
         << "\" Center=\"Node\">\n";
@@ -362,6 +363,24 @@ std::string ResultWriter::xdmf_text() const {
     << "  </Domain>\n"
     << "</Xdmf>\n";
   return x.str();
+}
+
+const std::vector<std::string>& ResultWriter::frame_field_names() {
+  static const std::vector<std::string> names{"radius", "velocity", "angular_velocity", "material",
+                                              "id",     "plastic",  "broken_bonds"};
+  return names;
+}
+
+void ResultWriter::set_frame_fields(const std::vector<std::string>& fields) {
+  for (const auto& f : fields)
+    if (std::find(frame_field_names().begin(), frame_field_names().end(), f) ==
+        frame_field_names().end())
+      throw std::invalid_argument("unknown frame field '" + f + "'");
+  frame_fields_ = fields;
+}
+
+bool ResultWriter::writes(std::string_view field) const {
+  return std::find(frame_fields_.begin(), frame_fields_.end(), field) != frame_fields_.end();
 }
 
 }  // namespace fracdem::io

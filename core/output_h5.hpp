@@ -61,6 +61,12 @@ class ResultWriter {
   ResultWriter(const ResultWriter&) = delete;
   ResultWriter& operator=(const ResultWriter&) = delete;
 
+  // Per-particle fields a frame may hold besides position (always written).
+  static const std::vector<std::string>& frame_field_names();
+  // Restricts the frames (and the XDMF) to these fields; throws std::invalid_argument naming an
+  // unknown one. Default: all of frame_field_names().
+  void set_frame_fields(const std::vector<std::string>& fields);
+
   // Appends one value to each series. The first row fixes the names (non-empty, no '/').
   void append_series(const SeriesRow& row);
   // Writes /frames/NNNNNN with position (N x 3), radius, velocity (N x 3), angular_velocity
@@ -94,7 +100,9 @@ class ResultWriter {
   std::vector<std::string> series_names_;
   std::size_t rows_ = 0;
   std::vector<FrameInfo> frames_;
+  std::vector<std::string> frame_fields_ = frame_field_names();
   bool finished_ = false;
+  bool writes(std::string_view field) const;
 };
 
 }  // namespace fracdem::io

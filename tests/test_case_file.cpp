@@ -273,6 +273,13 @@ std::vector<BadCase> bad_cases() {
                    {"'velocity'", "expected component 2 to be a velocity", "'5 mm' is a length"}));
   c.push_back(edit("series interval zero", "steps = 10",
                    "steps = 10\n[output]\nseries_interval = 0", {"'series_interval'", ">= 1"}));
+  c.push_back(edit("unknown frame field", "steps = 10",
+                   "steps = 10\n[output]\nfields = [\"radius\", \"velocty\"]",
+                   {"'fields'", "frame fields among", "did you mean 'velocity'"}));
+  c.push_back(edit("checkpoint interval negative", "steps = 10",
+                   "steps = 10\n[checkpoint]\ninterval = -5", {"'interval'"}));
+  c.push_back(edit("unknown checkpoint key", "steps = 10", "steps = 10\n[checkpoint]\nintreval = 5",
+                   {"'intreval'", "did you mean 'interval'"}));
   c.push_back(edit("material as a plain table", "[[material]]", "[material]",
                    {"'material'", "[[material]]"}));
   c.push_back(edit("servo wall stress on a velocity wall", "normal = [0, 0, 1]",

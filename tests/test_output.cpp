@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "core/checkpoint.hpp"
+#include "core/h5_util.hpp"
 #include "core/output_h5.hpp"
 #include "physics_util.hpp"
 
@@ -349,6 +350,33 @@ TEST(Output, InterruptedWriterLeavesNoCompleteLookingFile) {
   EXPECT_FALSE(fs::exists(dir.path / "result.xmf"));
   EXPECT_FALSE(fs::exists(dir.path / "result.h5.tmp"));
   EXPECT_FALSE(fs::exists(dir.path / "result.xmf.tmp"));
+}
+
+TEST(Output, FramesHoldOnlyTheChosenFields) {
+  ScratchDir dir("output_fields");
+  core::System s = small_scene();
+  {
+    io::ResultWriter w(dir.path, "case", io::RunMeta{});
+    w.set_frame_fields({"radius", "plastic"});
+    w.write_frame(s);
+    w.finish(s, {});
+    EXPECT_THROW(
+        io::ResultWriter(dir.path / "other", "case", io::RunMeta{}).set_frame_fields({"velocty"}),
+        std::invalid_argument);
+  }
+  namespace h5 = fracdem::io::h5;
+  const h5::Handle f = h5::open_file_readonly(dir.path / "result.h5");
+  const h5::Handle frames = h5::open_group(f, "frames");
+  const h5::Handle g = h5::open_group(frames, "000000");
+  EXPECT_TRUE(h5::exists(g, "position"));
+  EXPECT_TRUE(h5::exists(g, "radius"));
+  EXPECT_TRUE(h5::exists(g, "plastic"));
+  EXPECT_FALSE(h5::exists(g, "velocity"));
+  EXPECT_FALSE(h5::exists(g, "id"));
+  std::ifstream x(dir.path / "result.xmf");
+  const std::string xmf((std::istreambuf_iterator<char>(x)), std::istreambuf_iterator<char>());
+  EXPECT_NE(xmf.find("/radius<"), std::string::npos);
+  EXPECT_EQ(xmf.find("/velocity<"), std::string::npos) << "XDMF names a dataset not written";
 }
 
 TEST(Output, IoErrorsAreExceptionsThatNameTheFile) {
