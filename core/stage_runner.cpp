@@ -67,6 +67,25 @@ void guard_state(const System& s, const CaseSpec& spec, const std::string& stage
                               : ""));
     }
   }
+  // Linear springs stay meaningful for overlaps small against the radius; half the smaller
+  // radius means the time step or the loading rate is far off (DESIGN §8).
+  constexpr double k_max_overlap = 0.5;
+  const PairList& pl = s.pairs;
+  for (std::size_t k = 0; k < pl.size(); ++k) {
+    if (!pl.active[k]) continue;
+    const std::uint32_t i = pl.i[k], j = pl.j[k];
+    const double dx = p.x[j] + pl.sx[k] * d.length(0) - p.x[i];
+    const double dy = p.y[j] + pl.sy[k] * d.length(1) - p.y[i], dz = p.z[j] - p.z[i];
+    const double un = p.radius[i] + p.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
+    const double rmin = std::min(p.radius[i], p.radius[j]);
+    if (un > k_max_overlap * rmin)
+      throw RunFailure("stage '" + stage + "', step " + std::to_string(s.step) +
+                       ", t = " + fmt(s.time) + " s: particles " + std::to_string(p.id[i]) +
+                       " and " + std::to_string(p.id[j]) + " overlap by " + fmt(100.0 * un / rmin) +
+                       " % of the smaller radius (limit 50 %): the contacts are too soft for "
+                       "the load or the step too long" +
+                       hint(spec));
+  }
 }
 
 }  // namespace

@@ -654,6 +654,50 @@ check_interval = 10
   }
 }
 
+// Overlap guard: springs far too soft for the impact let the spheres sink into each other; the
+// run stops at half the radius (a stable, but meaningless, state) naming both particles.
+TEST_F(CaseFile, OverlapBeyondHalfTheRadiusStopsTheRun) {
+  const std::string text = R"([[material]]
+name = "grain"
+kn = "10 N/m"
+
+[domain]
+lo = ["-50 mm", "-50 mm", "-50 mm"]
+hi = ["50 mm", "50 mm", "50 mm"]
+
+[[generate]]
+kind = "sphere"
+material = "grain"
+radius = "1 mm"
+position = ["-1.05 mm", 0, 0]
+velocity = ["1 m/s", 0, 0]
+
+[[generate]]
+kind = "sphere"
+material = "grain"
+radius = "1 mm"
+position = ["1.05 mm", 0, 0]
+velocity = ["-1 m/s", 0, 0]
+
+[[stage]]
+name = "impact"
+steps = 200000
+check_interval = 10
+)";
+  const core::CaseSpec spec = core::read_case_file(write(text));
+  core::System s;
+  core::build_system(spec, s);
+  try {
+    core::run_stage(s, spec, 0, nullptr);
+    ADD_FAILURE() << "a peak overlap of about one radius ran to the end";
+  } catch (const core::RunFailure& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("overlap by"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("limit 50 %"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("particles 0 and 1"), std::string::npos) << msg;
+  }
+}
+
 TEST_F(CaseFile, SieveAndLognormalRadii) {
   const std::string random = replace(
       replace(k_base, "kind = \"lattice\"", "kind = \"random\"\ncount = 40\nsieve = \"20/40\""),
