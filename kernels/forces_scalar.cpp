@@ -40,20 +40,6 @@ BondParams<double> bond_params(const core::BondModel& m, double rbar, double ri,
   return bp;
 }
 
-ContactStats contact_forces_scalar(const ParticleView& p, const PairView& pairs, const ItemOut& out,
-                                   const ContactTables& t, double lx, double ly, double dt) {
-  return contact_block<double, k_all_contact_features, true>(p, pairs, out, t, lx, ly, dt, 0,
-                                                             pairs.i.size());
-}
-
-BondStats bond_forces_scalar(const ParticleView& p, const BondView& bonds, const ItemOut& out,
-                             std::span<const core::BondModel> models, double lx, double ly,
-                             double dt) {
-  const BondTableStore t(models);
-  return bond_block<double, k_all_bond_features, true>(p, bonds, out, t.view(), lx, ly, dt, 0,
-                                                       bonds.i.size());
-}
-
 void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
                   const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty, mspan tz,
                   std::size_t begin, std::size_t end, bool accumulate) {
@@ -93,12 +79,6 @@ void gather_range(std::span<const std::uint32_t> start, std::span<const std::uin
       tz[q] = t2;
     }
   }
-}
-
-void gather_scalar(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
-                   const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty,
-                   mspan tz) {
-  gather_range(start, entry, items, fx, fy, fz, tx, ty, tz, 0, start.size() - 1, true);
 }
 
 }  // namespace fracdem::kernels

@@ -23,26 +23,11 @@ struct BondTableStore {
 // Per-bond constants of bond_law from the bond model, the bond radius and the particle radii.
 BondParams<double> bond_params(const core::BondModel& m, double rbar, double ri, double rj);
 
-// Contact forces for every pair of `pairs`; updates the history in place (DESIGN §3.1–3.2).
-// Periodic images: x_j + sx * lx, y_j + sy * ly.
-ContactStats contact_forces_scalar(const ParticleView& p, const PairView& pairs, const ItemOut& out,
-                                   const ContactTables& t, double lx, double ly, double dt);
-
-// Bond forces; a bond that breaks this step gets broken[k] != 0 and zero output (DESIGN §3.3).
-BondStats bond_forces_scalar(const ParticleView& p, const BondView& bonds, const ItemOut& out,
-                             std::span<const core::BondModel> models, double lx, double ly,
-                             double dt);
-
-// gather_scalar for particles [begin, end) only (one block of a parallel gather); with
-// accumulate false the totals are assigned instead of added.
+// Fixed-order gather of per-item outputs into particle force and torque (DESIGN §6) for
+// particles [begin, end), one block of a parallel gather: f[q] += sum over items (side 0:
+// -f_item, side 1: +f_item), t[q] += t_i or t_j; with accumulate false the totals are assigned.
 void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
                   const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty, mspan tz,
                   std::size_t begin, std::size_t end, bool accumulate);
-
-// Fixed-order gather of per-item outputs into particle force and torque (DESIGN §6):
-// f[q] += sum over items (side 0: -f_item, side 1: +f_item), t[q] += t_i or t_j.
-void gather_scalar(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
-                   const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty,
-                   mspan tz);
 
 }  // namespace fracdem::kernels

@@ -60,6 +60,9 @@ void damp_block(const DynamicsView& s, cspan damping, const double g[3], const D
   }
 }
 
+// v += h (F/m + g), w += h T/I for free particles. With track_energy, returns the work of
+// gravity and of the damping forces in `d` over this half-kick (exact for a half-kick:
+// h F . (v_before + v_after)/2).
 template <class B>
 KickWork kick_block(const DynamicsView& s, double h, const double g[3], const DampingView& d,
                     bool track_energy, std::size_t begin, std::size_t end) {
@@ -99,6 +102,7 @@ KickWork kick_block(const DynamicsView& s, double h, const double g[3], const Da
   return w;
 }
 
+// x += dt v for every particle that is not fixed.
 template <class B>
 void drift_block(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
                  std::span<const std::uint32_t> flags, double dt, std::size_t begin,

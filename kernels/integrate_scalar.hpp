@@ -33,14 +33,4 @@ struct KickWork {
 // (when d is non-empty).
 void damp_scalar(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d);
 
-// v += h (F/m + g), w += h T/I for free particles. With track_energy, returns the work of
-// gravity and of the damping forces in `d` over this half-kick (exact for a half-kick:
-// h F . (v_before + v_after)/2).
-KickWork kick_scalar(const DynamicsView& s, double h, const double g[3], const DampingView& d,
-                     bool track_energy);
-
-// x += dt v for every particle that is not fixed.
-void drift_scalar(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
-                  std::span<const std::uint32_t> flags, double dt);
-
 }  // namespace fracdem::kernels
