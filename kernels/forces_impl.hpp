@@ -85,6 +85,25 @@ inline B lookup(cspan table, const Key& key) {
   return Lanes<B>::load(buf);
 }
 
+// Gathers the geometry of items (x_j + image - x_i, radii) and, with `velocities`, the
+// velocities of both ends into a law input: shared by the contact and bond fast paths.
+template <bool Periodic, class B, class Input>
+inline void gather_kinematics(const FastIo<B>& io, const ParticleView& p,
+                              std::span<const std::int8_t> sx, std::span<const std::int8_t> sy,
+                              double lx, double ly, bool velocities, Input& in) {
+  if constexpr (Periodic)
+    in.dx = {io.diff(p.x, sx, lx), io.diff(p.y, sy, ly), io.diff(p.z)};
+  else
+    in.dx = {io.diff(p.x), io.diff(p.y), io.diff(p.z)};
+  in.ri = io.pi(p.radius);
+  in.rj = io.pj(p.radius);
+  if (!velocities) return;
+  in.vi = {io.pi(p.vx), io.pi(p.vy), io.pi(p.vz)};
+  in.vj = {io.pj(p.vx), io.pj(p.vy), io.pj(p.vz)};
+  in.wi = {io.pi(p.wx), io.pi(p.wy), io.pi(p.wz)};
+  in.wj = {io.pj(p.wx), io.pj(p.wy), io.pj(p.wz)};
+}
+
 template <class B, ContactFeatures F, bool Periodic>
 ContactStats contact_block(const ParticleView& p, const PairView& pr, const ItemOut& out,
                            const ContactTables& t, double lx, double ly, double dt,
@@ -126,12 +145,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     if constexpr (k_fast_path<B>) {
       if (fast) {
         const FastIo<B> io(pr.i, pr.j, k0);
-        if constexpr (Periodic)
-          in.dx = {io.diff(p.x, pr.sx, lx), io.diff(p.y, pr.sy, ly), io.diff(p.z)};
-        else
-          in.dx = {io.diff(p.x), io.diff(p.y), io.diff(p.z)};
-        in.ri = io.pi(p.radius);
-        in.rj = io.pj(p.radius);
+        gather_kinematics<Periodic>(io, p, pr.sx, pr.sy, lx, ly, F.friction, in);
         auto mat_i = [&](std::size_t l) { return p.material[pr.i[k0 + l]]; };
         auto mat_j = [&](std::size_t l) { return p.material[pr.j[k0 + l]]; };
         auto mat_ij = [&](std::size_t l) { return mat_i(l) * nm + mat_j(l); };
@@ -157,10 +171,6 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
             sj = lookup<B>(t.ks_const, mat_j) + lookup<B>(t.ks_per_r, mat_j) * in.rj;
             mu = lookup<B>(t.friction, mat_ij);
           }
-          in.vi = {io.pi(p.vx), io.pi(p.vy), io.pi(p.vz)};
-          in.vj = {io.pj(p.vx), io.pj(p.vy), io.pj(p.vz)};
-          in.wi = {io.pi(p.wx), io.pi(p.wy), io.pi(p.wz)};
-          in.wj = {io.pj(p.wx), io.pj(p.wy), io.pj(p.wz)};
           old.fs = {io.item(pr.fs_x), io.item(pr.fs_y), io.item(pr.fs_z)};
           old.active = io.flag(pr.active);
         }
@@ -373,16 +383,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     if constexpr (k_fast_path<B>) {
       if (fast) {
         const FastIo<B> io(b.i, b.j, k0);
-        if constexpr (Periodic)
-          in.dx = {io.diff(p.x, b.sx, lx), io.diff(p.y, b.sy, ly), io.diff(p.z)};
-        else
-          in.dx = {io.diff(p.x), io.diff(p.y), io.diff(p.z)};
-        in.ri = io.pi(p.radius);
-        in.rj = io.pj(p.radius);
-        in.vi = {io.pi(p.vx), io.pi(p.vy), io.pi(p.vz)};
-        in.vj = {io.pj(p.vx), io.pj(p.vy), io.pj(p.vz)};
-        in.wi = {io.pi(p.wx), io.pi(p.wy), io.pi(p.wz)};
-        in.wj = {io.pj(p.wx), io.pj(p.wy), io.pj(p.wz)};
+        gather_kinematics<Periodic>(io, p, b.sx, b.sy, lx, ly, true, in);
         auto col = [&](mspan c) { return io.item(c); };
         rbar = io.item(b.rbar);
         old.n = col(b.n_force);
