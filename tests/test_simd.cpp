@@ -329,7 +329,9 @@ core::System run_with_threads(Make make, const std::string& kernel, int threads,
 void expect_bitwise_equal(const core::System& a, const core::System& b, const std::string& what) {
   ASSERT_EQ(a.particles.size(), b.particles.size());
   auto same = [](const auto& u, const auto& v) {
-    return u.size() == v.size() && std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0;
+    // memcmp must not see the null data() of an empty column (no bonds in a granular pack).
+    return u.size() == v.size() &&
+           (u.empty() || std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0);
   };
   EXPECT_TRUE(same(a.particles.id, b.particles.id)) << what;
   EXPECT_TRUE(same(a.particles.x, b.particles.x)) << what;
