@@ -37,7 +37,9 @@ struct FastIo<xsimd::batch<double, A>> {
   }
   B item(std::span<const double> c) const { return B::load_unaligned(c.data() + k0); }
   B flag(std::span<const std::uint8_t> c) const { return load_u8_as_double<A>(c.data() + k0); }
-  void store(const B& v, std::span<double> c) const { v.store_unaligned(c.data() + k0); }
+  static void store_at(const B& v, std::span<double> c, std::size_t k) {
+    v.store_unaligned(c.data() + k);
+  }
 };
 
 template <class A>
@@ -93,9 +95,9 @@ struct FastIo<xsimd::batch<float, A>> {
   B flag(std::span<const std::uint8_t> c) const {
     return pack(load_u8_as_double<A>(c.data() + k0), load_u8_as_double<A>(c.data() + k0 + H));
   }
-  void store(const B& v, std::span<double> c) const {
-    low(v).store_unaligned(c.data() + k0);
-    high(v).store_unaligned(c.data() + k0 + H);
+  static void store_at(const B& v, std::span<double> c, std::size_t k) {
+    low(v).store_unaligned(c.data() + k);
+    high(v).store_unaligned(c.data() + k + H);
   }
 };
 

@@ -104,6 +104,46 @@ inline void gather_kinematics(const FastIo<B>& io, const ParticleView& p,
   in.wj = {io.pj(p.wx), io.pj(p.wy), io.pj(p.wz)};
 }
 
+// Writes one batch of results to per-item columns at [k0, k0 + n): vector stores for a full
+// batch on the fast path, lane copies for the scalar twin and the tail.
+template <class B>
+struct ItemWriter {
+  using Real = typename Lanes<B>::Real;
+  std::size_t k0, n;
+  bool fast;
+  void operator()(const B& v, std::span<double> col) const {
+    if constexpr (k_fast_path<B>) {
+      if (fast) return FastIo<B>::store_at(v, col, k0);
+    }
+    alignas(64) Real buf[Lanes<B>::W];
+    Lanes<B>::store(v, buf);
+    for (std::size_t l = 0; l < n; ++l) col[k0 + l] = buf[l];
+  }
+  // A 0/1 (or small code) batch into a byte column; returns how many lanes are non-zero.
+  std::size_t flags(const B& v, std::span<std::uint8_t> col) const {
+    alignas(64) Real buf[Lanes<B>::W];
+    Lanes<B>::store(v, buf);
+    std::size_t set = 0;
+    for (std::size_t l = 0; l < n; ++l) {
+      col[k0 + l] = static_cast<std::uint8_t>(buf[l]);
+      set += buf[l] != Real(0);
+    }
+    return set;
+  }
+  // Force on j and moments on i and j, the outputs every item kernel has.
+  void item(const ItemOut& out, const Vec3<B>& f, const Vec3<B>& mi, const Vec3<B>& mj) const {
+    (*this)(f.x, out.fx);
+    (*this)(f.y, out.fy);
+    (*this)(f.z, out.fz);
+    (*this)(mi.x, out.tix);
+    (*this)(mi.y, out.tiy);
+    (*this)(mi.z, out.tiz);
+    (*this)(mj.x, out.tjx);
+    (*this)(mj.y, out.tjy);
+    (*this)(mj.z, out.tjz);
+  }
+};
+
 template <class B, ContactFeatures F, bool Periodic>
 ContactStats contact_block(const ParticleView& p, const PairView& pr, const ItemOut& out,
                            const ContactTables& t, double lx, double ly, double dt,
@@ -117,13 +157,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     WJX, WJY, WJZ, FSX, FSY, FSZ, UP, ACT, VALID, N_IN
   };
   // clang-format on
-  // clang-format off
-  enum : int {
-    OFX, OFY, OFZ, OTIX, OTIY, OTIZ, OTJX, OTJY, OTJZ, HFX, HFY, HFZ, HUP, HACT, N_OUT
-  };
-  // clang-format on
   alignas(64) Real in_buf[N_IN][W];
-  alignas(64) Real out_buf[N_OUT][W];
   const std::size_t nm = t.n_mat;
   B slip(0), plastic(0), touching(0), sliding(0);
   const B dtb(static_cast<Real>(dt)), pi(static_cast<Real>(std::numbers::pi));
@@ -266,58 +300,13 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     plastic = plastic + valid * r.plastic_work;
     touching = touching + valid * r.hist.active;
     sliding = sliding + valid * r.slipped;
-    if constexpr (k_fast_path<B>) {
-      if (fast) {
-        const FastIo<B> io(pr.i, pr.j, k0);
-        io.store(r.f.x, out.fx);
-        io.store(r.f.y, out.fy);
-        io.store(r.f.z, out.fz);
-        io.store(r.ti.x, out.tix);
-        io.store(r.ti.y, out.tiy);
-        io.store(r.ti.z, out.tiz);
-        io.store(r.tj.x, out.tjx);
-        io.store(r.tj.y, out.tjy);
-        io.store(r.tj.z, out.tjz);
-        io.store(r.hist.fs.x, pr.fs_x);
-        io.store(r.hist.fs.y, pr.fs_y);
-        io.store(r.hist.fs.z, pr.fs_z);
-        io.store(r.hist.up, pr.u_p);
-        L::store(r.hist.active, out_buf[HACT]);
-        for (std::size_t l = 0; l < W; ++l) pr.active[k0 + l] = out_buf[HACT][l] > Real(0);
-        continue;
-      }
-    }
-    L::store(r.f.x, out_buf[OFX]);
-    L::store(r.f.y, out_buf[OFY]);
-    L::store(r.f.z, out_buf[OFZ]);
-    L::store(r.ti.x, out_buf[OTIX]);
-    L::store(r.ti.y, out_buf[OTIY]);
-    L::store(r.ti.z, out_buf[OTIZ]);
-    L::store(r.tj.x, out_buf[OTJX]);
-    L::store(r.tj.y, out_buf[OTJY]);
-    L::store(r.tj.z, out_buf[OTJZ]);
-    L::store(r.hist.fs.x, out_buf[HFX]);
-    L::store(r.hist.fs.y, out_buf[HFY]);
-    L::store(r.hist.fs.z, out_buf[HFZ]);
-    L::store(r.hist.up, out_buf[HUP]);
-    L::store(r.hist.active, out_buf[HACT]);
-    for (std::size_t l = 0; l < nl; ++l) {
-      const std::size_t k = k0 + l;
-      out.fx[k] = out_buf[OFX][l];
-      out.fy[k] = out_buf[OFY][l];
-      out.fz[k] = out_buf[OFZ][l];
-      out.tix[k] = out_buf[OTIX][l];
-      out.tiy[k] = out_buf[OTIY][l];
-      out.tiz[k] = out_buf[OTIZ][l];
-      out.tjx[k] = out_buf[OTJX][l];
-      out.tjy[k] = out_buf[OTJY][l];
-      out.tjz[k] = out_buf[OTJZ][l];
-      pr.fs_x[k] = out_buf[HFX][l];
-      pr.fs_y[k] = out_buf[HFY][l];
-      pr.fs_z[k] = out_buf[HFZ][l];
-      pr.u_p[k] = out_buf[HUP][l];
-      pr.active[k] = out_buf[HACT][l] > Real(0);
-    }
+    const ItemWriter<B> put{k0, nl, fast};
+    put.item(out, r.f, r.ti, r.tj);
+    put(r.hist.fs.x, pr.fs_x);
+    put(r.hist.fs.y, pr.fs_y);
+    put(r.hist.fs.z, pr.fs_z);
+    put(r.hist.up, pr.u_p);
+    put.flags(r.hist.active, pr.active);
   }
   alignas(64) Real acc[4][W];
   L::store(slip, acc[0]);
@@ -355,14 +344,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     KNB, KSB, MOD, RATIO, SIGC, COH, TANPHI, BETA, YT, YC, YS, HARD, DUCT, N_MODEL
   };
   // clang-format on
-  // clang-format off
-  enum : int {
-    OFX, OFY, OFZ, OTIX, OTIY, OTIZ, OTJX, OTJY, OTJZ, SN, SSX, SSY, SSZ, ST, SBX, SBY, SBZ, SUPN,
-    SUPS, BRK, N_OUT
-  };
-  // clang-format on
   alignas(64) Real in_buf[N_IN][W];
-  alignas(64) Real out_buf[N_OUT][W];
   const cspan model_col[N_MODEL] = {t.kn_bar,   t.ks_bar,    t.modulus,  t.ratio,   t.sigma_c,
                                     t.cohesion, t.tan_phi,   t.beta,     t.yield_t, t.yield_c,
                                     t.yield_s,  t.hardening, t.ductility};
@@ -486,86 +468,21 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
         select(intact, r.state.n, old.n),       select(intact, r.state.s, old.s),
         select(intact, r.state.t, old.t),       select(intact, r.state.b, old.b),
         select(intact, r.state.up_n, old.up_n), select(intact, r.state.up_s, old.up_s)};
-    L::store(r.broken, out_buf[BRK]);
-    if constexpr (k_fast_path<B>) {
-      if (fast) {
-        const FastIo<B> io(b.i, b.j, k0);
-        auto put = [&](const B& v, mspan c) { io.store(v, c); };
-        put(f.x, out.fx);
-        put(f.y, out.fy);
-        put(f.z, out.fz);
-        put(mi.x, out.tix);
-        put(mi.y, out.tiy);
-        put(mi.z, out.tiz);
-        put(mj.x, out.tjx);
-        put(mj.y, out.tjy);
-        put(mj.z, out.tjz);
-        put(st.n, b.n_force);
-        put(st.s.x, b.s_x);
-        put(st.s.y, b.s_y);
-        put(st.s.z, b.s_z);
-        put(st.t, b.t_moment);
-        put(st.b.x, b.b_x);
-        put(st.b.y, b.b_y);
-        put(st.b.z, b.b_z);
-        if constexpr (F.plasticity) {
-          put(st.up_n, b.up_n);
-          put(st.up_s, b.up_s);
-        }
-        for (std::size_t l = 0; l < W; ++l) {
-          const auto code = static_cast<std::uint8_t>(out_buf[BRK][l]);
-          b.broken[k0 + l] = code;
-          broken += code != 0;
-        }
-        continue;
-      }
+    const ItemWriter<B> put{k0, nl, fast};
+    put.item(out, f, mi, mj);
+    put(st.n, b.n_force);
+    put(st.s.x, b.s_x);
+    put(st.s.y, b.s_y);
+    put(st.s.z, b.s_z);
+    put(st.t, b.t_moment);
+    put(st.b.x, b.b_x);
+    put(st.b.y, b.b_y);
+    put(st.b.z, b.b_z);
+    if constexpr (F.plasticity) {
+      put(st.up_n, b.up_n);
+      put(st.up_s, b.up_s);
     }
-    L::store(f.x, out_buf[OFX]);
-    L::store(f.y, out_buf[OFY]);
-    L::store(f.z, out_buf[OFZ]);
-    L::store(mi.x, out_buf[OTIX]);
-    L::store(mi.y, out_buf[OTIY]);
-    L::store(mi.z, out_buf[OTIZ]);
-    L::store(mj.x, out_buf[OTJX]);
-    L::store(mj.y, out_buf[OTJY]);
-    L::store(mj.z, out_buf[OTJZ]);
-    L::store(st.n, out_buf[SN]);
-    L::store(st.s.x, out_buf[SSX]);
-    L::store(st.s.y, out_buf[SSY]);
-    L::store(st.s.z, out_buf[SSZ]);
-    L::store(st.t, out_buf[ST]);
-    L::store(st.b.x, out_buf[SBX]);
-    L::store(st.b.y, out_buf[SBY]);
-    L::store(st.b.z, out_buf[SBZ]);
-    L::store(st.up_n, out_buf[SUPN]);
-    L::store(st.up_s, out_buf[SUPS]);
-    for (std::size_t l = 0; l < nl; ++l) {
-      const std::size_t k = k0 + l;
-      out.fx[k] = out_buf[OFX][l];
-      out.fy[k] = out_buf[OFY][l];
-      out.fz[k] = out_buf[OFZ][l];
-      out.tix[k] = out_buf[OTIX][l];
-      out.tiy[k] = out_buf[OTIY][l];
-      out.tiz[k] = out_buf[OTIZ][l];
-      out.tjx[k] = out_buf[OTJX][l];
-      out.tjy[k] = out_buf[OTJY][l];
-      out.tjz[k] = out_buf[OTJZ][l];
-      const auto code = static_cast<std::uint8_t>(out_buf[BRK][l]);
-      b.broken[k] = code;
-      broken += code != 0;
-      b.n_force[k] = out_buf[SN][l];
-      b.s_x[k] = out_buf[SSX][l];
-      b.s_y[k] = out_buf[SSY][l];
-      b.s_z[k] = out_buf[SSZ][l];
-      b.t_moment[k] = out_buf[ST][l];
-      b.b_x[k] = out_buf[SBX][l];
-      b.b_y[k] = out_buf[SBY][l];
-      b.b_z[k] = out_buf[SBZ][l];
-      if constexpr (F.plasticity) {
-        b.up_n[k] = out_buf[SUPN][l];
-        b.up_s[k] = out_buf[SUPS][l];
-      }
-    }
+    broken += put.flags(r.broken, b.broken);
   }
   alignas(64) Real acc[W];
   L::store(plastic, acc);
