@@ -39,19 +39,24 @@ std::string hint(const CaseSpec& spec) {
              : "; try a smaller [simulation] safety (now " + fmt(spec.simulation.safety) + ")";
 }
 
-// NaN/Inf and leaving the box, the first offending particle by storage order.
+// The System's instability report, placed in the stage and with the case's time-step hint.
+RunFailure unstable(const InstabilityError& e, const System& s, const CaseSpec& spec,
+                    const std::string& stage) {
+  return RunFailure("stage '" + stage + "', t = " + fmt(s.time) + " s: " + e.what() + hint(spec));
+}
+
+// NaN/Inf, leaving the box and overlaps beyond the limit, the first offender in storage order.
 void guard_state(const System& s, const CaseSpec& spec, const std::string& stage) {
   const ParticleStore& p = s.particles;
   const Domain& d = s.domain;
+  // Non-finite state is the System's own check (it also runs at every neighbour rebuild).
+  try {
+    check_stability(p, d, s.step);
+  } catch (const InstabilityError& e) {
+    throw unstable(e, s, spec, stage);
+  }
   for (std::size_t k = 0; k < p.size(); ++k) {
     const double c[3] = {p.x[k], p.y[k], p.z[k]};
-    const bool finite = std::isfinite(c[0]) && std::isfinite(c[1]) && std::isfinite(c[2]) &&
-                        std::isfinite(p.vx[k]) && std::isfinite(p.vy[k]) && std::isfinite(p.vz[k]);
-    if (!finite)
-      throw RunFailure("stage '" + stage + "', step " + std::to_string(s.step) +
-                       ", t = " + fmt(s.time) + " s: particle " + std::to_string(p.id[k]) +
-                       " has a non-finite position or velocity (the integration went unstable)" +
-                       hint(spec));
     for (int a = 0; a < 3; ++a) {
       if (d.periodic(a)) continue;
       const double margin = p.radius[k];
@@ -211,8 +216,7 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
     try {
       s.advance();
     } catch (const InstabilityError& e) {
-      throw RunFailure("stage '" + st.name + "', t = " + fmt(s.time) + " s: " + e.what() +
-                       hint(spec));
+      throw unstable(e, s, spec, st.name);
     }
     ++n;
     const double elapsed = s.time - res.start_time;
