@@ -140,6 +140,8 @@ void System::prepare() {
   dt = dt_run;
   for (auto* c : {&dfx, &dfy, &dfz, &dtx, &dty, &dtz}) c->assign(particles.padded_size(), 0.0);
   damp_all();
+  has_prescribed_ = std::any_of(particles.flags.begin(), particles.flags.begin() + particles.size(),
+                                [](std::uint32_t f) { return (f & k_prescribed_velocity) != 0; });
   prepared_ = true;
 }
 
@@ -308,6 +310,7 @@ void System::advance() {
   auto boundary_work = [&]() {
     // Prescribed-velocity particles push the rest with -F: work -F . v over the half step.
     double w = 0.0;
+    if (!has_prescribed_) return w;  // most scenes have none: skip the serial scan
     for (std::size_t k = 0; k < p.size(); ++k)
       if ((p.flags[k] & (k_prescribed_velocity | k_fixed)) == k_prescribed_velocity)
         w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k] + p.tx[k] * p.wx[k] +

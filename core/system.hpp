@@ -125,6 +125,7 @@ struct System {
   std::uint32_t load_index(ParticleId id) const;
   std::vector<std::uint32_t> index_of_id_;
   bool prepared_ = false;
+  bool has_prescribed_ = false;  // any prescribed-velocity particle (set by prepare())
 };
 
 // Read-only kernel view of the real particles' columns.
