@@ -238,7 +238,7 @@ void System::compute_forces() {
   counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {
     bond_out.resize(bonds.size());
-    bond_broken.assign(bonds.size(), 0);
+    bond_broken.resize(bonds.size());  // the bond kernel writes every entry
     const kernels::BondView bv{bonds.i,        bonds.j,       bonds.sx,  bonds.sy,  bonds.model,
                                bonds.rbar,     bonds.n_force, bonds.s_x, bonds.s_y, bonds.s_z,
                                bonds.t_moment, bonds.b_x,     bonds.b_y, bonds.b_z, bonds.up_n,
