@@ -96,7 +96,7 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
   const kernels::PairView pv{pr.i,    pr.j,    pr.sx,  pr.sy,    pr.fs_x,
                              pr.fs_y, pr.fs_z, pr.u_p, pr.active};
   core::ItemForces& o = s.pair_out;
-  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tix, o.tiy, o.tiz, o.tjx, o.tjy, o.tjz};
+  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tx, o.ty, o.tz};
   const kernels::ContactTables t{s.kn_const,
                                  s.kn_per_r,
                                  s.ks_const,
@@ -136,7 +136,7 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
                              b.b_y,     b.b_z, b.up_n, b.up_s, s.bond_broken};
   s.bond_out.resize(b.size());
   core::ItemForces& o = s.bond_out;
-  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tix, o.tiy, o.tiz, o.tjx, o.tjy, o.tjz};
+  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tx, o.ty, o.tz};
   const auto view = core::particle_view(s.particles);
   const auto bt = s.bond_tables.view();
   const double lx = s.domain.length(0), ly = s.domain.length(1);
@@ -168,7 +168,7 @@ std::size_t state_bytes(core::System& s) {
   add(s.bonds.csr_entry);
   for (const auto* f : {&s.pair_out, &s.bond_out})
     for (const auto* v :
-         {&f->fx, &f->fy, &f->fz, &f->tix, &f->tiy, &f->tiz, &f->tjx, &f->tjy, &f->tjz})
+         {&f->fx, &f->fy, &f->fz, &f->tx, &f->ty, &f->tz})
       add(*v);
   for (const auto* v : {&s.dfx, &s.dfy, &s.dfz, &s.dtx, &s.dty, &s.dtz}) add(*v);
   return bytes;
@@ -177,7 +177,10 @@ std::size_t state_bytes(core::System& s) {
 void step(benchmark::State& state, bool bonded, KernelArg k, int threads) {
   core::System& s = scene(bonded, k);
   tbb::task_arena arena(threads);
+  const std::size_t builds0 = s.neighbors.rebuild_count();
   for (auto _ : state) arena.execute([&] { s.advance(); });
+  state.counters["rebuilds_per_step"] =
+      double(s.neighbors.rebuild_count() - builds0) / double(state.iterations());
   state.counters["particle-steps/s"] = benchmark::Counter(
       double(s.particles.size()) * state.iterations(), benchmark::Counter::kIsRate);
   state.counters["bytes_per_particle"] = double(state_bytes(s)) / double(s.particles.size());
@@ -197,7 +200,7 @@ void features(benchmark::State& state, const char* isa, int index) {
   const kernels::PairView pv{pr.i,    pr.j,    pr.sx,  pr.sy,    pr.fs_x,
                              pr.fs_y, pr.fs_z, pr.u_p, pr.active};
   core::ItemForces o = s.pair_out;
-  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tix, o.tiy, o.tiz, o.tjx, o.tjy, o.tjz};
+  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tx, o.ty, o.tz};
   core::MaterialTable mt = s.materials;
   for (auto& y : mt.yield_stress) y = 1e12;  // plastic branch evaluated, never taken
   const kernels::ContactTables tab{s.kn_const,  s.kn_per_r,      s.ks_const,   s.ks_per_r,

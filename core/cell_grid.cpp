@@ -1,5 +1,7 @@
 #include "core/cell_grid.hpp"
 
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -96,7 +98,8 @@ std::vector<std::uint32_t> morton_permutation(const ParticleStore& p, const Cell
   }
   std::vector<std::uint32_t> perm(n);
   std::iota(perm.begin(), perm.end(), 0u);
-  std::sort(perm.begin(), perm.end(), [&](std::uint32_t a, std::uint32_t b) {
+  // A strict total order (ids are unique): the parallel sort gives the serial permutation.
+  tbb::parallel_sort(perm.begin(), perm.end(), [&](std::uint32_t a, std::uint32_t b) {
     return key[a] != key[b] ? key[a] < key[b] : p.id[a] < p.id[b];
   });
   return perm;

@@ -14,7 +14,8 @@ namespace fracdem::io {
 namespace {
 
 constexpr const char* k_format = "fracdem checkpoint";
-constexpr std::int64_t k_format_version = 1;
+// 2: torque outputs interleaved by gather code (tx, ty, tz of length 2 n).
+constexpr std::int64_t k_format_version = 2;
 
 // Column lists written once for reading and writing; P is const for writing.
 template <class P, class F>
@@ -55,8 +56,7 @@ void scratch_columns(S& s, F&& f) {
 // them too.
 template <class I, class F>
 void item_columns(I& o, F&& f) {
-  f("fx", o.fx), f("fy", o.fy), f("fz", o.fz), f("tix", o.tix), f("tiy", o.tiy), f("tiz", o.tiz);
-  f("tjx", o.tjx), f("tjy", o.tjy), f("tjz", o.tjz);
+  f("fx", o.fx), f("fy", o.fy), f("fz", o.fz), f("tx", o.tx), f("ty", o.ty), f("tz", o.tz);
 }
 
 // The System's damping columns, read before the System is touched.
@@ -410,9 +410,11 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
     if (pairs.csr_start.size() != n + 1 || pairs.csr_entry.size() != 2 * np)
       damaged("the pair gather index does not match the pairs");
     if (!indices_ok(pairs.i) || !indices_ok(pairs.j)) damaged("a pair names a missing particle");
-    // The contact kernel writes one output per pair.
+    // The contact kernel writes one force per pair and a torque per pair end.
     bool out_ok = true;
-    item_columns(pair_out, [&](const char*, const auto& c) { out_ok = out_ok && c.size() == np; });
+    item_columns(pair_out, [&](const char* name, const auto& c) {
+      out_ok = out_ok && c.size() == (name[0] == 't' ? 2 * np : np);
+    });
     if (!out_ok) damaged("the pair force outputs do not match the pairs");
   }
   core::BondList bonds;

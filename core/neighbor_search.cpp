@@ -13,16 +13,24 @@ double max_radius(const ParticleStore& p) {
   return r;
 }
 
-void find_pairs(const ParticleStore& p, const Domain& d, const CellGrid& g, double skin,
-                PairList& out) {
-  const std::size_t n = p.size();
+namespace {
+
+// The pairs whose i lies in [begin, end), in ascending (i, j).
+struct PairChunk {
+  std::vector<std::uint32_t> i, j;
+  std::vector<std::int8_t> sx, sy;
+};
+
+PairChunk find_pairs_range(const ParticleStore& p, const Domain& d, const CellGrid& g,
+                           double skin, std::size_t begin, std::size_t end) {
   const double len[3] = {d.length(0), d.length(1), d.length(2)};
   struct Candidate {
     std::uint32_t j;
     std::int8_t sx, sy;
   };
+  PairChunk out;
   std::vector<Candidate> found;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = begin; i < end; ++i) {
     const auto c = g.coords(g.cell_of[i]);
     const double xi = p.x[i], yi = p.y[i], zi = p.z[i], ri = p.radius[i];
     found.clear();
@@ -63,8 +71,40 @@ void find_pairs(const ParticleStore& p, const Domain& d, const CellGrid& g, doub
     }
     std::sort(found.begin(), found.end(),
               [](const Candidate& a, const Candidate& b) { return a.j < b.j; });
-    for (const auto& f : found) out.push(static_cast<std::uint32_t>(i), f.j, f.sx, f.sy);
+    for (const auto& f : found) {
+      out.i.push_back(static_cast<std::uint32_t>(i));
+      out.j.push_back(f.j);
+      out.sx.push_back(f.sx);
+      out.sy.push_back(f.sy);
+    }
   }
+  return out;
+}
+
+}  // namespace
+
+void find_pairs(const ParticleStore& p, const Domain& d, const CellGrid& g, double skin,
+                PairList& out) {
+  // Blocks of particles search in parallel; their pairs are appended in block order, so the
+  // list is the serial one whatever the thread count.
+  const std::vector<PairChunk> chunks = map_blocks<PairChunk>(
+      p.size(), [&](std::size_t b, std::size_t e) { return find_pairs_range(p, d, g, skin, b, e); });
+  std::vector<std::size_t> offset(chunks.size() + 1, out.size());
+  for (std::size_t c = 0; c < chunks.size(); ++c) offset[c + 1] = offset[c] + chunks[c].i.size();
+  const std::size_t total = offset.back();
+  out.i.resize(total);
+  out.j.resize(total);
+  out.sx.resize(total);
+  out.sy.resize(total);
+  for (auto* h : {&out.fs_x, &out.fs_y, &out.fs_z, &out.u_p}) h->resize(total, 0.0);
+  out.active.resize(total, 0);
+  tbb::parallel_for(std::size_t{0}, chunks.size(), [&](std::size_t b) {
+    const PairChunk& c = chunks[b];
+    std::copy(c.i.begin(), c.i.end(), out.i.begin() + offset[b]);
+    std::copy(c.j.begin(), c.j.end(), out.j.begin() + offset[b]);
+    std::copy(c.sx.begin(), c.sx.end(), out.sx.begin() + offset[b]);
+    std::copy(c.sy.begin(), c.sy.end(), out.sy.begin() + offset[b]);
+  });
 }
 
 NeighborSearch::NeighborSearch(NeighborSettings s) : s_(s) {

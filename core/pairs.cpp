@@ -3,6 +3,9 @@
 #include <algorithm>
 
 #include "core/gather_index.hpp"
+#include "core/parallel.hpp"
+
+#include <tbb/parallel_sort.h>
 
 namespace fracdem::core {
 
@@ -35,27 +38,34 @@ void HistoryArchive::record(const PairList& pairs, std::span<const ParticleId> i
     entries_.push_back(
         {pair_key(a, b), b, pairs.fs_x[k], pairs.fs_y[k], pairs.fs_z[k], pairs.u_p[k]});
   }
-  std::sort(entries_.begin(), entries_.end(),
-            [](const Entry& l, const Entry& r) { return l.key < r.key; });
+  // Keys are unique (one pair per id pair), so the parallel sort's order is the serial one.
+  tbb::parallel_sort(entries_.begin(), entries_.end(),
+                     [](const Entry& l, const Entry& r) { return l.key < r.key; });
 }
 
 std::size_t HistoryArchive::restore(PairList& pairs, std::span<const ParticleId> ids) const {
   if (entries_.empty()) return 0;
+  // Each pair looks up and writes only its own history: blocks run in parallel.
   std::size_t found = 0;
-  for (std::size_t k = 0; k < pairs.size(); ++k) {
-    const ParticleId a = ids[pairs.i[k]], b = ids[pairs.j[k]];
-    const std::uint64_t key = pair_key(a, b);
-    auto it = std::lower_bound(entries_.begin(), entries_.end(), key,
-                               [](const Entry& e, std::uint64_t v) { return e.key < v; });
-    if (it == entries_.end() || it->key != key) continue;
-    const double sign = it->id_j == b ? 1.0 : -1.0;
-    pairs.fs_x[k] = sign * it->fs_x;
-    pairs.fs_y[k] = sign * it->fs_y;
-    pairs.fs_z[k] = sign * it->fs_z;
-    pairs.u_p[k] = it->u_p;
-    pairs.active[k] = 1;
-    ++found;
-  }
+  for (std::size_t c : map_blocks<std::size_t>(pairs.size(), [&](std::size_t lo, std::size_t hi) {
+         std::size_t n = 0;
+         for (std::size_t k = lo; k < hi; ++k) {
+           const ParticleId a = ids[pairs.i[k]], b = ids[pairs.j[k]];
+           const std::uint64_t key = pair_key(a, b);
+           auto it = std::lower_bound(entries_.begin(), entries_.end(), key,
+                                      [](const Entry& e, std::uint64_t v) { return e.key < v; });
+           if (it == entries_.end() || it->key != key) continue;
+           const double sign = it->id_j == b ? 1.0 : -1.0;
+           pairs.fs_x[k] = sign * it->fs_x;
+           pairs.fs_y[k] = sign * it->fs_y;
+           pairs.fs_z[k] = sign * it->fs_z;
+           pairs.u_p[k] = it->u_p;
+           pairs.active[k] = 1;
+           ++n;
+         }
+         return n;
+       }))
+    found += c;
   return found;
 }
 

@@ -1,5 +1,7 @@
 #include "core/particles.hpp"
 
+#include "core/parallel.hpp"
+
 #include <numbers>
 #include <stdexcept>
 
@@ -48,7 +50,9 @@ void ParticleStore::permute(std::span<const std::uint32_t> perm) {
     throw std::invalid_argument("permutation size differs from particle count");
   auto apply = [&](auto& col) {
     auto tmp = col;
-    for (std::size_t k = 0; k < n_; ++k) tmp[k] = col[perm[k]];
+    for_blocks(n_, [&](std::size_t b, std::size_t e) {
+      for (std::size_t k = b; k < e; ++k) tmp[k] = col[perm[k]];
+    });
     col.swap(tmp);
   };
   for_each_column(apply, apply);

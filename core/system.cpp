@@ -18,7 +18,7 @@ namespace {
 constexpr std::uint32_t k_not_free = k_fixed | k_prescribed_velocity | k_padding;
 
 kernels::ItemOut item_out(ItemForces& f) {
-  return {f.fx, f.fy, f.fz, f.tix, f.tiy, f.tiz, f.tjx, f.tjy, f.tjz};
+  return {f.fx, f.fy, f.fz, f.tx, f.ty, f.tz};
 }
 
 // Over the padded columns: the SIMD kick, damping and drift run whole batches, and padding
@@ -95,7 +95,8 @@ kernels::ParticleView particle_view(const ParticleStore& p) {
 }
 
 void ItemForces::resize(std::size_t n) {
-  for (auto* c : {&fx, &fy, &fz, &tix, &tiy, &tiz, &tjx, &tjy, &tjz}) c->resize(n);
+  for (auto* c : {&fx, &fy, &fz}) c->resize(n);
+  for (auto* c : {&tx, &ty, &tz}) c->resize(2 * n);
 }
 
 void System::prepare() {
@@ -352,9 +353,10 @@ void System::gather(const std::vector<std::uint32_t>& start,
                     const std::vector<std::uint32_t>& entry, const kernels::ItemOut& items,
                     bool accumulate) {
   ParticleStore& p = particles;
+  const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
+  const kernels::GatherFn fn = kernel_set.gather;
   for_blocks(p.size(), [&](std::size_t begin, std::size_t end) {
-    kernels::gather_range(start, entry, items, p.fx, p.fy, p.fz, p.tx, p.ty, p.tz, begin, end,
-                          accumulate);
+    fn(start, entry, items, out, accumulate, begin, end);
   });
 }
 

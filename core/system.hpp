@@ -49,9 +49,10 @@ struct Energy {
   double dissipated() const { return damping + friction + plastic + bond_break; }
 };
 
-// Per-item outputs of the force kernels (force on j, torques on i and j).
+// Per-item outputs of the force kernels: force on j by item, torques on i and j interleaved by
+// gather code 2k + side (kernels::ItemOut).
 struct ItemForces {
-  AlignedVector<double> fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+  AlignedVector<double> fx, fy, fz, tx, ty, tz;
   void resize(std::size_t n);
 };
 

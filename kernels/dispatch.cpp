@@ -77,6 +77,7 @@ KernelSet select_kernels(const SceneFeatures& f, Isa isa, Precision precision) {
   k.kick = t.kick;
   k.damp = t.damp;
   k.drift = t.drift;
+  k.gather = t.gather;
   k.name = std::string(isa_name(isa)) + (p ? "/f32/" : "/f64/") + feature_name(f);
   return k;
 }

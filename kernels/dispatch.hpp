@@ -5,7 +5,8 @@
 //
 // Compiled combinations (all of them, the product is small):
 //   contact: friction x plasticity x periodic (8), bond: plasticity x periodic (4),
-//   each in double and in float (positions differenced in double); integration in double.
+//   each in double and in float (positions differenced in double); integration and the
+//   force gather in double.
 #pragma once
 
 #include <cstddef>
@@ -33,6 +34,12 @@ using DampFn = void (*)(const DynamicsView&, cspan damping, const double g[3], c
 using DriftFn = void (*)(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
                          std::span<const std::uint32_t> flags, double dt, std::size_t begin,
                          std::size_t end);
+// Particles [begin, end) sum their CSR entries' item outputs into `out` (assigned, or added
+// with accumulate), in entry order: bitwise the same for every instruction set.
+using GatherFn = void (*)(std::span<const std::uint32_t> start,
+                          std::span<const std::uint32_t> entry, const ItemOut& items,
+                          const ParticleForces& out, bool accumulate, std::size_t begin,
+                          std::size_t end);
 
 // What a scene needs from the force kernels.
 struct SceneFeatures {
@@ -57,6 +64,7 @@ struct KernelTable {
   KickFn kick = nullptr;
   DampFn damp = nullptr;
   DriftFn drift = nullptr;
+  GatherFn gather = nullptr;
 };
 
 KernelTable kernel_table_scalar();
@@ -74,6 +82,7 @@ struct KernelSet {
   KickFn kick = nullptr;
   DampFn damp = nullptr;
   DriftFn drift = nullptr;
+  GatherFn gather = nullptr;
   std::string name;  // e.g. "avx512/f64/friction+plasticity+periodic"
 };
 

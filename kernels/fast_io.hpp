@@ -40,6 +40,10 @@ struct FastIo<xsimd::batch<double, A>> {
   static void store_at(const B& v, std::span<double> c, std::size_t k) {
     v.store_unaligned(c.data() + k);
   }
+  // c[2(k + l)] = a_l, c[2(k + l) + 1] = b_l.
+  static void store_ends_at(const B& a, const B& b, std::span<double> c, std::size_t k) {
+    store_interleaved<A>(a, b, c.data() + 2 * k);
+  }
 };
 
 template <class A>
@@ -98,6 +102,10 @@ struct FastIo<xsimd::batch<float, A>> {
   static void store_at(const B& v, std::span<double> c, std::size_t k) {
     low(v).store_unaligned(c.data() + k);
     high(v).store_unaligned(c.data() + k + H);
+  }
+  static void store_ends_at(const B& a, const B& b, std::span<double> c, std::size_t k) {
+    store_interleaved<A>(low(a), low(b), c.data() + 2 * k);
+    store_interleaved<A>(high(a), high(b), c.data() + 2 * k + 2 * H);
   }
 };
 

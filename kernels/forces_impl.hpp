@@ -130,17 +130,27 @@ struct ItemWriter {
     }
     return set;
   }
+  // One component of the moments on i and j, interleaved at codes 2k and 2k + 1.
+  void ends(const B& mi, const B& mj, std::span<double> col) const {
+    if constexpr (k_fast_path<B>) {
+      if (fast) return FastIo<B>::store_ends_at(mi, mj, col, k0);
+    }
+    alignas(64) Real a[Lanes<B>::W], b[Lanes<B>::W];
+    Lanes<B>::store(mi, a);
+    Lanes<B>::store(mj, b);
+    for (std::size_t l = 0; l < n; ++l) {
+      col[2 * (k0 + l)] = a[l];
+      col[2 * (k0 + l) + 1] = b[l];
+    }
+  }
   // Force on j and moments on i and j, the outputs every item kernel has.
   void item(const ItemOut& out, const Vec3<B>& f, const Vec3<B>& mi, const Vec3<B>& mj) const {
     (*this)(f.x, out.fx);
     (*this)(f.y, out.fy);
     (*this)(f.z, out.fz);
-    (*this)(mi.x, out.tix);
-    (*this)(mi.y, out.tiy);
-    (*this)(mi.z, out.tiz);
-    (*this)(mj.x, out.tjx);
-    (*this)(mj.y, out.tjy);
-    (*this)(mj.z, out.tjz);
+    ends(mi.x, mj.x, out.tx);
+    ends(mi.y, mj.y, out.ty);
+    ends(mi.z, mj.z, out.tz);
   }
 };
 

@@ -40,45 +40,4 @@ BondParams<double> bond_params(const core::BondModel& m, double rbar, double ri,
   return bp;
 }
 
-void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
-                  const ItemOut& items, mspan fx, mspan fy, mspan fz, mspan tx, mspan ty, mspan tz,
-                  std::size_t begin, std::size_t end, bool accumulate) {
-  for (std::size_t q = begin; q < end; ++q) {
-    double f0 = 0, f1 = 0, f2 = 0, t0 = 0, t1 = 0, t2 = 0;
-    for (std::uint32_t e = start[q]; e < start[q + 1]; ++e) {
-      const std::uint32_t code = entry[e], k = code >> 1;
-      if (code & 1u) {
-        f0 += items.fx[k];
-        f1 += items.fy[k];
-        f2 += items.fz[k];
-        t0 += items.tjx[k];
-        t1 += items.tjy[k];
-        t2 += items.tjz[k];
-      } else {
-        f0 -= items.fx[k];
-        f1 -= items.fy[k];
-        f2 -= items.fz[k];
-        t0 += items.tix[k];
-        t1 += items.tiy[k];
-        t2 += items.tiz[k];
-      }
-    }
-    if (accumulate) {
-      fx[q] += f0;
-      fy[q] += f1;
-      fz[q] += f2;
-      tx[q] += t0;
-      ty[q] += t1;
-      tz[q] += t2;
-    } else {
-      fx[q] = f0;
-      fy[q] = f1;
-      fz[q] = f2;
-      tx[q] = t0;
-      ty[q] = t1;
-      tz[q] = t2;
-    }
-  }
-}
-
 }  // namespace fracdem::kernels

@@ -4,6 +4,7 @@
 
 #include "kernels/dispatch.hpp"
 #include "kernels/forces_impl.hpp"
+#include "kernels/gather_impl.hpp"
 #include "kernels/integrate_impl.hpp"
 
 namespace fracdem::kernels {
@@ -43,6 +44,7 @@ KernelTable make_kernel_table() {
   t.kick = &kick_block<B64>;
   t.damp = &damp_block<B64>;
   t.drift = &drift_block<B64>;
+  t.gather = &gather_block<B64>;
   return t;
 }
 

@@ -24,9 +24,17 @@ struct PairView {
   std::span<std::uint8_t> active;
 };
 
-// Per-item force and moment outputs (pairs or bonds): force on j, torques on i and j.
+// Per-item outputs of the force kernels (pairs or bonds). The force on j is stored by item k
+// (i receives -f); the torques of both ends are interleaved by gather code c = 2k + side
+// (side 0: i, side 1: j), the code the particle's CSR entry holds, so the gather reads a
+// torque at its entry without a branch on the side. Torque columns are twice as long.
 struct ItemOut {
-  mspan fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+  mspan fx, fy, fz, tx, ty, tz;
+};
+
+// Per-particle totals the gather writes.
+struct ParticleForces {
+  mspan fx, fy, fz, tx, ty, tz;
 };
 
 // Per-material stiffness (k = k_const + k_per_r * R) and per-pair mixed constants.

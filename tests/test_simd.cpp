@@ -16,6 +16,7 @@
 #include <random>
 
 #include "core/case_file.hpp"
+#include "core/gather_index.hpp"
 #include "core/system.hpp"
 #include "kernels/dispatch.hpp"
 #include "physics_util.hpp"
@@ -91,12 +92,13 @@ struct PairScene {
   }
 };
 
+// Item outputs: forces by item (c[0..2]), torques of both ends by gather code (c[3..5]).
 struct Outputs {
-  std::vector<double> c[9];
+  std::vector<double> c[6];
   explicit Outputs(std::size_t n) {
-    for (auto& v : c) v.assign(n, 0.0);
+    for (int k = 0; k < 6; ++k) c[k].assign(k < 3 ? n : 2 * n, 0.0);
   }
-  ItemOut view() { return {c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]}; }
+  ItemOut view() { return {c[0], c[1], c[2], c[3], c[4], c[5]}; }
 };
 
 double max_abs(const std::vector<double>& v) {
@@ -140,8 +142,7 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
                                  " features " + std::to_string(f) + " n " + std::to_string(n);
         expect_close({&oa.c[0], &oa.c[1], &oa.c[2]}, {&ob.c[0], &ob.c[1], &ob.c[2]}, tol,
                      what + " force");
-        expect_close({&oa.c[3], &oa.c[4], &oa.c[5], &oa.c[6], &oa.c[7], &oa.c[8]},
-                     {&ob.c[3], &ob.c[4], &ob.c[5], &ob.c[6], &ob.c[7], &ob.c[8]}, tol,
+        expect_close({&oa.c[3], &oa.c[4], &oa.c[5]}, {&ob.c[3], &ob.c[4], &ob.c[5]}, tol,
                      what + " torque");
         expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol,
                      what + " history");
@@ -232,7 +233,7 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
                                  " bond features " + std::to_string(f) + " n " + std::to_string(n);
         EXPECT_EQ(a.broken, b.broken) << what << ": break decisions must be identical";
         EXPECT_EQ(sa.broken, sb.broken) << what;
-        for (int c = 0; c < 9; c += 3)
+        for (int c = 0; c < 6; c += 3)
           expect_close({&oa.c[c], &oa.c[c + 1], &oa.c[c + 2]},
                        {&ob.c[c], &ob.c[c + 1], &ob.c[c + 2]}, tol,
                        what + " output " + std::to_string(c));
@@ -251,6 +252,62 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Sizes, BondSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
+
+// The gather against its scalar twin on a CSR index of random degree (0 to 13 entries per
+// particle, both sides, shuffled) for particle counts around the SIMD widths: the SIMD
+// variant adds each particle's terms in the scalar order, so the totals must be bitwise equal,
+// assigned and accumulated.
+class GatherSimd : public ::testing::TestWithParam<std::size_t> {};
+
+TEST_P(GatherSimd, EveryIsaIsBitwiseTheScalarSum) {
+  const std::size_t n = GetParam();
+  std::mt19937_64 rng(3 + n);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<std::uint32_t> a, b;  // item k joins a[k] and b[k]
+  for (std::uint32_t q = 0; q < n; ++q) {
+    const int degree = static_cast<int>(rng() % 8);
+    for (int d = 0; d < degree; ++d) {
+      a.push_back(q);
+      b.push_back(static_cast<std::uint32_t>(rng() % n));
+    }
+  }
+  std::vector<std::uint32_t> start, entry;
+  core::build_gather_index(n, a, b, start, entry);
+  Outputs items(a.size());
+  for (auto& col : items.c)
+    for (auto& v : col) v = u(rng) * std::pow(10.0, 3 * u(rng));
+  const ItemOut iv = items.view();
+  for (bool accumulate : {false, true}) {
+    std::vector<std::vector<double>> ref(6, std::vector<double>(n));
+    for (auto& col : ref)
+      for (auto& v : col) v = u(rng);
+    const std::vector<std::vector<double>> initial = ref;
+    auto run = [&](GatherFn fn, std::vector<std::vector<double>>& o) {
+      fn(start, entry, iv, {o[0], o[1], o[2], o[3], o[4], o[5]}, accumulate, 0, n);
+    };
+    run(kernel_table_scalar().gather, ref);
+    // The reference itself against the plain sum of the entries.
+    for (std::size_t q = 0; q < n; ++q) {
+      double fx = 0, tz = 0;
+      for (std::uint32_t e = start[q]; e < start[q + 1]; ++e) {
+        const std::uint32_t code = entry[e];
+        fx += (code & 1u) ? iv.fx[code >> 1] : -iv.fx[code >> 1];
+        tz += iv.tz[code];
+      }
+      ASSERT_EQ(ref[0][q], accumulate ? initial[0][q] + fx : fx) << q;
+      ASSERT_EQ(ref[5][q], accumulate ? initial[5][q] + tz : tz) << q;
+    }
+    for (Isa isa : compiled_isas()) {
+      std::vector<std::vector<double>> got = initial;
+      run(table_of(isa).gather, got);
+      for (int c = 0; c < 6; ++c)
+        EXPECT_EQ(std::memcmp(got[c].data(), ref[c].data(), n * sizeof(double)), 0)
+            << isa_name(isa) << " column " << c << " n " << n << " accumulate " << accumulate;
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Sizes, GatherSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
 
 // A bonded block that breaks under a strained top layer, run on a given kernel and thread
 // count; returns the final state for comparison.
