@@ -9,6 +9,8 @@
 #include <benchmark/benchmark.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <random>
@@ -20,7 +22,12 @@ using namespace fracdem;
 
 namespace {
 
-constexpr int k_side = 46;  // 46^3 = 97336 spheres
+// 46^3 = 97336 spheres; FRACDEM_BENCH_SIDE overrides it for cache studies (a side of 14 fits
+// the scene in L2), which the stable benchmark names then do not say: use it only by hand.
+const int k_side = [] {
+  const char* e = std::getenv("FRACDEM_BENCH_SIDE");
+  return e ? std::max(4, std::atoi(e)) : 46;
+}();
 constexpr double k_r = 0.25e-3;
 
 core::System make_scene(bool bonded, const std::string& kernel, kernels::Precision prec) {

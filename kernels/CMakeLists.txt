@@ -10,10 +10,13 @@ add_library(fracdem::kernels ALIAS fracdem_kernels)
 target_include_directories(fracdem_kernels PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fracdem_kernels PUBLIC xsimd TBB::tbb PRIVATE fracdem_warnings)
 # Each instruction set in its own translation unit, so one binary runs on any x86-64 and
-# picks its kernels at run time. No FMA contraction anywhere: SIMD and scalar then round
-# alike and agree to the last bit wherever they do the same operations.
+# picks its kernels at run time. No FMA contraction in the scalar reference and the AVX2
+# twin: they round alike and agree to the last bit (tests/test_simd.cpp shows it). The
+# AVX-512 unit is the fast variant: it contracts into FMA and uses refined reciprocal and
+# root estimates (kernels/fast_math.hpp), within ~2 ulp per operation of the reference.
+# The gather has no products to contract and stays bitwise equal in every unit.
 target_compile_options(fracdem_kernels PRIVATE -ffp-contract=off)
 set_source_files_properties(kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 set_source_files_properties(kernels_avx512.cpp PROPERTIES
-  COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512vl;-mavx512bw;-mavx2;-mfma;-Wno-maybe-uninitialized")
+  COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512vl;-mavx512bw;-mavx2;-mfma;-ffp-contract=fast;-Wno-maybe-uninitialized")
 # (GCC 12 warns about the undefined pass-through operand inside its own AVX-512 sqrt intrinsic.)

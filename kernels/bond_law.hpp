@@ -63,11 +63,10 @@ struct BondOutput {
 // normal component, restore the magnitude, turn by the mean spin about n (DESIGN §3.1 step 1).
 template <class T>
 inline Vec3<T> rotate_into_plane(const Vec3<T>& v, const Vec3<T>& n, const T& spin) {
-  using std::sqrt;
   const T m_old2 = norm2(v);
   Vec3<T> r = v - dot(v, n) * n;
   const T m_new2 = norm2(r);
-  r = select(m_new2 > T(0), sqrt(m_old2 / m_new2), T(1)) * r;
+  r = select(m_new2 > T(0), root(divide(m_old2, m_new2)), T(1)) * r;
   return r - spin * cross(r, n);
 }
 
@@ -85,14 +84,14 @@ template <class T>
 inline PlasticFlow<T> normal_flow(const T& f, const T& k, const T& y0, const T& h, const T& p) {
   const T zero(0);
   const Mask<T> behind = p < zero;
-  const T flat = (f - y0) / k;
+  const T flat = divide(f - y0, k);
   const T du1 = select(behind, select(flat < -p, flat, -p), zero);
   const T w1 = select(behind, du1 * y0, zero);
   const T f2 = f - k * du1;
   const T p2 = p + du1;
   const T hp = max0(h * p2);
   const Mask<T> hardening = f2 > y0 + hp;
-  const T du2 = select(hardening, (f2 - y0 - hp) / (k + h), zero);
+  const T du2 = select(hardening, divide(f2 - y0 - hp, k + h), zero);
   const T w2 = select(hardening, du2 * (y0 + hp + T(0.5) * h * du2), zero);
   return {du1 + du2, w1 + w2};
 }
@@ -101,11 +100,11 @@ template <BondFeatures F = k_all_bond_features, class T>
 FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T>& p,
                                       const BondState<T>& old) {
   using std::abs;
-  using std::sqrt;
   BondOutput<T> out;  // every field is set below
   const T zero(0), half(0.5);
-  const T d = sqrt(norm2(in.dx));
-  const Vec3<T> n = (T(1) / d) * in.dx;
+  const RootPair<T> dd = root_and_inverse(norm2(in.dx));
+  const T d = dd.d;
+  const Vec3<T> n = dd.inv_d * in.dx;
   const T un = in.ri + in.rj - d;
   const T li = in.ri - half * un, lj = in.rj - half * un;
   const Vec3<T> vrel = (in.vj - in.vi) - cross(in.wj, lj * n) - cross(in.wi, li * n);
@@ -135,18 +134,18 @@ FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T
     const T ys = p.yield_s + p.h_s * st.up_s;
     const T s2 = norm2(st.s);
     const Mask<T> sliding = s2 > ys * ys;
-    const T m = sqrt(s2);
-    const T dus = select(sliding, (m - ys) / (p.ks_a + p.h_s), zero);
+    const T m = root(s2);
+    const T dus = select(sliding, divide(m - ys, p.ks_a + p.h_s), zero);
     out.plastic_work = out.plastic_work + select(sliding, dus * (ys + half * p.h_s * dus), zero);
     st.up_s = st.up_s + dus;
-    st.s = select(sliding, (m - p.ks_a * dus) / m, T(1)) * st.s;
+    st.s = select(sliding, divide(m - p.ks_a * dus, m), T(1)) * st.s;
   }
   // Moments stay elastic.
   st.t = old.t - p.ks_j * wn * in.dt;
   st.b = rotate_into_plane(old.b, n, spin) - (p.kn_i * in.dt) * wb;
 
-  out.sigma = st.n * p.inv_area + p.beta * sqrt(norm2(st.b)) * p.bend_factor;
-  out.tau = sqrt(norm2(st.s)) * p.inv_area + p.beta * abs(st.t) * (half * p.bend_factor);
+  out.sigma = st.n * p.inv_area + p.beta * root(norm2(st.b)) * p.bend_factor;
+  out.tau = root(norm2(st.s)) * p.inv_area + p.beta * abs(st.t) * (half * p.bend_factor);
   const T tau_c = p.cohesion + max0(-st.n) * p.inv_area * p.tan_phi;
   T ductile = zero;
   if constexpr (F.plasticity)

@@ -50,17 +50,17 @@ struct ContactOutput {
 template <ContactFeatures F = k_all_contact_features, class T>
 FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
                                             const ContactHistory<T>& old) {
-  using std::sqrt;
   ContactOutput<T> out;  // every field is set below
   const T zero(0), half(0.5), one(1);
   const Vec3<T> zero3{zero, zero, zero};
-  const T d = sqrt(norm2(in.dx));
+  const RootPair<T> dd = root_and_inverse(norm2(in.dx));
+  const T d = dd.d;
   const T un = in.ri + in.rj - d;
   // The pair carries history while it overlaps geometrically. Between U_p and 0 (a dent left
   // by plastic loading) it transmits no force but remembers U_p, so reloading resumes from the
   // dent instead of forgetting it (DESIGN §3.2: the contact "ends" at U_n <= U_p).
   const Mask<T> touching = un > zero;
-  const Vec3<T> n = (one / d) * in.dx;
+  const Vec3<T> n = dd.inv_d * in.dx;
 
   // Normal: elastic trial, return mapping onto F_y + H U_p when it exceeds the yield force.
   T up = old.up;
@@ -69,7 +69,7 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
     const T trial = in.kn * (un - up);
     const T yield = in.fy + in.h * up;
     const Mask<T> yielding = trial > yield;
-    const T dup = select(yielding, (trial - yield) / (in.kn + in.h), zero);
+    const T dup = select(yielding, divide(trial - yield, in.kn + in.h), zero);
     // Work along the hardening line from U_p to U_p + dU_p.
     out.plastic_work = select(yielding, dup * (in.fy + in.h * (up + half * dup)), zero);
     up = up + dup;
@@ -90,23 +90,23 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
     const T m_old2 = norm2(fs);
     fs = fs - dot(fs, n) * n;
     const T m_new2 = norm2(fs);
-    fs = select(m_new2 > zero, sqrt(m_old2 / m_new2), one) * fs;
+    fs = select(m_new2 > zero, root(divide(m_old2, m_new2)), one) * fs;
     const T spin = half * dot(in.wi + in.wj, n) * in.dt;
     fs = fs - spin * cross(fs, n);
     fs = fs - (in.ks * in.dt) * vt;
     const T cap = in.mu * fn;
     const T fs2 = norm2(fs);
     const Mask<T> slipping = fs2 > cap * cap;
-    const T m = sqrt(fs2);
+    const T m = root(fs2);
     // The sliding force cap acts over the slip length (m - cap) / K_s.
-    out.slip_work = select(mask_and(slipping, in.ks > zero), cap * (m - cap) / in.ks, zero);
-    fs = select(slipping, cap / m, one) * fs;
+    out.slip_work = select(mask_and(slipping, in.ks > zero), divide(cap * (m - cap), in.ks), zero);
+    fs = select(slipping, divide(cap, m), one) * fs;
     out.slipped = select(mask_and(slipping, touching), one, zero);
     out.ti = -(li * cross(n, fs));
     out.tj = -(lj * cross(n, fs));
     // Separation releases (dissipates) the stored shear energy and drops the history.
     const T released =
-        select(mask_and(old.active > zero, in.ks > zero), half * norm2(old.fs) / in.ks, zero);
+        select(mask_and(old.active > zero, in.ks > zero), divide(half * norm2(old.fs), in.ks), zero);
     out.slip_work = select(touching, out.slip_work, released);
     out.ti = select(touching, out.ti, zero3);
     out.tj = select(touching, out.tj, zero3);

@@ -27,7 +27,7 @@ inline namespace FRACDEM_ISA {
 template <class T>
 inline T series_spring(const T& a, const T& b) {
   const T sum = a + b;
-  return select(sum > T(0), a * b / sum, T(0));
+  return select(sum > T(0), divide(a * b, sum), T(0));
 }
 
 template <class T>
@@ -36,16 +36,16 @@ inline BondParams<T> make_bond_params(const T& kn_bar, const T& ks_bar, const T&
   BondParams<T> bp;
   const T pi(std::numbers::pi);
   const Mask<T> by_modulus = modulus > T(0);
-  const T per_length = modulus / (ri + rj);
+  const T per_length = divide(modulus, ri + rj);
   const T knb = select(by_modulus, per_length, kn_bar);
-  const T ksb = select(by_modulus, per_length / ratio, ks_bar);
+  const T ksb = select(by_modulus, divide(per_length, ratio), ks_bar);
   bp.rbar = rbar;
   bp.area = pi * rbar * rbar;
   bp.inertia = T(0.25) * pi * rbar * rbar * rbar * rbar;
   bp.polar = T(2) * bp.inertia;
   // Multiplications by these replace five divisions per bond and step in the break test.
-  bp.inv_area = T(1) / bp.area;
-  bp.bend_factor = T(4) * bp.inv_area / rbar;
+  bp.inv_area = recip(bp.area);
+  bp.bend_factor = divide(T(4) * bp.inv_area, rbar);
   bp.kn_a = knb * bp.area;
   bp.ks_a = ksb * bp.area;
   bp.ks_j = ksb * bp.polar;
@@ -65,7 +65,7 @@ inline void set_bond_strengths(BondParams<T>& bp, const T& sigma_c, const T& coh
   bp.yield_t = yield_t * bp.area;
   bp.yield_c = yield_c * bp.area;
   bp.yield_s = yield_s * bp.area;
-  const T ratio = hardening / (T(1) - hardening);
+  const T ratio = divide(hardening, T(1) - hardening);
   bp.h_n = ratio * bp.kn_a;
   bp.h_s = ratio * bp.ks_a;
   bp.ductility_length = ductility * (ri + rj);
@@ -297,7 +297,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     if constexpr (F.plasticity) {
       const B rmin = select(in.ri < in.rj, in.ri, in.rj);
       in.fy = sy * pi * rmin * rmin;
-      in.h = eta * in.kn / (one - eta);
+      in.h = divide(eta * in.kn, one - eta);
     }
     in.ks = zero;
     in.mu = zero;

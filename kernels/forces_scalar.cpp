@@ -31,7 +31,8 @@ BondTables BondTableStore::view() const {
 
 BondParams<double> bond_params(const core::BondModel& m, double rbar, double ri, double rj) {
   // The same arithmetic as the kernels (make_bond_params / set_bond_strengths), so that
-  // energies and break loads computed outside the step agree with it to the last bit.
+  // energies and break loads computed outside the step agree with the scalar kernel to the
+  // last bit (and with AVX-512's refined quotients to ~2 ulp).
   const BondTableStore t(std::span<const core::BondModel>(&m, 1));
   BondParams<double> bp =
       make_bond_params(t.kn_bar[0], t.ks_bar[0], t.modulus[0], t.ratio[0], rbar, ri, rj);

@@ -11,6 +11,8 @@
 
 #include <cmath>
 
+#include "kernels/fast_math.hpp"
+
 #ifndef FRACDEM_ISA
 #define FRACDEM_ISA isa_baseline
 #endif

@@ -2,10 +2,14 @@
 // feature combination, counts that are not multiples of the SIMD width; 1, 2 and 4 threads
 // bitwise equal; the feature set each shipped profile selects.
 //
-// Tolerance: the SIMD and scalar kernels run the same law source with FMA contraction off,
-// so each lane does the same IEEE operations in the same order; they should agree exactly.
-// The bound asserted is 1e-12 of the largest value of the quantity in the set (the issue's
-// budget for double), which a wrong lane, mask or gather would exceed by many orders.
+// Tolerance: the SIMD and scalar kernels run the same law source with FMA contraction off.
+// AVX2 does the scalar's IEEE operations lane by lane and agrees exactly; AVX-512 double
+// replaces divisions and roots by refined estimates within ~2 ulp (kernels/fast_math.hpp).
+// A relative error e in the distance d moves a force by up to K e d, K the stiffness, so the
+// bound is set on the force scale of the set, F = the largest force or shear history: every
+// force and history within 1e-12 F, every torque within 1e-12 F r_max (the budget for
+// double). With K d / F = d / overlap <= ~50 here, ~2 ulp of d is ~1e-14 F: a 100x margin,
+// which a wrong lane, mask or gather would exceed by many orders.
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
@@ -74,9 +78,15 @@ struct PairScene {
       sy.push_back(static_cast<std::int8_t>(shy));
       const bool act = u(rng) > -0.3;
       active.push_back(act);
-      fs_x.push_back(act ? 1e-2 * u(rng) : 0.0);
-      fs_y.push_back(act ? 1e-2 * u(rng) : 0.0);
-      fs_z.push_back(act ? 1e-2 * u(rng) : 0.0);
+      // A shear history lies in the contact plane of the step before: tangential, with a
+      // normal part of at most 1 % from the turn of the plane since. (Far off the plane the
+      // rotation back into it is ill-conditioned, |F_s| / |F_s,t|, for any arithmetic.)
+      double f[3] = {1e-2 * u(rng), 1e-2 * u(rng), 1e-2 * u(rng)};
+      const double fn = f[0] * nx + f[1] * ny + f[2] * nz, tilt = 1e-4 * u(rng);
+      for (int c = 0; c < 3; ++c) f[c] += (tilt - fn) * (c == 0 ? nx : c == 1 ? ny : nz);
+      fs_x.push_back(act ? f[0] : 0.0);
+      fs_y.push_back(act ? f[1] : 0.0);
+      fs_z.push_back(act ? f[2] : 0.0);
       u_p.push_back(act && u(rng) > 0 ? 2e-6 * (1 + u(rng)) : 0.0);
     }
   }
@@ -101,17 +111,30 @@ struct Outputs {
   ItemOut view() { return {c[0], c[1], c[2], c[3], c[4], c[5]}; }
 };
 
+// Float kernels against their float scalar twin. AVX-512 contracts products and sums into FMA,
+// so the two round differently: one float rounding of d (2^-24 d) moves a force by K 2^-24 d,
+// ~1.5e-6 F at d / overlap ~25; the law rounds d, the overlap and the products a few times
+// each (~1e-5 F measured at worst); the bound is 10x that.
+constexpr double k_float_tolerance = 1e-4;
+
 double max_abs(const std::vector<double>& v) {
   double m = 0;
   for (double q : v) m = std::max(m, std::abs(q));
   return m;
 }
 
-// Every column of a against b within tol * (largest |value| in the column group of b).
+double max_abs(const std::vector<std::vector<double>*>& cols) {
+  double m = 0;
+  for (auto* v : cols) m = std::max(m, max_abs(*v));
+  return m;
+}
+
+// Every column of a against b within tol * scale (by default the largest |value| in the
+// column group of b).
 void expect_close(const std::vector<std::vector<double>*>& a,
-                  const std::vector<std::vector<double>*>& b, double tol, const std::string& what) {
-  double scale = 0;
-  for (auto* v : b) scale = std::max(scale, max_abs(*v));
+                  const std::vector<std::vector<double>*>& b, double tol, const std::string& what,
+                  double scale = -1) {
+  if (scale < 0) scale = max_abs(b);
   for (std::size_t c = 0; c < a.size(); ++c)
     for (std::size_t k = 0; k < a[c]->size(); ++k)
       ASSERT_LE(std::abs((*a[c])[k] - (*b[c])[k]), tol * scale)
@@ -136,16 +159,18 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
         };
         const ContactStats sa = run(t.contact[prec][f], a, oa);
         const ContactStats sb = run(ref.contact[prec][f], b, ob);
-        // Float kernels are compared with the float scalar twin: same operations, same result.
-        const double tol = prec == 0 ? 1e-12 : 1e-5;
+        const double tol = prec == 0 ? 1e-12 : k_float_tolerance;
         const std::string what = std::string(isa_name(isa)) + (prec ? "/f32" : "/f64") +
                                  " features " + std::to_string(f) + " n " + std::to_string(n);
+        const double force_scale =
+            std::max(max_abs({&ob.c[0], &ob.c[1], &ob.c[2]}), max_abs({&b.fs_x, &b.fs_y, &b.fs_z}));
+        const double r_max = *std::max_element(b.r.begin(), b.r.end());
         expect_close({&oa.c[0], &oa.c[1], &oa.c[2]}, {&ob.c[0], &ob.c[1], &ob.c[2]}, tol,
-                     what + " force");
+                     what + " force", force_scale);
         expect_close({&oa.c[3], &oa.c[4], &oa.c[5]}, {&ob.c[3], &ob.c[4], &ob.c[5]}, tol,
-                     what + " torque");
+                     what + " torque", force_scale * r_max);
         expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol,
-                     what + " history");
+                     what + " history", force_scale);
         expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
         EXPECT_EQ(a.active, b.active) << what;
         EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
@@ -228,7 +253,7 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
         };
         const BondStats sa = run(t.bond[prec][f], a, oa);
         const BondStats sb = run(ref.bond[prec][f], b, ob);
-        const double tol = prec == 0 ? 1e-12 : 1e-5;
+        const double tol = prec == 0 ? 1e-12 : k_float_tolerance;
         const std::string what = std::string(isa_name(isa)) + (prec ? "/f32" : "/f64") +
                                  " bond features " + std::to_string(f) + " n " + std::to_string(n);
         EXPECT_EQ(a.broken, b.broken) << what << ": break decisions must be identical";
@@ -329,10 +354,17 @@ core::System bonded_block(const std::string& kernel) {
   b.ductility = 2e-3;
   s.materials.bond_models = {b};
   const int nx = 12, ny = 12, nz = 12;
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(-1, 1);
   for (int iz = 0; iz < nz; ++iz)
     for (int iy = 0; iy < ny; ++iy)
       for (int ix = 0; ix < nx; ++ix) {
-        const std::size_t k = s.particles.add(2 * r * ix, 2 * r * iy, 2 * r * iz, r, 2650, 0);
+        // Jittered by 0.2 % of r (well inside the bond gap tolerance) so that no two bonds
+        // carry the same load by symmetry: where the block breaks is then decided by the
+        // mechanics, not by the last bit of a tie.
+        const std::size_t k = s.particles.add(2 * r * ix + 2e-3 * r * u(rng),
+                                              2 * r * iy + 2e-3 * r * u(rng),
+                                              2 * r * iz + 2e-3 * r * u(rng), r, 2650, 0);
         if (iz == nz - 1) {
           s.particles.flags[k] |= core::k_prescribed_velocity;
           s.particles.vz[k] = 2.0;  // pulls the top layer off: tensile breaks below it
@@ -428,8 +460,9 @@ TEST(Trajectory, SimdAndScalarAgreeOverThousandStepsOfABondedBlock) {
       a.advance();
       b.advance();
     }
-    // Same IEEE operations lane by lane: the trajectories should coincide. Bound: 1e-12 of the
-    // block size, the rounding budget of 1000 steps if a single operation ever differed.
+    // AVX2 does the scalar's operations and coincides; AVX-512's refined quotients and roots
+    // differ by ~2 ulp per operation (measured 3e-17 m). Bound: 1e-12 of the block size, the
+    // issue's double budget, far above rounding and far below any wrong force.
     double worst = 0;
     ASSERT_EQ(a.particles.size(), b.particles.size());
     for (std::size_t k = 0; k < a.particles.size(); ++k)
