@@ -114,8 +114,8 @@ NeighborSearch::NeighborSearch(NeighborSettings s) : s_(s) {
 }
 
 bool NeighborSearch::needs_rebuild(const ParticleStore& p) const {
-  if (!valid_ || n_built_ != p.size()) return true;
-  const double limit = 0.25 * s_.skin * s_.skin;
+  if (stale(p)) return true;
+  const double limit = rebuild_distance2();
   const auto moved = map_blocks<char>(p.size(), [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k) {
       const double dx = p.x[k] - x0_[k], dy = p.y[k] - y0_[k], dz = p.z[k] - z0_[k];

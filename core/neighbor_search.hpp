@@ -48,6 +48,14 @@ class NeighborSearch {
   const NeighborSettings& settings() const { return s_; }
   // True when never built, invalidated, or some particle moved more than skin/2 since the build.
   bool needs_rebuild(const ParticleStore& p) const;
+  // The parts of needs_rebuild() for a caller that tests the displacements itself (the step's
+  // fused kick-drift pass): never built, invalidated or a different particle count; the
+  // positions of the last build; and the squared displacement that makes a rebuild due.
+  bool stale(const ParticleStore& p) const { return !valid_ || n_built_ != p.size(); }
+  const AlignedVector<double>& built_x() const { return x0_; }
+  const AlignedVector<double>& built_y() const { return y0_; }
+  const AlignedVector<double>& built_z() const { return z0_; }
+  double rebuild_distance2() const { return 0.25 * s_.skin * s_.skin; }
   // Forces the next needs_rebuild() to be true (radii or particle set changed).
   void invalidate() { valid_ = false; }
   RebuildStats rebuild(ParticleStore& p, const Domain& d, PairList& pairs, BondList* bonds);

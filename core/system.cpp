@@ -319,7 +319,19 @@ void System::advance() {
     return w;
   };
 
-  const kernels::KickWork w1 = kick_all(h);
+  // Half-kick, drift and the neighbour-skin test in one pass over the particles.
+  const bool stale = neighbors.stale(p);
+  const std::size_t n_test = stale ? 0 : p.size();
+  const kernels::DriftView dv{p.x,
+                              p.y,
+                              p.z,
+                              kernels::cspan(neighbors.built_x().data(), n_test),
+                              kernels::cspan(neighbors.built_y().data(), n_test),
+                              kernels::cspan(neighbors.built_z().data(), n_test),
+                              dt,
+                              neighbors.rebuild_distance2(),
+                              n_test};
+  const kernels::KickWork w1 = kick_drift_all(h, dv);
   if (track_energy) {
     energy.work_boundary += boundary_work();
     // A constant load does work F . dx over the drift, dx = dt v with the half-step v.
@@ -331,15 +343,10 @@ void System::advance() {
                 l.moment[0] * p.wx[k] + l.moment[1] * p.wy[k] + l.moment[2] * p.wz[k]);
     }
   }
-  const kernels::DriftFn drift = kernel_set.drift;
-  for_blocks(p.padded_size(), [&](std::size_t begin, std::size_t end) {
-    drift(p.x, p.y, p.z, p.vx, p.vy, p.vz, p.flags, dt, begin, end);
-  });
   move_walls(walls, dt);
-  if (neighbors.needs_rebuild(p) || walls_need_rebuild()) rebuild_neighbors();
+  if (stale || w1.moved > 0 || walls_need_rebuild()) rebuild_neighbors();
   compute_forces();
-  damp_all();
-  const kernels::KickWork w2 = kick_all(h);
+  const kernels::KickWork w2 = damp_kick_all(h);
   if (track_energy) {
     energy.work_boundary += boundary_work();
     energy.work_gravity += w1.gravity + w2.gravity;
@@ -369,6 +376,42 @@ void System::damp_all() {
   const double g[3] = {gravity[0], gravity[1], gravity[2]};
   for_blocks(particles.padded_size(),
              [&](std::size_t begin, std::size_t end) { damp(s, damping, g, d, begin, end); });
+}
+
+kernels::KickWork System::kick_drift_all(double h, const kernels::DriftView& dv) {
+  const kernels::DynamicsView s = dynamics_view(particles);
+  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  const kernels::KickDriftFn fn = kernel_set.kick_drift;
+  kernels::KickWork w;
+  for (const auto& b : map_blocks<kernels::KickWork>(
+           particles.padded_size(), [&](std::size_t begin, std::size_t end) {
+             return fn(s, h, g, d, track_energy, dv, begin, end);
+           })) {
+    w.gravity += b.gravity;
+    w.damping += b.damping;
+    w.moved += b.moved;
+  }
+  return w;
+}
+
+kernels::KickWork System::damp_kick_all(double h) {
+  // A scene without local damping pays nothing for it (the damping columns stay zero).
+  if (std::none_of(damping.begin(), damping.end(), [](double a) { return a > 0.0; }))
+    return kick_all(h);
+  const kernels::DynamicsView s = dynamics_view(particles);
+  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  const kernels::DampKickFn fn = kernel_set.damp_kick;
+  kernels::KickWork w;
+  for (const auto& b : map_blocks<kernels::KickWork>(
+           particles.padded_size(), [&](std::size_t begin, std::size_t end) {
+             return fn(s, damping, g, d, h, track_energy, begin, end);
+           })) {
+    w.gravity += b.gravity;
+    w.damping += b.damping;
+  }
+  return w;
 }
 
 kernels::KickWork System::kick_all(double h) {

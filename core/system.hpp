@@ -120,6 +120,8 @@ struct System {
               const kernels::ItemOut& items, bool accumulate);
   void damp_all();
   kernels::KickWork kick_all(double h);
+  kernels::KickWork kick_drift_all(double h, const kernels::DriftView& dv);
+  kernels::KickWork damp_kick_all(double h);
   void rebuild_neighbors();
   bool walls_need_rebuild() const;
   // Index of each load's particle; refreshed at every neighbour rebuild (the only reorder).

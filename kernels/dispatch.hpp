@@ -31,9 +31,12 @@ using KickFn = KickWork (*)(const DynamicsView&, double h, const double g[3], co
                             bool track_energy, std::size_t begin, std::size_t end);
 using DampFn = void (*)(const DynamicsView&, cspan damping, const double g[3], const DampingView&,
                         std::size_t begin, std::size_t end);
-using DriftFn = void (*)(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
-                         std::span<const std::uint32_t> flags, double dt, std::size_t begin,
-                         std::size_t end);
+using KickDriftFn = KickWork (*)(const DynamicsView&, double h, const double g[3],
+                                 const DampingView&, bool track_energy, const DriftView&,
+                                 std::size_t begin, std::size_t end);
+using DampKickFn = KickWork (*)(const DynamicsView&, cspan damping, const double g[3],
+                                const DampingView&, double h, bool track_energy,
+                                std::size_t begin, std::size_t end);
 // Particles [begin, end) sum their CSR entries' item outputs into `out` (assigned, or added
 // with accumulate), in entry order: bitwise the same for every instruction set.
 using GatherFn = void (*)(std::span<const std::uint32_t> start,
@@ -63,7 +66,8 @@ struct KernelTable {
   BondFn bond[2][4] = {};        // [precision][bond_index]
   KickFn kick = nullptr;
   DampFn damp = nullptr;
-  DriftFn drift = nullptr;
+  KickDriftFn kick_drift = nullptr;  // first half of a step: half-kick, drift, skin test
+  DampKickFn damp_kick = nullptr;    // second half: damping, half-kick
   GatherFn gather = nullptr;
 };
 
@@ -81,7 +85,8 @@ struct KernelSet {
   BondFn bond = nullptr;
   KickFn kick = nullptr;
   DampFn damp = nullptr;
-  DriftFn drift = nullptr;
+  KickDriftFn kick_drift = nullptr;
+  DampKickFn damp_kick = nullptr;
   GatherFn gather = nullptr;
   std::string name;  // e.g. "avx512/f64/friction+plasticity+periodic"
 };

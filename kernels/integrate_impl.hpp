@@ -29,93 +29,163 @@ inline B damping_part(const B& alpha, const B& f, const B& v) {
 
 // Local damping acts on the total unbalanced force (DESIGN §3.5), gravity included: a grain
 // resting under gravity on its contacts then feels no damping, one falling freely is damped.
+// One batch of particles [k, k + W); the removed part goes to `d` when it has columns.
 template <class B>
-void damp_block(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d,
-                std::size_t begin, std::size_t end) {
+FRACDEM_INLINE void damp_batch(const DynamicsView& s, cspan damping, const double g[3],
+                               const DampingView& d, std::size_t k) {
   using L = Lanes<B>;
   constexpr std::size_t W = L::W;
   alignas(64) double a_buf[W];
   const bool keep = !d.fx.empty();
   const bool gravity = g[0] != 0.0 || g[1] != 0.0 || g[2] != 0.0;
   const B gb[3] = {B(g[0]), B(g[1]), B(g[2])}, zero(0), one(1);
-  for (std::size_t k = begin; k < end; k += W) {
-    for (std::size_t l = 0; l < W; ++l)
-      a_buf[l] = (s.flags[k + l] & k_not_free) ? 0.0 : damping[s.material[k + l]];
-    const B a = L::load(a_buf);
-    mspan f[6] = {s.fx, s.fy, s.fz, s.tx, s.ty, s.tz};
-    cspan v[6] = {s.vx, s.vy, s.vz, s.wx, s.wy, s.wz};
-    mspan out[6] = {d.fx, d.fy, d.fz, d.tx, d.ty, d.tz};
-    B mass = zero;
-    if (gravity) {
-      const B im = L::load(s.inv_mass.data() + k);
-      mass = select(im > zero, one / im, zero);  // padding and walls carry no weight
-    }
-    for (int c = 0; c < 6; ++c) {
-      const B fc = L::load(f[c].data() + k);
-      const B total = c < 3 && gravity ? fc + mass * gb[c] : fc;
-      const B dc = damping_part(a, total, L::load(v[c].data() + k));
-      L::store(fc + dc, f[c].data() + k);
-      if (keep) L::store(dc, out[c].data() + k);
-    }
+  for (std::size_t l = 0; l < W; ++l)
+    a_buf[l] = (s.flags[k + l] & k_not_free) ? 0.0 : damping[s.material[k + l]];
+  const B a = L::load(a_buf);
+  mspan f[6] = {s.fx, s.fy, s.fz, s.tx, s.ty, s.tz};
+  cspan v[6] = {s.vx, s.vy, s.vz, s.wx, s.wy, s.wz};
+  mspan out[6] = {d.fx, d.fy, d.fz, d.tx, d.ty, d.tz};
+  B mass = zero;
+  if (gravity) {
+    const B im = L::load(s.inv_mass.data() + k);
+    mass = select(im > zero, one / im, zero);  // padding and walls carry no weight
+  }
+  for (int c = 0; c < 6; ++c) {
+    const B fc = L::load(f[c].data() + k);
+    const B total = c < 3 && gravity ? fc + mass * gb[c] : fc;
+    const B dc = damping_part(a, total, L::load(v[c].data() + k));
+    L::store(fc + dc, f[c].data() + k);
+    if (keep) L::store(dc, out[c].data() + k);
   }
 }
 
-// v += h (F/m + g), w += h T/I for free particles. With track_energy, returns the work of
-// gravity and of the damping forces in `d` over this half-kick (exact for a half-kick:
-// h F . (v_before + v_after)/2).
+// Work of gravity and of the damping forces over a half-kick, summed per lane.
 template <class B>
-KickWork kick_block(const DynamicsView& s, double h, const double g[3], const DampingView& d,
-                    bool track_energy, std::size_t begin, std::size_t end) {
+struct KickSums {
+  B gravity = B(0), damping = B(0);
+  KickWork total() const {
+    alignas(64) double acc[2][Lanes<B>::W];
+    Lanes<B>::store(gravity, acc[0]);
+    Lanes<B>::store(damping, acc[1]);
+    KickWork w;
+    for (std::size_t l = 0; l < Lanes<B>::W; ++l) {
+      w.gravity += acc[0][l];
+      w.damping += acc[1][l];
+    }
+    return w;
+  }
+};
+
+// v += h (F/m + g), w += h T/I for the free particles of one batch. With track_energy, adds
+// the work of gravity and of the damping forces in `d` over this half-kick (exact for a
+// half-kick: h F . (v_before + v_after)/2).
+template <class B>
+FRACDEM_INLINE void kick_batch(const DynamicsView& s, double h, const double g[3],
+                               const DampingView& d, bool track_energy, std::size_t k,
+                               KickSums<B>& sums) {
   using L = Lanes<B>;
-  constexpr std::size_t W = L::W;
   const B hb(h), zero(0);
   const B gb[3] = {B(g[0]), B(g[1]), B(g[2])};
   const bool with_damping = track_energy && !d.fx.empty();
-  B w_gravity(0), w_damping(0);
-  for (std::size_t k = begin; k < end; k += W) {
-    const B free = clear_lanes<B>(s.flags.data() + k, k_not_free);
-    const B im = L::load(s.inv_mass.data() + k), ii = L::load(s.inv_inertia.data() + k);
-    mspan v[6] = {s.vx, s.vy, s.vz, s.wx, s.wy, s.wz};
-    mspan f[6] = {s.fx, s.fy, s.fz, s.tx, s.ty, s.tz};
-    mspan dv[6] = {d.fx, d.fy, d.fz, d.tx, d.ty, d.tz};
-    for (int c = 0; c < 6; ++c) {
-      const B v0 = L::load(v[c].data() + k);
-      const B acc = c < 3 ? L::load(f[c].data() + k) * im + gb[c] : L::load(f[c].data() + k) * ii;
-      const B v1 = select(free > zero, v0 + hb * acc, v0);
-      L::store(v1, v[c].data() + k);
-      if (!track_energy) continue;
-      const B mean = B(0.5) * (v0 + v1);
-      // Work of gravity m g . v h and of the damping force d . v h over this half-kick.
-      if (c < 3) w_gravity = w_gravity + select(free > zero, hb / im * gb[c] * mean, zero);
-      if (with_damping)
-        w_damping = w_damping - select(free > zero, hb * L::load(dv[c].data() + k) * mean, zero);
-    }
+  const B free = clear_lanes<B>(s.flags.data() + k, k_not_free);
+  const B im = L::load(s.inv_mass.data() + k), ii = L::load(s.inv_inertia.data() + k);
+  mspan v[6] = {s.vx, s.vy, s.vz, s.wx, s.wy, s.wz};
+  mspan f[6] = {s.fx, s.fy, s.fz, s.tx, s.ty, s.tz};
+  mspan dv[6] = {d.fx, d.fy, d.fz, d.tx, d.ty, d.tz};
+  for (int c = 0; c < 6; ++c) {
+    const B v0 = L::load(v[c].data() + k);
+    const B acc = c < 3 ? L::load(f[c].data() + k) * im + gb[c] : L::load(f[c].data() + k) * ii;
+    const B v1 = select(free > zero, v0 + hb * acc, v0);
+    L::store(v1, v[c].data() + k);
+    if (!track_energy) continue;
+    const B mean = B(0.5) * (v0 + v1);
+    // Work of gravity m g . v h and of the damping force d . v h over this half-kick.
+    if (c < 3) sums.gravity = sums.gravity + select(free > zero, hb / im * gb[c] * mean, zero);
+    if (with_damping)
+      sums.damping = sums.damping - select(free > zero, hb * L::load(dv[c].data() + k) * mean, zero);
   }
-  alignas(64) double acc[2][W];
-  L::store(w_gravity, acc[0]);
-  L::store(w_damping, acc[1]);
-  KickWork w;
-  for (std::size_t l = 0; l < W; ++l) {
-    w.gravity += acc[0][l];
-    w.damping += acc[1][l];
-  }
-  return w;
 }
 
-// x += dt v for every particle that is not fixed.
+// x += dt v for every particle of one batch that is not fixed.
 template <class B>
-void drift_block(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
-                 std::span<const std::uint32_t> flags, double dt, std::size_t begin,
-                 std::size_t end) {
+FRACDEM_INLINE void drift_batch(mspan x, mspan y, mspan z, cspan vx, cspan vy, cspan vz,
+                                std::span<const std::uint32_t> flags, double dt, std::size_t k) {
+  using L = Lanes<B>;
+  const B step = clear_lanes<B>(flags.data() + k, core::k_fixed | core::k_padding) * B(dt);
+  L::store(L::load(x.data() + k) + step * L::load(vx.data() + k), x.data() + k);
+  L::store(L::load(y.data() + k) + step * L::load(vy.data() + k), y.data() + k);
+  L::store(L::load(z.data() + k) + step * L::load(vz.data() + k), z.data() + k);
+}
+
+// Non-zero when a particle of [k, k + W) below n moved more than sqrt(limit2) from (x0, y0, z0), the
+// positions of the last neighbour build (NaN counts as moved: the rebuild reports it).
+template <class B>
+FRACDEM_INLINE std::size_t count_moved(const DriftView& m, std::size_t k) {
   using L = Lanes<B>;
   constexpr std::size_t W = L::W;
-  const B dtb(dt);
-  for (std::size_t k = begin; k < end; k += W) {
-    const B step = clear_lanes<B>(flags.data() + k, core::k_fixed | core::k_padding) * dtb;
-    L::store(L::load(x.data() + k) + step * L::load(vx.data() + k), x.data() + k);
-    L::store(L::load(y.data() + k) + step * L::load(vy.data() + k), y.data() + k);
-    L::store(L::load(z.data() + k) + step * L::load(vz.data() + k), z.data() + k);
+  if (k >= m.n) return 0;
+  if (k + W <= m.n) {
+    const B dx = L::load(m.x.data() + k) - L::load(m.x0.data() + k);
+    const B dy = L::load(m.y.data() + k) - L::load(m.y0.data() + k);
+    const B dz = L::load(m.z.data() + k) - L::load(m.z0.data() + k);
+    const B d2 = dx * dx + dy * dy + dz * dz;
+    if constexpr (W == 1)
+      return d2 <= m.limit2 ? 0 : 1;
+    else
+      return xsimd::all(d2 <= B(m.limit2)) ? 0 : 1;  // one for the batch: a rebuild is due
   }
+  std::size_t moved = 0;
+  for (std::size_t q = k; q < m.n; ++q) {
+    const double dx = m.x[q] - m.x0[q], dy = m.y[q] - m.y0[q], dz = m.z[q] - m.z0[q];
+    moved += !(dx * dx + dy * dy + dz * dz <= m.limit2);
+  }
+  return moved;
+}
+
+template <class B>
+void damp_block(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d,
+                std::size_t begin, std::size_t end) {
+  for (std::size_t k = begin; k < end; k += Lanes<B>::W) damp_batch<B>(s, damping, g, d, k);
+}
+
+template <class B>
+KickWork kick_block(const DynamicsView& s, double h, const double g[3], const DampingView& d,
+                    bool track_energy, std::size_t begin, std::size_t end) {
+  KickSums<B> sums;
+  for (std::size_t k = begin; k < end; k += Lanes<B>::W)
+    kick_batch<B>(s, h, g, d, track_energy, k, sums);
+  return sums.total();
+}
+
+// The second half of a step in one pass: damping on the new forces, then the half-kick.
+template <class B>
+KickWork damp_kick_block(const DynamicsView& s, cspan damping, const double g[3],
+                         const DampingView& d, double h, bool track_energy, std::size_t begin,
+                         std::size_t end) {
+  KickSums<B> sums;
+  for (std::size_t k = begin; k < end; k += Lanes<B>::W) {
+    damp_batch<B>(s, damping, g, d, k);
+    kick_batch<B>(s, h, g, d, track_energy, k, sums);
+  }
+  return sums.total();
+}
+
+// The first half of a step in one pass: half-kick, drift, and the neighbour-skin test.
+template <class B>
+KickWork kick_drift_block(const DynamicsView& s, double h, const double g[3],
+                          const DampingView& d, bool track_energy, const DriftView& m,
+                          std::size_t begin, std::size_t end) {
+  KickSums<B> sums;
+  std::size_t moved = 0;
+  const bool check = !m.x0.empty();
+  for (std::size_t k = begin; k < end; k += Lanes<B>::W) {
+    kick_batch<B>(s, h, g, d, track_energy, k, sums);
+    drift_batch<B>(m.x, m.y, m.z, s.vx, s.vy, s.vz, s.flags, m.dt, k);
+    if (check) moved += count_moved<B>(m, k);
+  }
+  KickWork w = sums.total();
+  w.moved = moved;
+  return w;
 }
 
 }  // namespace FRACDEM_ISA

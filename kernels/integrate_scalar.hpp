@@ -3,6 +3,7 @@
 // Cost per particle: kick ~20 flops, damping ~18 flops, drift 6 flops.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <span>
 
@@ -24,8 +25,18 @@ struct DampingView {
 };
 
 struct KickWork {
-  double gravity = 0;  // work done by gravity
-  double damping = 0;  // energy removed by local damping (>= 0)
+  double gravity = 0;     // work done by gravity
+  double damping = 0;     // energy removed by local damping (>= 0)
+  std::size_t moved = 0;  // kick_drift: non-zero when a particle moved past the skin
+};
+
+// The drift of kick_drift and its neighbour-skin test: positions, and those of the last
+// neighbour build (x0..z0 for the n real particles; empty: no test).
+struct DriftView {
+  mspan x, y, z;
+  cspan x0, y0, z0;
+  double dt = 0, limit2 = 0;  // time step; squared displacement that needs a rebuild
+  std::size_t n = 0;
 };
 
 // F_k <- F_k - alpha |F_k + m g_k| sign(v_k) per degree of freedom (the total unbalanced

@@ -43,8 +43,9 @@ KernelTable make_kernel_table() {
   fill_bond<B32>(t.bond[1], std::make_integer_sequence<int, 4>{});
   t.kick = &kick_block<B64>;
   t.damp = &damp_block<B64>;
-  t.drift = &drift_block<B64>;
   t.gather = &gather_block<B64>;
+  t.kick_drift = &kick_drift_block<B64>;
+  t.damp_kick = &damp_kick_block<B64>;
   return t;
 }
 

@@ -117,28 +117,42 @@ struct Outputs {
 // each (~1e-5 F measured at worst); the bound is 10x that.
 constexpr double k_float_tolerance = 1e-4;
 
-double max_abs(const std::vector<double>& v) {
+template <class V>
+double max_abs(const V& v) {
   double m = 0;
   for (double q : v) m = std::max(m, std::abs(q));
   return m;
 }
 
-double max_abs(const std::vector<std::vector<double>*>& cols) {
+using Columns = std::vector<std::vector<double>*>;
+using AlignedColumns = std::vector<core::AlignedVector<double>*>;
+
+template <class V>
+double max_abs_of(const std::vector<V*>& cols) {
   double m = 0;
   for (auto* v : cols) m = std::max(m, max_abs(*v));
   return m;
 }
+double max_abs(const Columns& cols) { return max_abs_of(cols); }
 
 // Every column of a against b within tol * scale (by default the largest |value| in the
 // column group of b).
-void expect_close(const std::vector<std::vector<double>*>& a,
-                  const std::vector<std::vector<double>*>& b, double tol, const std::string& what,
-                  double scale = -1) {
-  if (scale < 0) scale = max_abs(b);
+template <class V>
+void expect_close_of(const std::vector<V*>& a, const std::vector<V*>& b, double tol,
+                     const std::string& what, double scale) {
+  if (scale < 0) scale = max_abs_of(b);
   for (std::size_t c = 0; c < a.size(); ++c)
     for (std::size_t k = 0; k < a[c]->size(); ++k)
       ASSERT_LE(std::abs((*a[c])[k] - (*b[c])[k]), tol * scale)
           << what << " column " << c << " item " << k << ": " << (*a[c])[k] << " vs " << (*b[c])[k];
+}
+void expect_close(const Columns& a, const Columns& b, double tol, const std::string& what,
+                  double scale = -1) {
+  expect_close_of(a, b, tol, what, scale);
+}
+void expect_close_aligned(const AlignedColumns& a, const AlignedColumns& b, double tol,
+                          const std::string& what) {
+  expect_close_of(a, b, tol, what, -1.0);
 }
 
 class ContactSimd : public ::testing::TestWithParam<std::size_t> {};
@@ -333,6 +347,97 @@ TEST_P(GatherSimd, EveryIsaIsBitwiseTheScalarSum) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Sizes, GatherSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
+
+// The integration passes against their scalar twins: n real particles (free, fixed,
+// prescribed, two damping materials) and the padding up to a multiple of 16, with gravity and
+// energy tracking. AVX2 must be bitwise; AVX-512 contracts v + h a into FMA, one rounding
+// less, so velocities and positions agree within 1e-15 of the largest value (a few ulp). The
+// skin test must agree on whether a rebuild is due.
+class IntegrateSimd : public ::testing::TestWithParam<std::size_t> {};
+
+struct DynamicsScene {
+  std::size_t n, np;
+  // The kernels load whole aligned batches: 64-byte aligned columns, as the particle store's.
+  core::AlignedVector<double> c[14];  // vx..wz, fx..tz, inv_mass, inv_inertia
+  core::AlignedVector<double> x, y, z, x0, y0, z0, d[6];
+  core::AlignedVector<std::uint32_t> flags, material;
+  DynamicsScene(std::size_t count, std::uint64_t seed) : n(count), np((count + 15) / 16 * 16) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (int k = 0; k < 14; ++k) c[k].resize(np);
+    for (auto* v : {&x, &y, &z, &x0, &y0, &z0}) v->resize(np);
+    for (auto& v : d) v.assign(np, 0.0);
+    flags.resize(np);
+    material.resize(np);
+    for (std::size_t q = 0; q < np; ++q) {
+      const bool pad = q >= n;
+      for (int k = 0; k < 12; ++k) c[k][q] = (k < 6 ? 0.3 : 2e-3) * u(rng);
+      c[12][q] = pad ? 0.0 : 1e6 * (1.5 + u(rng));
+      c[13][q] = pad ? 0.0 : 1e12 * (1.5 + u(rng));
+      x[q] = x0[q] = 1e-2 * u(rng);
+      y[q] = y0[q] = 1e-2 * u(rng);
+      z[q] = z0[q] = 1e-2 * u(rng);
+      const std::uint64_t r = rng() % 10;
+      flags[q] = pad ? core::k_padding | core::k_fixed
+                 : r == 0 ? core::k_fixed
+                 : r == 1 ? core::k_prescribed_velocity
+                          : 0u;
+      material[q] = static_cast<std::uint32_t>(rng() % 2);
+    }
+    if (n > 3) x[n / 2] += 1e-3;  // one particle past the skin since the build
+  }
+  DynamicsView view() {
+    auto m = [&](int k) { return mspan(c[k]); };
+    return {m(0),  m(1),  m(2),  m(3),     m(4),     m(5), m(6), m(7), m(8), m(9), m(10), m(11),
+            c[12], c[13], flags, material};
+  }
+  DampingView damping() { return {d[0], d[1], d[2], d[3], d[4], d[5]}; }
+  DriftView drift(bool test) {
+    const std::size_t m = test ? n : 0;
+    return {x, y, z, cspan(x0.data(), m), cspan(y0.data(), m), cspan(z0.data(), m), 1e-6,
+            1e-8, m};
+  }
+};
+
+TEST_P(IntegrateSimd, EveryIsaMatchesScalar) {
+  const std::size_t n = GetParam();
+  const double g[3] = {0.0, -3.0, -9.81};
+  const std::vector<double> alpha{0.3, 0.7};
+  const KernelTable ref = kernel_table_scalar();
+  for (Isa isa : compiled_isas()) {
+    const KernelTable t = table_of(isa);
+    const double tol = isa == Isa::avx512 ? 1e-15 : 0.0;
+    const DynamicsScene base(n, 31 + n);
+    DynamicsScene a = base, b = base;
+    const std::string what = std::string(isa_name(isa)) + " n " + std::to_string(n);
+    // Second half of a step (damping + half-kick), then the first half of the next one.
+    const KickWork wa1 = t.damp_kick(a.view(), alpha, g, a.damping(), 1e-6, true, 0, a.np);
+    const KickWork wb1 = ref.damp_kick(b.view(), alpha, g, b.damping(), 1e-6, true, 0, b.np);
+    const KickWork wa2 = t.kick_drift(a.view(), 1e-6, g, a.damping(), true, a.drift(true), 0, a.np);
+    const KickWork wb2 =
+        ref.kick_drift(b.view(), 1e-6, g, b.damping(), true, b.drift(true), 0, b.np);
+    for (int k = 0; k < 14; ++k) expect_close_aligned({&a.c[k]}, {&b.c[k]}, tol, what + " dynamics");
+    for (int k = 0; k < 6; ++k) expect_close_aligned({&a.d[k]}, {&b.d[k]}, tol, what + " damping");
+    expect_close_aligned({&a.x, &a.y, &a.z}, {&b.x, &b.y, &b.z}, tol, what + " positions");
+    EXPECT_NEAR(wa1.damping + wa2.damping, wb1.damping + wb2.damping,
+                1e-12 * std::abs(wb1.damping + wb2.damping)) << what;
+    EXPECT_NEAR(wa1.gravity + wa2.gravity, wb1.gravity + wb2.gravity,
+                1e-12 * std::abs(wb1.gravity + wb2.gravity)) << what;
+    EXPECT_EQ(wa2.moved > 0, wb2.moved > 0) << what;
+    EXPECT_EQ(wb2.moved > 0, n > 3) << what << ": the displaced particle must be seen";
+    // Without damping columns to book (track_energy off) and without the skin test.
+    DynamicsScene c = base, e = base;
+    t.kick(c.view(), 1e-6, g, c.damping(), false, 0, c.np);
+    ref.kick(e.view(), 1e-6, g, e.damping(), false, 0, e.np);
+    EXPECT_EQ(t.kick_drift(c.view(), 1e-6, g, c.damping(), false, c.drift(false), 0, c.np).moved,
+              0u);
+    ref.kick_drift(e.view(), 1e-6, g, e.damping(), false, e.drift(false), 0, e.np);
+    for (int k = 0; k < 6; ++k) expect_close_aligned({&c.c[k]}, {&e.c[k]}, tol, what + " kick");
+    expect_close_aligned({&c.x, &c.y, &c.z}, {&e.x, &e.y, &e.z}, tol, what + " drift");
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Sizes, IntegrateSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
 
 // A bonded block that breaks under a strained top layer, run on a given kernel and thread
 // count; returns the final state for comparison.
