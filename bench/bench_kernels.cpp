@@ -30,6 +30,12 @@ const int k_side = [] {
 }();
 constexpr double k_r = 0.25e-3;
 
+// Bytes a contact update streams per pair (double, friction + periodic, no plasticity), as the
+// report's bandwidth bound counts them: reads i, j (8), image shifts (2), shear history (24)
+// and the contact flag (1); writes the force (24), both torques (48), the history (24) and the
+// flag (1). Particle data is gathered, mostly from cache, and not counted.
+constexpr double k_contact_bytes_per_pair = 8 + 2 + 24 + 1 + 24 + 48 + 24 + 1;
+
 core::System make_scene(bool bonded, const std::string& kernel, kernels::Precision prec) {
   core::System s;
   core::Material m;
@@ -129,6 +135,7 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
   state.counters["contacts/s"] =
       benchmark::Counter(double(pr.size()) * state.iterations(), benchmark::Counter::kIsRate);
   state.counters["pairs"] = double(pr.size());
+  state.counters["bytes_per_pair"] = k_contact_bytes_per_pair;
   state.counters["touching_fraction"] =
       double(in_contact) / (double(pr.size()) * state.iterations());
   state.SetLabel(s.kernel_set.name);
@@ -219,7 +226,31 @@ void features(benchmark::State& state, const char* isa, int index) {
       benchmark::Counter(double(pr.size()) * state.iterations(), benchmark::Counter::kIsRate);
 }
 
+// The machine's streaming bandwidth, the bound of a streamed kernel: STREAM's triad
+// a = b + s c over three 24 MB arrays (the size of the step's per-pair columns), counted as
+// STREAM counts it, 24 B per element (the write-allocate read of `a` not included).
+void stream(benchmark::State& state, int threads) {
+  constexpr std::size_t n = 3'000'000;
+  static core::AlignedVector<double> a(n, 0.0), b(n, 1.0), c(n, 2.0);
+  tbb::task_arena arena(threads);
+  for (auto _ : state) {
+    arena.execute([&] {
+      core::for_blocks(n, [&](std::size_t lo, std::size_t hi) {
+        for (std::size_t k = lo; k < hi; ++k) a[k] = b[k] + 3.0 * c[k];
+      });
+    });
+    benchmark::DoNotOptimize(a.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["bytes/s"] =
+      benchmark::Counter(24.0 * double(n) * state.iterations(), benchmark::Counter::kIsRate);
+}
+
 void register_all() {
+  for (int th : {1, 2})
+    benchmark::RegisterBenchmark(("memory/stream/threads:" + std::to_string(th)).c_str(), stream,
+                                 th)
+        ->Unit(benchmark::kMillisecond);
   for (const auto& k : k_kernels)
     for (int th : {1, 2}) {
       const std::string suffix = std::string(k.label) + "/threads:" + std::to_string(th);
