@@ -361,9 +361,8 @@ void System::gather(const std::vector<std::uint32_t>& start,
                     bool accumulate) {
   ParticleStore& p = particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
-  const kernels::GatherFn fn = kernel_set.gather;
   for_blocks(p.size(), [&](std::size_t begin, std::size_t end) {
-    fn(start, entry, items, out, accumulate, begin, end);
+    kernels::gather_range(start, entry, items, out, accumulate, begin, end);
   });
 }
 

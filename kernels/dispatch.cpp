@@ -76,7 +76,6 @@ KernelSet select_kernels(const SceneFeatures& f, Isa isa, Precision precision) {
   k.bond = t.bond[p][bond_index(f.bond_plasticity, f.periodic)];
   k.kick = t.kick;
   k.damp = t.damp;
-  k.gather = t.gather;
   k.kick_drift = t.kick_drift;
   k.damp_kick = t.damp_kick;
   k.name = std::string(isa_name(isa)) + (p ? "/f32/" : "/f64/") + feature_name(f);

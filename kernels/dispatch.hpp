@@ -5,8 +5,9 @@
 //
 // Compiled combinations (all of them, the product is small):
 //   contact: friction x plasticity x periodic (8), bond: plasticity x periodic (4),
-//   each in double and in float (positions differenced in double); integration and the
-//   force gather in double.
+//   each in double and in float (positions differenced in double); integration in double.
+// The force gather is one scalar loop for all: it is memory-bound, and a masked-gather AVX-512
+// variant measured no faster.
 #pragma once
 
 #include <cstddef>
@@ -37,12 +38,6 @@ using KickDriftFn = KickWork (*)(const DynamicsView&, double h, const double g[3
 using DampKickFn = KickWork (*)(const DynamicsView&, cspan damping, const double g[3],
                                 const DampingView&, double h, bool track_energy,
                                 std::size_t begin, std::size_t end);
-// Particles [begin, end) sum their CSR entries' item outputs into `out` (assigned, or added
-// with accumulate), in entry order: bitwise the same for every instruction set.
-using GatherFn = void (*)(std::span<const std::uint32_t> start,
-                          std::span<const std::uint32_t> entry, const ItemOut& items,
-                          const ParticleForces& out, bool accumulate, std::size_t begin,
-                          std::size_t end);
 
 // What a scene needs from the force kernels.
 struct SceneFeatures {
@@ -68,7 +63,6 @@ struct KernelTable {
   DampFn damp = nullptr;
   KickDriftFn kick_drift = nullptr;  // first half of a step: half-kick, drift, skin test
   DampKickFn damp_kick = nullptr;    // second half: damping, half-kick
-  GatherFn gather = nullptr;
 };
 
 KernelTable kernel_table_scalar();
@@ -87,7 +81,6 @@ struct KernelSet {
   DampFn damp = nullptr;
   KickDriftFn kick_drift = nullptr;
   DampKickFn damp_kick = nullptr;
-  GatherFn gather = nullptr;
   std::string name;  // e.g. "avx512/f64/friction+plasticity+periodic"
 };
 

@@ -41,4 +41,28 @@ BondParams<double> bond_params(const core::BondModel& m, double rbar, double ri,
   return bp;
 }
 
+void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
+                  const ItemOut& items, const ParticleForces& out, bool accumulate,
+                  std::size_t begin, std::size_t end) {
+  for (std::size_t q = begin; q < end; ++q) {
+    double f0 = 0, f1 = 0, f2 = 0, t0 = 0, t1 = 0, t2 = 0;
+    for (std::uint32_t e = start[q]; e < start[q + 1]; ++e) {
+      const std::uint32_t code = entry[e], k = code >> 1;
+      const double sign = static_cast<double>(static_cast<int>(code & 1u) * 2 - 1);  // exact
+      f0 += sign * items.fx[k];
+      f1 += sign * items.fy[k];
+      f2 += sign * items.fz[k];
+      t0 += items.tx[code];
+      t1 += items.ty[code];
+      t2 += items.tz[code];
+    }
+    if (accumulate) {
+      f0 += out.fx[q], f1 += out.fy[q], f2 += out.fz[q];
+      t0 += out.tx[q], t1 += out.ty[q], t2 += out.tz[q];
+    }
+    out.fx[q] = f0, out.fy[q] = f1, out.fz[q] = f2;
+    out.tx[q] = t0, out.ty[q] = t1, out.tz[q] = t2;
+  }
+}
+
 }  // namespace fracdem::kernels

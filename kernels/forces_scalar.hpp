@@ -20,6 +20,14 @@ struct BondTableStore {
       yield_c, yield_s, hardening, ductility;
 };
 
+// Fixed-order gather (DESIGN §6) for particles [begin, end): each sums the item outputs of its
+// CSR entries in entry order, f -= f_k on side 0 (i), f += f_k on side 1 (j), t += the torque
+// stored at the entry's code; assigned to `out`, or added with accumulate. Branch-free (the
+// side is a sign and a torque index), so 1, 2 or N threads give the same bits.
+void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
+                  const ItemOut& items, const ParticleForces& out, bool accumulate,
+                  std::size_t begin, std::size_t end);
+
 // Per-bond constants of bond_law from the bond model, the bond radius and the particle radii.
 BondParams<double> bond_params(const core::BondModel& m, double rbar, double ri, double rj);
 

@@ -4,7 +4,6 @@
 
 #include "kernels/dispatch.hpp"
 #include "kernels/forces_impl.hpp"
-#include "kernels/gather_impl.hpp"
 #include "kernels/integrate_impl.hpp"
 
 namespace fracdem::kernels {
@@ -43,7 +42,6 @@ KernelTable make_kernel_table() {
   fill_bond<B32>(t.bond[1], std::make_integer_sequence<int, 4>{});
   t.kick = &kick_block<B64>;
   t.damp = &damp_block<B64>;
-  t.gather = &gather_block<B64>;
   t.kick_drift = &kick_drift_block<B64>;
   t.damp_kick = &damp_kick_block<B64>;
   return t;

@@ -23,6 +23,7 @@
 #include "core/gather_index.hpp"
 #include "core/system.hpp"
 #include "kernels/dispatch.hpp"
+#include "kernels/forces_scalar.hpp"
 #include "physics_util.hpp"
 
 using namespace fracdem;
@@ -292,13 +293,13 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
 
 INSTANTIATE_TEST_SUITE_P(Sizes, BondSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
 
-// The gather against its scalar twin on a CSR index of random degree (0 to 13 entries per
-// particle, both sides, shuffled) for particle counts around the SIMD widths: the SIMD
-// variant adds each particle's terms in the scalar order, so the totals must be bitwise equal,
-// assigned and accumulated.
-class GatherSimd : public ::testing::TestWithParam<std::size_t> {};
+// The gather on a CSR index of random degree (0 to 13 entries per particle, both sides,
+// shuffled): each particle's total is exactly the sum of its entries in entry order (signed
+// forces, torques at the entry code), assigned or accumulated, and cutting the particles into
+// blocks at any point changes no bit (threads run blocks).
+class Gather : public ::testing::TestWithParam<std::size_t> {};
 
-TEST_P(GatherSimd, EveryIsaIsBitwiseTheScalarSum) {
+TEST_P(Gather, SumsEachParticlesEntriesInOrderWhateverTheBlocks) {
   const std::size_t n = GetParam();
   std::mt19937_64 rng(3 + n);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -317,36 +318,40 @@ TEST_P(GatherSimd, EveryIsaIsBitwiseTheScalarSum) {
     for (auto& v : col) v = u(rng) * std::pow(10.0, 3 * u(rng));
   const ItemOut iv = items.view();
   for (bool accumulate : {false, true}) {
-    std::vector<std::vector<double>> ref(6, std::vector<double>(n));
-    for (auto& col : ref)
+    std::vector<std::vector<double>> whole(6, std::vector<double>(n));
+    for (auto& col : whole)
       for (auto& v : col) v = u(rng);
-    const std::vector<std::vector<double>> initial = ref;
-    auto run = [&](GatherFn fn, std::vector<std::vector<double>>& o) {
-      fn(start, entry, iv, {o[0], o[1], o[2], o[3], o[4], o[5]}, accumulate, 0, n);
+    const std::vector<std::vector<double>> initial = whole;
+    auto run = [&](std::vector<std::vector<double>>& o, std::size_t lo, std::size_t hi) {
+      gather_range(start, entry, iv, {o[0], o[1], o[2], o[3], o[4], o[5]}, accumulate, lo, hi);
     };
-    run(kernel_table_scalar().gather, ref);
-    // The reference itself against the plain sum of the entries.
+    run(whole, 0, n);
     for (std::size_t q = 0; q < n; ++q) {
-      double fx = 0, tz = 0;
+      double f[3] = {0, 0, 0}, t[3] = {0, 0, 0};
       for (std::uint32_t e = start[q]; e < start[q + 1]; ++e) {
-        const std::uint32_t code = entry[e];
-        fx += (code & 1u) ? iv.fx[code >> 1] : -iv.fx[code >> 1];
-        tz += iv.tz[code];
+        const std::uint32_t code = entry[e], k = code >> 1;
+        const double* fc[3] = {iv.fx.data(), iv.fy.data(), iv.fz.data()};
+        const double* tc[3] = {iv.tx.data(), iv.ty.data(), iv.tz.data()};
+        for (int c = 0; c < 3; ++c) {
+          f[c] += (code & 1u) ? fc[c][k] : -fc[c][k];
+          t[c] += tc[c][code];
+        }
       }
-      ASSERT_EQ(ref[0][q], accumulate ? initial[0][q] + fx : fx) << q;
-      ASSERT_EQ(ref[5][q], accumulate ? initial[5][q] + tz : tz) << q;
+      for (int c = 0; c < 3; ++c) {
+        ASSERT_EQ(whole[c][q], accumulate ? initial[c][q] + f[c] : f[c]) << q;
+        ASSERT_EQ(whole[3 + c][q], accumulate ? initial[3 + c][q] + t[c] : t[c]) << q;
+      }
     }
-    for (Isa isa : compiled_isas()) {
-      std::vector<std::vector<double>> got = initial;
-      run(table_of(isa).gather, got);
-      for (int c = 0; c < 6; ++c)
-        EXPECT_EQ(std::memcmp(got[c].data(), ref[c].data(), n * sizeof(double)), 0)
-            << isa_name(isa) << " column " << c << " n " << n << " accumulate " << accumulate;
-    }
+    std::vector<std::vector<double>> blocks = initial;
+    const std::size_t cut = n / 3;
+    run(blocks, cut, n);
+    run(blocks, 0, cut);
+    for (int c = 0; c < 6; ++c)
+      EXPECT_EQ(std::memcmp(blocks[c].data(), whole[c].data(), n * sizeof(double)), 0) << c;
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Sizes, GatherSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
+INSTANTIATE_TEST_SUITE_P(Sizes, Gather, ::testing::Values(1, 7, 8, 9, 1000, 10007));
 
 // The integration passes against their scalar twins: n real particles (free, fixed,
 // prescribed, two damping materials) and the padding up to a multiple of 16, with gravity and
