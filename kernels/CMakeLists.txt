@@ -5,6 +5,7 @@ add_library(fracdem_kernels
   kernels_scalar.cpp
   kernels_avx2.cpp
   kernels_avx512.cpp
+  kernels_avx512_f32.cpp
 )
 add_library(fracdem::kernels ALIAS fracdem_kernels)
 target_include_directories(fracdem_kernels PUBLIC ${PROJECT_SOURCE_DIR})
@@ -17,6 +18,6 @@ target_link_libraries(fracdem_kernels PUBLIC xsimd TBB::tbb PRIVATE fracdem_warn
 # The gather has no products to contract and stays bitwise equal in every unit.
 target_compile_options(fracdem_kernels PRIVATE -ffp-contract=off)
 set_source_files_properties(kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-set_source_files_properties(kernels_avx512.cpp PROPERTIES
+set_source_files_properties(kernels_avx512.cpp kernels_avx512_f32.cpp PROPERTIES
   COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512vl;-mavx512bw;-mavx2;-mfma;-ffp-contract=fast;-Wno-maybe-uninitialized")
 # (GCC 12 warns about the undefined pass-through operand inside its own AVX-512 sqrt intrinsic.)

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "kernels/dispatch.hpp"
+#include "kernels/dual.hpp"
 #include "kernels/forces_impl.hpp"
 #include "kernels/integrate_impl.hpp"
 
@@ -31,19 +32,31 @@ void fill_bond(BondFn (&row)[4], std::integer_sequence<int, I...>) {
   ((row[I] = bond_entry<B, I>()), ...);
 }
 
-template <class B64, class B32>
-KernelTable make_kernel_table() {
-  KernelTable t;
-  t.width_f64 = Lanes<B64>::W;
-  t.width_f32 = Lanes<B32>::W;
-  fill_contact<B64>(t.contact[0], std::make_integer_sequence<int, 8>{});
-  fill_contact<B32>(t.contact[1], std::make_integer_sequence<int, 8>{});
-  fill_bond<B64>(t.bond[0], std::make_integer_sequence<int, 4>{});
-  fill_bond<B32>(t.bond[1], std::make_integer_sequence<int, 4>{});
+// The double force kernels (number type F64) and the integration (B64) of one table.
+template <class B64, class F64 = B64>
+void fill_f64(KernelTable& t) {
+  t.width_f64 = Lanes<F64>::W;
+  fill_contact<F64>(t.contact[0], std::make_integer_sequence<int, 8>{});
+  fill_bond<F64>(t.bond[0], std::make_integer_sequence<int, 4>{});
   t.kick = &kick_block<B64>;
   t.damp = &damp_block<B64>;
   t.kick_drift = &kick_drift_block<B64>;
   t.damp_kick = &damp_kick_block<B64>;
+}
+
+// The float force kernels (number type F32).
+template <class F32>
+void fill_f32(KernelTable& t) {
+  t.width_f32 = Lanes<F32>::W;
+  fill_contact<F32>(t.contact[1], std::make_integer_sequence<int, 8>{});
+  fill_bond<F32>(t.bond[1], std::make_integer_sequence<int, 4>{});
+}
+
+template <class B64, class B32>
+KernelTable make_kernel_table() {
+  KernelTable t;
+  fill_f64<B64>(t);
+  fill_f32<B32>(t);
   return t;
 }
 

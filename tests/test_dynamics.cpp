@@ -134,9 +134,11 @@ core::System granular_box(std::size_t n, double mu, double alpha, double sigma_y
 }
 
 // Largest relative departure of the total energy from its start over `steps` steps of an
-// undamped, frictionless, elastic gas of 1000 spheres at dt = factor * dt_crit.
-double energy_drift(double factor, int steps) {
+// undamped, frictionless, elastic gas of 1000 spheres at dt = factor * dt_crit, on the
+// given kernel ("scalar": the reference; "auto": the fastest this CPU runs).
+double energy_drift(double factor, int steps, const char* kernel = "scalar") {
   core::System s = granular_box(1000, 0.0, 0.0, core::k_inf, 3);
+  s.kernel_request = kernel;
   s.prepare();
   s.dt = factor * core::critical_time_step(s);
   s.update_energy();
@@ -152,23 +154,34 @@ double energy_drift(double factor, int steps) {
     }
   }
   EXPECT_GT(contacts_seen, 100000u) << "the assembly must collide, or the test shows nothing";
-  std::printf("[measured] energy drift at %.2f dt_crit over %d steps: %.3e\n", factor, steps,
-              worst);
+  std::printf("[measured] energy drift at %.2f dt_crit over %d steps, %s kernel: %.3e\n",
+              factor, steps, s.kernel_set.name.c_str(), worst);
   return worst;
 }
 
 // Velocity Verlet leaves each collision with an energy error O((omega dt)^2) of random sign,
-// so the total random-walks with the number of collisions. Measured: 1.2e-4 at 0.1 dt_crit,
-// 1.4e-5 at 0.05 dt_crit (the dt^2 scaling shows it is the integrator, not a leak).
+// so the total random-walks with the number of collisions. Measured on the scalar reference:
+// 1.27e-4 at 0.1 dt_crit, 1.37e-5 at 0.05 dt_crit (the dt^2 scaling shows it is the
+// integrator, not a leak).
 TEST(Energy, ConservedByElasticFrictionlessAssembly) {
-  // 2e-4 at 0.1 dt_crit: twice the measured random walk, whose size is set by dt^2 and the
-  // collision count (~1e4 collisions here); a leak or a sign error gives 1e-2 or more.
+  // 2e-4 at 0.1 dt_crit: 1.6x the reference's measured random walk, whose size is set by dt^2
+  // and the collision count (~1e4 collisions here); a leak or a sign error gives 1e-2 or more.
   EXPECT_LT(energy_drift(0.1, 100000), 2e-4);
+}
+
+TEST(Energy, ConservedByTheFastKernelsToo) {
+  // The AVX-512 kernels round differently (FMA, refined quotients), and the gas is chaotic:
+  // the same random walk takes another path. Measured 1.6e-4 and 2.1e-4 on two variants of
+  // the AVX-512 kernels, 1.27e-4 on the reference; 4e-4 bounds that spread with a margin and
+  // is still 25x below what a leak gives.
+  EXPECT_LT(energy_drift(0.1, 100000, "auto"), 4e-4);
 }
 
 TEST(Energy, ConservationConvergesAsDtSquared) {
   // 1e-4 at 0.05 dt_crit over the same 1e5 steps: the dt^2 law predicts 4x less than at 0.1.
+  // At this step the walk is small enough that every kernel measures the same 1.37e-5.
   EXPECT_LT(energy_drift(0.05, 100000), 1e-4);
+  EXPECT_LT(energy_drift(0.05, 100000, "auto"), 1e-4);
 }
 
 TEST(Energy, BalanceClosesWithDampingFrictionAndPlasticity) {
