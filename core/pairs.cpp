@@ -5,8 +5,6 @@
 #include "core/gather_index.hpp"
 #include "core/parallel.hpp"
 
-#include <tbb/parallel_sort.h>
-
 namespace fracdem::core {
 
 void PairList::clear() {
@@ -31,16 +29,21 @@ void PairList::push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y
 void PairList::build_csr(std::size_t n) { build_gather_index(n, i, j, csr_start, csr_entry); }
 
 void HistoryArchive::record(const PairList& pairs, std::span<const ParticleId> ids) {
-  entries_.clear();
+  ParticleId top = 0;
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (pairs.active[k]) top = std::max({top, ids[pairs.i[k]], ids[pairs.j[k]]});
+  start_.assign(pairs.size() > 0 ? std::size_t{top} + 2 : 1, 0);
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (pairs.active[k]) ++start_[std::min(ids[pairs.i[k]], ids[pairs.j[k]]) + 1];
+  for (std::size_t a = 1; a < start_.size(); ++a) start_[a] += start_[a - 1];
+  entries_.resize(start_.back());
+  std::vector<std::uint32_t> fill(start_.begin(), start_.end() - 1);
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (!pairs.active[k]) continue;
     const ParticleId a = ids[pairs.i[k]], b = ids[pairs.j[k]];
-    entries_.push_back(
-        {pair_key(a, b), b, pairs.fs_x[k], pairs.fs_y[k], pairs.fs_z[k], pairs.u_p[k]});
+    entries_[fill[std::min(a, b)]++] = {std::max(a, b), b,           pairs.fs_x[k],
+                                        pairs.fs_y[k],   pairs.fs_z[k], pairs.u_p[k]};
   }
-  // Keys are unique (one pair per id pair), so the parallel sort's order is the serial one.
-  tbb::parallel_sort(entries_.begin(), entries_.end(),
-                     [](const Entry& l, const Entry& r) { return l.key < r.key; });
 }
 
 std::size_t HistoryArchive::restore(PairList& pairs, std::span<const ParticleId> ids) const {
@@ -51,17 +54,20 @@ std::size_t HistoryArchive::restore(PairList& pairs, std::span<const ParticleId>
          std::size_t n = 0;
          for (std::size_t k = lo; k < hi; ++k) {
            const ParticleId a = ids[pairs.i[k]], b = ids[pairs.j[k]];
-           const std::uint64_t key = pair_key(a, b);
-           auto it = std::lower_bound(entries_.begin(), entries_.end(), key,
-                                      [](const Entry& e, std::uint64_t v) { return e.key < v; });
-           if (it == entries_.end() || it->key != key) continue;
-           const double sign = it->id_j == b ? 1.0 : -1.0;
-           pairs.fs_x[k] = sign * it->fs_x;
-           pairs.fs_y[k] = sign * it->fs_y;
-           pairs.fs_z[k] = sign * it->fs_z;
-           pairs.u_p[k] = it->u_p;
-           pairs.active[k] = 1;
-           ++n;
+           const ParticleId low = std::min(a, b), high = std::max(a, b);
+           if (std::size_t{low} + 1 >= start_.size()) continue;
+           for (std::uint32_t e = start_[low]; e < start_[low + 1]; ++e) {
+             const Entry& h = entries_[e];
+             if (h.other != high) continue;
+             const double sign = h.id_j == b ? 1.0 : -1.0;
+             pairs.fs_x[k] = sign * h.fs_x;
+             pairs.fs_y[k] = sign * h.fs_y;
+             pairs.fs_z[k] = sign * h.fs_z;
+             pairs.u_p[k] = h.u_p;
+             pairs.active[k] = 1;
+             ++n;
+             break;
+           }
          }
          return n;
        }))

@@ -39,6 +39,8 @@ constexpr std::uint64_t pair_key(ParticleId a, ParticleId b) {
 }
 
 // Active histories of a pair list, keyed by id pair, for carrying over into a new list.
+// Bucketed by the lower id of the pair (a counting sort, O(pairs)): a new pair finds its
+// history by scanning the few entries of its lower id, with no sort and no search.
 class HistoryArchive {
  public:
   // Records every active pair of `pairs` under the ids the particles have now.
@@ -51,11 +53,12 @@ class HistoryArchive {
 
  private:
   struct Entry {
-    std::uint64_t key;
-    ParticleId id_j;
+    ParticleId other;  // the higher id of the pair
+    ParticleId id_j;   // the id that was j (F_s is the force on j)
     double fs_x, fs_y, fs_z, u_p;
   };
-  std::vector<Entry> entries_;  // sorted by key
+  std::vector<std::uint32_t> start_;  // entries of lower id a: [start_[a], start_[a + 1])
+  std::vector<Entry> entries_;        // by lower id, then in pair order
 };
 
 }  // namespace fracdem::core
