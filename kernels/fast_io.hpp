@@ -38,7 +38,7 @@ struct FastIo<xsimd::batch<double, A>> {
   B item(std::span<const double> c) const { return B::load_unaligned(c.data() + k0); }
   B flag(std::span<const std::uint8_t> c) const { return load_u8_as_double<A>(c.data() + k0); }
   static void store_at(const B& v, std::span<double> c, std::size_t k) {
-    v.store_unaligned(c.data() + k);
+    stream_store<A>(v, c.data() + k);
   }
   // c[2(k + l)] = a_l, c[2(k + l) + 1] = b_l.
   static void store_ends_at(const B& a, const B& b, std::span<double> c, std::size_t k) {
@@ -100,8 +100,8 @@ struct FastIo<xsimd::batch<float, A>> {
     return pack(load_u8_as_double<A>(c.data() + k0), load_u8_as_double<A>(c.data() + k0 + H));
   }
   static void store_at(const B& v, std::span<double> c, std::size_t k) {
-    low(v).store_unaligned(c.data() + k);
-    high(v).store_unaligned(c.data() + k + H);
+    stream_store<A>(low(v), c.data() + k);
+    stream_store<A>(high(v), c.data() + k + H);
   }
   static void store_ends_at(const B& a, const B& b, std::span<double> c, std::size_t k) {
     store_interleaved<A>(low(a), low(b), c.data() + 2 * k);

@@ -318,6 +318,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     put(r.hist.up, pr.u_p);
     put.flags(r.hist.active, pr.active);
   }
+  if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
   alignas(64) Real acc[4][W];
   L::store(slip, acc[0]);
   L::store(plastic, acc[1]);
@@ -494,6 +495,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     }
     broken += put.flags(r.broken, b.broken);
   }
+  if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
   alignas(64) Real acc[W];
   L::store(plastic, acc);
   BondStats s;
