@@ -69,13 +69,15 @@ inline xsimd::batch<double, A> load_u8_as_double(const std::uint8_t* p) {
 // line is written without first being read in (measured: the contact kernel ~35 % faster on
 // the 100k-sphere scene); a kernel that streams issues an sfence before it returns, so other
 // threads see the data.
+// Only whole-line (AVX-512) stores stream: AVX2's half-line stores leave partly written lines
+// in the few write-combining buffers, which then flush as partial writes (measured: the AVX2
+// bond kernel 4x slower).
 template <class A>
 inline void stream_store(const xsimd::batch<double, A>& v, double* p) {
-  if (reinterpret_cast<std::uintptr_t>(p) % sizeof(v) != 0) return v.store_unaligned(p);
-  if constexpr (std::is_same_v<A, xsimd::avx512f>)
-    _mm512_stream_pd(p, v);
-  else
-    _mm256_stream_pd(p, v);
+  if constexpr (std::is_same_v<A, xsimd::avx512f>) {
+    if (reinterpret_cast<std::uintptr_t>(p) % 64 == 0) return _mm512_stream_pd(p, v);
+  }
+  v.store_unaligned(p);
 }
 
 // p[2l] = a_l, p[2l + 1] = b_l for the W lanes (two streamed stores). xsimd 8.1's zip_lo /
