@@ -368,7 +368,7 @@ void System::gather(const std::vector<std::uint32_t>& start,
 
 void System::damp_all() {
   // A scene without local damping pays nothing for it (the damping columns stay zero).
-  if (std::none_of(damping.begin(), damping.end(), [](double a) { return a > 0.0; })) return;
+  if (!has_damping()) return;
   const kernels::DynamicsView s = dynamics_view(particles);
   const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
   const kernels::DampFn damp = kernel_set.damp;
@@ -377,16 +377,17 @@ void System::damp_all() {
              [&](std::size_t begin, std::size_t end) { damp(s, damping, g, d, begin, end); });
 }
 
-kernels::KickWork System::kick_drift_all(double h, const kernels::DriftView& dv) {
+// One integration pass over the padded particle blocks: `pass(view, damping, g, begin, end)`
+// per block; returns the blocks' work summed in block order.
+template <class Pass>
+kernels::KickWork System::integration_pass(Pass&& pass) {
   const kernels::DynamicsView s = dynamics_view(particles);
   const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
   const double g[3] = {gravity[0], gravity[1], gravity[2]};
-  const kernels::KickDriftFn fn = kernel_set.kick_drift;
   kernels::KickWork w;
   for (const auto& b : map_blocks<kernels::KickWork>(
-           particles.padded_size(), [&](std::size_t begin, std::size_t end) {
-             return fn(s, h, g, d, track_energy, dv, begin, end);
-           })) {
+           particles.padded_size(),
+           [&](std::size_t begin, std::size_t end) { return pass(s, d, g, begin, end); })) {
     w.gravity += b.gravity;
     w.damping += b.damping;
     w.moved += b.moved;
@@ -394,39 +395,31 @@ kernels::KickWork System::kick_drift_all(double h, const kernels::DriftView& dv)
   return w;
 }
 
+bool System::has_damping() const {
+  return std::any_of(damping.begin(), damping.end(), [](double a) { return a > 0.0; });
+}
+
+kernels::KickWork System::kick_drift_all(double h, const kernels::DriftView& dv) {
+  const kernels::KickDriftFn fn = kernel_set.kick_drift;
+  return integration_pass([&](const auto& s, const auto& d, const double* g, auto b, auto e) {
+    return fn(s, h, g, d, track_energy, dv, b, e);
+  });
+}
+
 kernels::KickWork System::damp_kick_all(double h) {
   // A scene without local damping pays nothing for it (the damping columns stay zero).
-  if (std::none_of(damping.begin(), damping.end(), [](double a) { return a > 0.0; }))
-    return kick_all(h);
-  const kernels::DynamicsView s = dynamics_view(particles);
-  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
-  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  if (!has_damping()) return kick_all(h);
   const kernels::DampKickFn fn = kernel_set.damp_kick;
-  kernels::KickWork w;
-  for (const auto& b : map_blocks<kernels::KickWork>(
-           particles.padded_size(), [&](std::size_t begin, std::size_t end) {
-             return fn(s, damping, g, d, h, track_energy, begin, end);
-           })) {
-    w.gravity += b.gravity;
-    w.damping += b.damping;
-  }
-  return w;
+  return integration_pass([&](const auto& s, const auto& d, const double* g, auto b, auto e) {
+    return fn(s, damping, g, d, h, track_energy, b, e);
+  });
 }
 
 kernels::KickWork System::kick_all(double h) {
-  const kernels::DynamicsView s = dynamics_view(particles);
-  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
-  const double g[3] = {gravity[0], gravity[1], gravity[2]};
-  const kernels::KickFn kick = kernel_set.kick;
-  kernels::KickWork w;
-  for (const auto& b : map_blocks<kernels::KickWork>(
-           particles.padded_size(), [&](std::size_t begin, std::size_t end) {
-             return kick(s, h, g, d, track_energy, begin, end);
-           })) {
-    w.gravity += b.gravity;
-    w.damping += b.damping;
-  }
-  return w;
+  const kernels::KickFn fn = kernel_set.kick;
+  return integration_pass([&](const auto& s, const auto& d, const double* g, auto b, auto e) {
+    return fn(s, h, g, d, track_energy, b, e);
+  });
 }
 
 kernels::SceneFeatures scene_features(const System& s) {

@@ -122,6 +122,9 @@ struct System {
   kernels::KickWork kick_all(double h);
   kernels::KickWork kick_drift_all(double h, const kernels::DriftView& dv);
   kernels::KickWork damp_kick_all(double h);
+  template <class Pass>
+  kernels::KickWork integration_pass(Pass&& pass);
+  bool has_damping() const;
   void rebuild_neighbors();
   bool walls_need_rebuild() const;
   // Index of each load's particle; refreshed at every neighbour rebuild (the only reorder).
