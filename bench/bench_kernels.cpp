@@ -181,9 +181,7 @@ std::size_t state_bytes(core::System& s) {
   add(s.bonds.csr_start);
   add(s.bonds.csr_entry);
   for (const auto* f : {&s.pair_out, &s.bond_out})
-    for (const auto* v :
-         {&f->fx, &f->fy, &f->fz, &f->tx, &f->ty, &f->tz})
-      add(*v);
+    for (const auto* v : {&f->fx, &f->fy, &f->fz, &f->tx, &f->ty, &f->tz}) add(*v);
   for (const auto* v : {&s.dfx, &s.dfy, &s.dfz, &s.dtx, &s.dty, &s.dtz}) add(*v);
   return bytes;
 }

@@ -21,8 +21,8 @@ struct PairChunk {
   std::vector<std::int8_t> sx, sy;
 };
 
-PairChunk find_pairs_range(const ParticleStore& p, const Domain& d, const CellGrid& g,
-                           double skin, std::size_t begin, std::size_t end) {
+PairChunk find_pairs_range(const ParticleStore& p, const Domain& d, const CellGrid& g, double skin,
+                           std::size_t begin, std::size_t end) {
   const double len[3] = {d.length(0), d.length(1), d.length(2)};
   struct Candidate {
     std::uint32_t j;
@@ -88,7 +88,8 @@ void find_pairs(const ParticleStore& p, const Domain& d, const CellGrid& g, doub
   // Blocks of particles search in parallel; their pairs are appended in block order, so the
   // list is the serial one whatever the thread count.
   const std::vector<PairChunk> chunks = map_blocks<PairChunk>(
-      p.size(), [&](std::size_t b, std::size_t e) { return find_pairs_range(p, d, g, skin, b, e); });
+      p.size(),
+      [&](std::size_t b, std::size_t e) { return find_pairs_range(p, d, g, skin, b, e); });
   std::vector<std::size_t> offset(chunks.size() + 1, out.size());
   for (std::size_t c = 0; c < chunks.size(); ++c) offset[c + 1] = offset[c] + chunks[c].i.size();
   const std::size_t total = offset.back();

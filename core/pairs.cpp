@@ -41,8 +41,8 @@ void HistoryArchive::record(const PairList& pairs, std::span<const ParticleId> i
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (!pairs.active[k]) continue;
     const ParticleId a = ids[pairs.i[k]], b = ids[pairs.j[k]];
-    entries_[fill[std::min(a, b)]++] = {std::max(a, b), b,           pairs.fs_x[k],
-                                        pairs.fs_y[k],   pairs.fs_z[k], pairs.u_p[k]};
+    entries_[fill[std::min(a, b)]++] = {std::max(a, b), b,           pairs.fs_x[k], pairs.fs_y[k],
+                                        pairs.fs_z[k],  pairs.u_p[k]};
   }
 }
 

@@ -1,9 +1,9 @@
 #include "core/particles.hpp"
 
-#include "core/parallel.hpp"
-
 #include <numbers>
 #include <stdexcept>
+
+#include "core/parallel.hpp"
 
 namespace fracdem::core {
 

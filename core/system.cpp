@@ -17,9 +17,7 @@ namespace {
 
 constexpr std::uint32_t k_not_free = k_fixed | k_prescribed_velocity | k_padding;
 
-kernels::ItemOut item_out(ItemForces& f) {
-  return {f.fx, f.fy, f.fz, f.tx, f.ty, f.tz};
-}
+kernels::ItemOut item_out(ItemForces& f) { return {f.fx, f.fy, f.fz, f.tx, f.ty, f.tz}; }
 
 // Over the padded columns: the SIMD kick, damping and drift run whole batches, and padding
 // entries are flagged inert.

@@ -19,5 +19,6 @@ target_link_libraries(fracdem_kernels PUBLIC xsimd TBB::tbb PRIVATE fracdem_warn
 target_compile_options(fracdem_kernels PRIVATE -ffp-contract=off)
 set_source_files_properties(kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 set_source_files_properties(kernels_avx512.cpp kernels_avx512_f32.cpp PROPERTIES
-  COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512vl;-mavx512bw;-mavx2;-mfma;-ffp-contract=fast;-Wno-maybe-uninitialized")
-# (GCC 12 warns about the undefined pass-through operand inside its own AVX-512 sqrt intrinsic.)
+  COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512vl;-mavx512bw;-mavx2;-mfma;-ffp-contract=fast;-Wno-maybe-uninitialized;-Wno-uninitialized")
+# (GCC 12 warns about the undefined pass-through operands inside its own AVX-512 sqrt, rcp14
+# and gather intrinsics.)

@@ -105,8 +105,8 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
     out.ti = -(li * cross(n, fs));
     out.tj = -(lj * cross(n, fs));
     // Separation releases (dissipates) the stored shear energy and drops the history.
-    const T released =
-        select(mask_and(old.active > zero, in.ks > zero), divide(half * norm2(old.fs), in.ks), zero);
+    const T released = select(mask_and(old.active > zero, in.ks > zero),
+                              divide(half * norm2(old.fs), in.ks), zero);
     out.slip_work = select(touching, out.slip_work, released);
     out.ti = select(touching, out.ti, zero3);
     out.tj = select(touching, out.tj, zero3);

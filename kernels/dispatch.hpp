@@ -36,8 +36,8 @@ using KickDriftFn = KickWork (*)(const DynamicsView&, double h, const double g[3
                                  const DampingView&, bool track_energy, const DriftView&,
                                  std::size_t begin, std::size_t end);
 using DampKickFn = KickWork (*)(const DynamicsView&, cspan damping, const double g[3],
-                                const DampingView&, double h, bool track_energy,
-                                std::size_t begin, std::size_t end);
+                                const DampingView&, double h, bool track_energy, std::size_t begin,
+                                std::size_t end);
 
 // What a scene needs from the force kernels.
 struct SceneFeatures {

@@ -41,10 +41,10 @@ struct Dual {
   Dual(S s) : a(typename B::value_type(s)), b(typename B::value_type(s)) {}  // NOLINT
 };
 
-#define FRACDEM_DUAL_BINARY(op)                                                      \
-  template <class B>                                                                 \
-  Dual<B> operator op(const Dual<B>& x, const Dual<B>& y) {                   \
-    return {x.a op y.a, x.b op y.b};                                                 \
+#define FRACDEM_DUAL_BINARY(op)                             \
+  template <class B>                                        \
+  Dual<B> operator op(const Dual<B>& x, const Dual<B>& y) { \
+    return {x.a op y.a, x.b op y.b};                        \
   }
 FRACDEM_DUAL_BINARY(+)
 FRACDEM_DUAL_BINARY(-)
@@ -52,10 +52,10 @@ FRACDEM_DUAL_BINARY(*)
 FRACDEM_DUAL_BINARY(/)
 #undef FRACDEM_DUAL_BINARY
 
-#define FRACDEM_DUAL_COMPARE(op)                                                     \
-  template <class B>                                                                 \
-  inline auto operator op(const Dual<B>& x, const Dual<B>& y) {                      \
-    return DualMask<decltype(x.a op y.a)>{x.a op y.a, x.b op y.b};                   \
+#define FRACDEM_DUAL_COMPARE(op)                                   \
+  template <class B>                                               \
+  inline auto operator op(const Dual<B>& x, const Dual<B>& y) {    \
+    return DualMask<decltype(x.a op y.a)>{x.a op y.a, x.b op y.b}; \
   }
 FRACDEM_DUAL_COMPARE(<)
 FRACDEM_DUAL_COMPARE(>)

@@ -102,7 +102,8 @@ FRACDEM_INLINE void kick_batch(const DynamicsView& s, double h, const double g[3
     // Work of gravity m g . v h and of the damping force d . v h over this half-kick.
     if (c < 3) sums.gravity = sums.gravity + select(free > zero, hb / im * gb[c] * mean, zero);
     if (with_damping)
-      sums.damping = sums.damping - select(free > zero, hb * L::load(dv[c].data() + k) * mean, zero);
+      sums.damping =
+          sums.damping - select(free > zero, hb * L::load(dv[c].data() + k) * mean, zero);
   }
 }
 
@@ -117,8 +118,8 @@ FRACDEM_INLINE void drift_batch(mspan x, mspan y, mspan z, cspan vx, cspan vy, c
   L::store(L::load(z.data() + k) + step * L::load(vz.data() + k), z.data() + k);
 }
 
-// Non-zero when a particle of [k, k + W) below n moved more than sqrt(limit2) from (x0, y0, z0), the
-// positions of the last neighbour build (NaN counts as moved: the rebuild reports it).
+// Non-zero when a particle of [k, k + W) below n moved more than sqrt(limit2) from (x0, y0, z0),
+// the positions of the last neighbour build (NaN counts as moved: the rebuild reports it).
 template <class B>
 FRACDEM_INLINE std::size_t count_moved(const DriftView& m, std::size_t k) {
   using L = Lanes<B>;
@@ -172,9 +173,9 @@ KickWork damp_kick_block(const DynamicsView& s, cspan damping, const double g[3]
 
 // The first half of a step in one pass: half-kick, drift, and the neighbour-skin test.
 template <class B>
-KickWork kick_drift_block(const DynamicsView& s, double h, const double g[3],
-                          const DampingView& d, bool track_energy, const DriftView& m,
-                          std::size_t begin, std::size_t end) {
+KickWork kick_drift_block(const DynamicsView& s, double h, const double g[3], const DampingView& d,
+                          bool track_energy, const DriftView& m, std::size_t begin,
+                          std::size_t end) {
   KickSums<B> sums;
   std::size_t moved = 0;
   const bool check = !m.x0.empty();

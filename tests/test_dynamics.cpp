@@ -154,8 +154,8 @@ double energy_drift(double factor, int steps, const char* kernel = "scalar") {
     }
   }
   EXPECT_GT(contacts_seen, 100000u) << "the assembly must collide, or the test shows nothing";
-  std::printf("[measured] energy drift at %.2f dt_crit over %d steps, %s kernel: %.3e\n",
-              factor, steps, s.kernel_set.name.c_str(), worst);
+  std::printf("[measured] energy drift at %.2f dt_crit over %d steps, %s kernel: %.3e\n", factor,
+              steps, s.kernel_set.name.c_str(), worst);
   return worst;
 }
 

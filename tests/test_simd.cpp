@@ -383,7 +383,7 @@ struct DynamicsScene {
       y[q] = y0[q] = 1e-2 * u(rng);
       z[q] = z0[q] = 1e-2 * u(rng);
       const std::uint64_t r = rng() % 10;
-      flags[q] = pad ? core::k_padding | core::k_fixed
+      flags[q] = pad      ? core::k_padding | core::k_fixed
                  : r == 0 ? core::k_fixed
                  : r == 1 ? core::k_prescribed_velocity
                           : 0u;
@@ -393,14 +393,13 @@ struct DynamicsScene {
   }
   DynamicsView view() {
     auto m = [&](int k) { return mspan(c[k]); };
-    return {m(0),  m(1),  m(2),  m(3),     m(4),     m(5), m(6), m(7), m(8), m(9), m(10), m(11),
-            c[12], c[13], flags, material};
+    return {m(0), m(1), m(2),  m(3),  m(4),  m(5),  m(6),  m(7),
+            m(8), m(9), m(10), m(11), c[12], c[13], flags, material};
   }
   DampingView damping() { return {d[0], d[1], d[2], d[3], d[4], d[5]}; }
   DriftView drift(bool test) {
     const std::size_t m = test ? n : 0;
-    return {x, y, z, cspan(x0.data(), m), cspan(y0.data(), m), cspan(z0.data(), m), 1e-6,
-            1e-8, m};
+    return {x, y, z, cspan(x0.data(), m), cspan(y0.data(), m), cspan(z0.data(), m), 1e-6, 1e-8, m};
   }
 };
 
@@ -421,13 +420,16 @@ TEST_P(IntegrateSimd, EveryIsaMatchesScalar) {
     const KickWork wa2 = t.kick_drift(a.view(), 1e-6, g, a.damping(), true, a.drift(true), 0, a.np);
     const KickWork wb2 =
         ref.kick_drift(b.view(), 1e-6, g, b.damping(), true, b.drift(true), 0, b.np);
-    for (int k = 0; k < 14; ++k) expect_close_aligned({&a.c[k]}, {&b.c[k]}, tol, what + " dynamics");
+    for (int k = 0; k < 14; ++k)
+      expect_close_aligned({&a.c[k]}, {&b.c[k]}, tol, what + " dynamics");
     for (int k = 0; k < 6; ++k) expect_close_aligned({&a.d[k]}, {&b.d[k]}, tol, what + " damping");
     expect_close_aligned({&a.x, &a.y, &a.z}, {&b.x, &b.y, &b.z}, tol, what + " positions");
     EXPECT_NEAR(wa1.damping + wa2.damping, wb1.damping + wb2.damping,
-                1e-12 * std::abs(wb1.damping + wb2.damping)) << what;
+                1e-12 * std::abs(wb1.damping + wb2.damping))
+        << what;
     EXPECT_NEAR(wa1.gravity + wa2.gravity, wb1.gravity + wb2.gravity,
-                1e-12 * std::abs(wb1.gravity + wb2.gravity)) << what;
+                1e-12 * std::abs(wb1.gravity + wb2.gravity))
+        << what;
     EXPECT_EQ(wa2.moved > 0, wb2.moved > 0) << what;
     EXPECT_EQ(wb2.moved > 0, n > 3) << what << ": the displaced particle must be seen";
     // Without damping columns to book (track_energy off) and without the skin test.
@@ -472,9 +474,9 @@ core::System bonded_block(const std::string& kernel) {
         // Jittered by 0.2 % of r (well inside the bond gap tolerance) so that no two bonds
         // carry the same load by symmetry: where the block breaks is then decided by the
         // mechanics, not by the last bit of a tie.
-        const std::size_t k = s.particles.add(2 * r * ix + 2e-3 * r * u(rng),
-                                              2 * r * iy + 2e-3 * r * u(rng),
-                                              2 * r * iz + 2e-3 * r * u(rng), r, 2650, 0);
+        const std::size_t k =
+            s.particles.add(2 * r * ix + 2e-3 * r * u(rng), 2 * r * iy + 2e-3 * r * u(rng),
+                            2 * r * iz + 2e-3 * r * u(rng), r, 2650, 0);
         if (iz == nz - 1) {
           s.particles.flags[k] |= core::k_prescribed_velocity;
           s.particles.vz[k] = 2.0;  // pulls the top layer off: tensile breaks below it
