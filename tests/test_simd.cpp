@@ -138,14 +138,20 @@ double max_abs(const Columns& cols) { return max_abs_of(cols); }
 
 // Every column of a against b within tol * scale (by default the largest |value| in the
 // column group of b).
+// Largest difference over scale seen by expect_close since the last reset (for [measured]).
+double g_worst = 0.0;
+
 template <class V>
 void expect_close_of(const std::vector<V*>& a, const std::vector<V*>& b, double tol,
                      const std::string& what, double scale) {
   if (scale < 0) scale = max_abs_of(b);
   for (std::size_t c = 0; c < a.size(); ++c)
-    for (std::size_t k = 0; k < a[c]->size(); ++k)
-      ASSERT_LE(std::abs((*a[c])[k] - (*b[c])[k]), tol * scale)
-          << what << " column " << c << " item " << k << ": " << (*a[c])[k] << " vs " << (*b[c])[k];
+    for (std::size_t k = 0; k < a[c]->size(); ++k) {
+      const double err = std::abs((*a[c])[k] - (*b[c])[k]);
+      if (scale > 0) g_worst = std::max(g_worst, err / scale);
+      ASSERT_LE(err, tol * scale) << what << " column " << c << " item " << k << ": " << (*a[c])[k]
+                                  << " vs " << (*b[c])[k];
+    }
 }
 void expect_close(const Columns& a, const Columns& b, double tol, const std::string& what,
                   double scale = -1) {
@@ -163,7 +169,8 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
   const KernelTable ref = kernel_table_scalar();
   for (Isa isa : compiled_isas()) {
     const KernelTable t = table_of(isa);
-    for (int prec = 0; prec < 2; ++prec)
+    for (int prec = 0; prec < 2; ++prec) {
+      g_worst = 0.0;
       for (int f = 0; f < 8; ++f) {
         const PairScene base(n, 11 + n);
         PairScene a = base, b = base;
@@ -199,6 +206,12 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
           EXPECT_GT(sb.plastic_work, 0.0);
         }
       }
+      if (n == 10007)
+        std::printf(
+            "[measured] %s/%s contact kernels vs scalar, n = %zu: largest difference "
+            "%.1e of the scale\n",
+            isa_name(isa), prec ? "f32" : "f64", n, g_worst);
+    }
   }
 }
 
@@ -256,7 +269,8 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
   const KernelTable ref = kernel_table_scalar();
   for (Isa isa : compiled_isas()) {
     const KernelTable t = table_of(isa);
-    for (int prec = 0; prec < 2; ++prec)
+    for (int prec = 0; prec < 2; ++prec) {
+      g_worst = 0.0;
       for (int f = 0; f < 4; ++f) {
         const BondScene base(n, 5 + n);
         BondScene a = base, b = base;
@@ -288,6 +302,12 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
           EXPECT_LT(sb.broken, n / 2);
         }
       }
+      if (n == 10007)
+        std::printf(
+            "[measured] %s/%s bond kernels vs scalar, n = %zu: largest difference "
+            "%.1e of the scale\n",
+            isa_name(isa), prec ? "f32" : "f64", n, g_worst);
+    }
   }
 }
 
