@@ -232,7 +232,10 @@ void System::compute_forces() {
   energy.plastic += cs.plastic_work;
   // The contact gather assigns each particle's total (no separate zeroing pass); bonds, walls
   // and loads then add to it.
-  gather(pairs.csr_start, pairs.csr_entry, pair_items, false);
+  // Frictionless contacts exert no moments: their kernel writes no torques, none are gathered.
+  kernels::ItemOut gathered = pair_items;
+  if (!kernel_set.features.friction) gathered.tx = gathered.ty = gathered.tz = {};
+  gather(pairs.csr_start, pairs.csr_entry, gathered, false);
 
   counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {

@@ -143,11 +143,15 @@ struct ItemWriter {
       col[2 * (k0 + l) + 1] = b[l];
     }
   }
-  // Force on j and moments on i and j, the outputs every item kernel has.
-  void item(const ItemOut& out, const Vec3<B>& f, const Vec3<B>& mi, const Vec3<B>& mj) const {
+  // The force on j, the output every item kernel has.
+  void force(const ItemOut& out, const Vec3<B>& f) const {
     (*this)(f.x, out.fx);
     (*this)(f.y, out.fy);
     (*this)(f.z, out.fz);
+  }
+  // The force on j and the moments on i and j.
+  void item(const ItemOut& out, const Vec3<B>& f, const Vec3<B>& mi, const Vec3<B>& mj) const {
+    force(out, f);
     ends(mi.x, mj.x, out.tx);
     ends(mi.y, mj.y, out.ty);
     ends(mi.z, mj.z, out.tz);
@@ -311,7 +315,10 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     touching = touching + valid * r.hist.active;
     sliding = sliding + valid * r.slipped;
     const ItemWriter<B> put{k0, nl, fast};
-    put.item(out, r.f, r.ti, r.tj);
+    if constexpr (F.friction)
+      put.item(out, r.f, r.ti, r.tj);
+    else
+      put.force(out, r.f);  // no moments: the gather is told so (ItemOut without torques)
     put(r.hist.fs.x, pr.fs_x);
     put(r.hist.fs.y, pr.fs_y);
     put(r.hist.fs.z, pr.fs_z);

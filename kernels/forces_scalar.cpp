@@ -41,9 +41,12 @@ BondParams<double> bond_params(const core::BondModel& m, double rbar, double ri,
   return bp;
 }
 
-void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
-                  const ItemOut& items, const ParticleForces& out, bool accumulate,
-                  std::size_t begin, std::size_t end) {
+namespace {
+
+template <bool Torques>
+void gather_loop(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
+                 const ItemOut& items, const ParticleForces& out, bool accumulate,
+                 std::size_t begin, std::size_t end) {
   // The j-side entries land anywhere in the item columns: prefetching the lines of the
   // particle k_ahead places on hides part of their latency (measured ~15 % on the granular
   // benchmark scene with cold caches; 4 is too close, 64 no better).
@@ -52,9 +55,10 @@ void gather_range(std::span<const std::uint32_t> start, std::span<const std::uin
     if (q + k_ahead < end)
       for (std::uint32_t e = start[q + k_ahead]; e < start[q + k_ahead + 1]; ++e) {
         const std::uint32_t code = entry[e], k = code >> 1;
-        for (const double* c : {&items.fx[k], &items.fy[k], &items.fz[k], &items.tx[code],
-                                &items.ty[code], &items.tz[code]})
-          __builtin_prefetch(c);
+        for (const double* c : {&items.fx[k], &items.fy[k], &items.fz[k]}) __builtin_prefetch(c);
+        if constexpr (Torques)
+          for (const double* c : {&items.tx[code], &items.ty[code], &items.tz[code]})
+            __builtin_prefetch(c);
       }
     double f0 = 0, f1 = 0, f2 = 0, t0 = 0, t1 = 0, t2 = 0;
     for (std::uint32_t e = start[q]; e < start[q + 1]; ++e) {
@@ -63,9 +67,11 @@ void gather_range(std::span<const std::uint32_t> start, std::span<const std::uin
       f0 += sign * items.fx[k];
       f1 += sign * items.fy[k];
       f2 += sign * items.fz[k];
-      t0 += items.tx[code];
-      t1 += items.ty[code];
-      t2 += items.tz[code];
+      if constexpr (Torques) {
+        t0 += items.tx[code];
+        t1 += items.ty[code];
+        t2 += items.tz[code];
+      }
     }
     if (accumulate) {
       f0 += out.fx[q], f1 += out.fy[q], f2 += out.fz[q];
@@ -74,6 +80,17 @@ void gather_range(std::span<const std::uint32_t> start, std::span<const std::uin
     out.fx[q] = f0, out.fy[q] = f1, out.fz[q] = f2;
     out.tx[q] = t0, out.ty[q] = t1, out.tz[q] = t2;
   }
+}
+
+}  // namespace
+
+void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
+                  const ItemOut& items, const ParticleForces& out, bool accumulate,
+                  std::size_t begin, std::size_t end) {
+  if (items.tx.empty())
+    gather_loop<false>(start, entry, items, out, accumulate, begin, end);
+  else
+    gather_loop<true>(start, entry, items, out, accumulate, begin, end);
 }
 
 }  // namespace fracdem::kernels

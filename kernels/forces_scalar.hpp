@@ -23,7 +23,8 @@ struct BondTableStore {
 // Fixed-order gather (DESIGN §6) for particles [begin, end): each sums the item outputs of its
 // CSR entries in entry order, f -= f_k on side 0 (i), f += f_k on side 1 (j), t += the torque
 // stored at the entry's code; assigned to `out`, or added with accumulate. Branch-free (the
-// side is a sign and a torque index), so 1, 2 or N threads give the same bits.
+// side is a sign and a torque index), so 1, 2 or N threads give the same bits. Items without
+// torque columns (frictionless contacts) contribute no torque: 0 is assigned or added.
 void gather_range(std::span<const std::uint32_t> start, std::span<const std::uint32_t> entry,
                   const ItemOut& items, const ParticleForces& out, bool accumulate,
                   std::size_t begin, std::size_t end);

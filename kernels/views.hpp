@@ -28,6 +28,7 @@ struct PairView {
 // (i receives -f); the torques of both ends are interleaved by gather code c = 2k + side
 // (side 0: i, side 1: j), the code the particle's CSR entry holds, so the gather reads a
 // torque at its entry without a branch on the side. Torque columns are twice as long.
+// Items that exert no moments (contacts without friction) leave the torque spans empty.
 struct ItemOut {
   mspan fx, fy, fz, tx, ty, tz;
 };

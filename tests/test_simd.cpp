@@ -362,6 +362,19 @@ TEST_P(Gather, SumsEachParticlesEntriesInOrderWhateverTheBlocks) {
         ASSERT_EQ(whole[3 + c][q], accumulate ? initial[3 + c][q] + t[c] : t[c]) << q;
       }
     }
+    // Items without torque columns (frictionless contacts): the same forces, no torque added.
+    std::vector<std::vector<double>> forces_only = initial;
+    ItemOut no_torques = iv;
+    no_torques.tx = no_torques.ty = no_torques.tz = {};
+    gather_range(start, entry, no_torques,
+                 {forces_only[0], forces_only[1], forces_only[2], forces_only[3], forces_only[4],
+                  forces_only[5]},
+                 accumulate, 0, n);
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_EQ(std::memcmp(forces_only[c].data(), whole[c].data(), n * sizeof(double)), 0);
+      for (std::size_t q = 0; q < n; ++q)
+        ASSERT_EQ(forces_only[3 + c][q], accumulate ? initial[3 + c][q] : 0.0) << q;
+    }
     std::vector<std::vector<double>> blocks = initial;
     const std::size_t cut = n / 3;
     run(blocks, cut, n);
