@@ -92,13 +92,7 @@ void find_pairs(const ParticleStore& p, const Domain& d, const CellGrid& g, doub
       [&](std::size_t b, std::size_t e) { return find_pairs_range(p, d, g, skin, b, e); });
   std::vector<std::size_t> offset(chunks.size() + 1, out.size());
   for (std::size_t c = 0; c < chunks.size(); ++c) offset[c + 1] = offset[c] + chunks[c].i.size();
-  const std::size_t total = offset.back();
-  out.i.resize(total);
-  out.j.resize(total);
-  out.sx.resize(total);
-  out.sy.resize(total);
-  for (auto* h : {&out.fs_x, &out.fs_y, &out.fs_z, &out.u_p}) h->resize(total, 0.0);
-  out.active.resize(total, 0);
+  out.resize(offset.back());
   tbb::parallel_for(std::size_t{0}, chunks.size(), [&](std::size_t b) {
     const PairChunk& c = chunks[b];
     std::copy(c.i.begin(), c.i.end(), out.i.begin() + offset[b]);

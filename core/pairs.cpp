@@ -7,23 +7,22 @@
 
 namespace fracdem::core {
 
-void PairList::clear() {
-  for (auto* c : {&i, &j}) c->clear();
-  for (auto* c : {&sx, &sy}) c->clear();
-  for (auto* c : {&fs_x, &fs_y, &fs_z, &u_p}) c->clear();
-  active.clear();
+void PairList::clear() { resize(0); }
+
+void PairList::resize(std::size_t n) {
+  for (auto* c : {&i, &j}) c->resize(n, 0);
+  for (auto* c : {&sx, &sy}) c->resize(n, 0);
+  for (auto* c : {&fs_x, &fs_y, &fs_z, &u_p}) c->resize(n, 0.0);
+  active.resize(n, 0);
 }
 
 void PairList::push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y) {
-  i.push_back(pi);
-  j.push_back(pj);
-  sx.push_back(static_cast<std::int8_t>(shift_x));
-  sy.push_back(static_cast<std::int8_t>(shift_y));
-  fs_x.push_back(0.0);
-  fs_y.push_back(0.0);
-  fs_z.push_back(0.0);
-  u_p.push_back(0.0);
-  active.push_back(0);
+  const std::size_t k = size();
+  resize(k + 1);
+  i[k] = pi;
+  j[k] = pj;
+  sx[k] = static_cast<std::int8_t>(shift_x);
+  sy[k] = static_cast<std::int8_t>(shift_y);
 }
 
 void PairList::build_csr(std::size_t n) { build_gather_index(n, i, j, csr_start, csr_entry); }

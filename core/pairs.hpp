@@ -28,6 +28,9 @@ struct PairList {
   void clear();
   // Appends a pair with empty history.
   void push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y);
+  // Resizes every column to n pairs; new pairs have empty history (their i, j and shifts are
+  // for the caller to fill).
+  void resize(std::size_t n);
   // Rebuilds the gather index for n particles.
   void build_csr(std::size_t n);
 };
