@@ -77,11 +77,6 @@ inline Dual<B> abs(const Dual<B>& x) {
   using xsimd::abs;
   return {abs(x.a), abs(x.b)};
 }
-template <class B>
-inline Dual<B> sqrt(const Dual<B>& x) {
-  using xsimd::sqrt;
-  return {sqrt(x.a), sqrt(x.b)};
-}
 // The quotients and roots of fast_math.hpp, half by half (refined estimates on AVX-512).
 template <class B>
 inline Dual<B> recip(const Dual<B>& x) {

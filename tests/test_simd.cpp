@@ -141,6 +141,14 @@ double max_abs(const Columns& cols) { return max_abs_of(cols); }
 // Largest difference over scale seen by expect_close since the last reset (for [measured]).
 double g_worst = 0.0;
 
+// Prints the largest difference expect_close saw for one instruction set and precision.
+void report_worst(const char* kernel, Isa isa, int prec, std::size_t n) {
+  std::printf(
+      "[measured] %s/%s %s kernels vs scalar, n = %zu: largest difference %.1e of the "
+      "scale\n",
+      isa_name(isa), prec ? "f32" : "f64", kernel, n, g_worst);
+}
+
 template <class V>
 void expect_close_of(const std::vector<V*>& a, const std::vector<V*>& b, double tol,
                      const std::string& what, double scale) {
@@ -206,11 +214,7 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
           EXPECT_GT(sb.plastic_work, 0.0);
         }
       }
-      if (n == 10007)
-        std::printf(
-            "[measured] %s/%s contact kernels vs scalar, n = %zu: largest difference "
-            "%.1e of the scale\n",
-            isa_name(isa), prec ? "f32" : "f64", n, g_worst);
+      if (n == 10007) report_worst("contact", isa, prec, n);
     }
   }
 }
@@ -302,11 +306,7 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
           EXPECT_LT(sb.broken, n / 2);
         }
       }
-      if (n == 10007)
-        std::printf(
-            "[measured] %s/%s bond kernels vs scalar, n = %zu: largest difference "
-            "%.1e of the scale\n",
-            isa_name(isa), prec ? "f32" : "f64", n, g_worst);
+      if (n == 10007) report_worst("bond", isa, prec, n);
     }
   }
 }
