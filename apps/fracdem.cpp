@@ -1,7 +1,9 @@
 // The fracdem driver: `run` a case in stages with progress and a summary (result.h5 + result.xmf
 // through io::ResultWriter, series.csv, summary.json), `check` a case without running it, `plot`
 // a run's series, `info` about the build. Bad input exits with status 1 and the message
-// on stderr, a run stopped by a guard with status 3; nothing here lets an exception escape.
+// on stderr, a run stopped by a guard with status 3, a machine that refuses (full disk, denied
+// permission, a folder locked by another run) with status 5; nothing here lets an exception
+// escape.
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/version.h>
 #include <toml++/toml.h>
@@ -16,7 +18,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -30,6 +31,7 @@
 #include "core/checkpoint.hpp"
 #include "core/input_error.hpp"
 #include "core/output_h5.hpp"
+#include "core/run_folder.hpp"
 #include "core/stage_runner.hpp"
 #include "kernels/dispatch.hpp"
 
@@ -41,6 +43,7 @@ namespace {
 constexpr int k_exit_input = 1;
 constexpr int k_exit_run = 3;
 constexpr int k_exit_internal = 4;
+constexpr int k_exit_environment = 5;
 constexpr const char* k_version = "0.1.0";
 #ifndef FRACDEM_GIT_REVISION
 #define FRACDEM_GIT_REVISION "unknown"
@@ -110,19 +113,6 @@ std::string json_number(double v) {
   os.precision(17);
   os << v;
   return os.str();
-}
-
-// Writes `text` to path.tmp and renames it, so a reader never sees a partial file.
-void write_atomically(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error("cannot write " + tmp.string());
-    out << text;
-    out.flush();
-    if (!out) throw std::runtime_error("writing " + tmp.string() + " failed");
-  }
-  fs::rename(tmp, path);
 }
 
 // ---------------------------------------------------------------- series
@@ -488,19 +478,18 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   }
   const fs::path out =
       out_opt.empty() ? fs::path("runs") / spec.simulation.name : fs::path(out_opt);
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec)
-    throw core::InputError("cannot create the output folder '" + out.string() +
-                           "': " + ec.message());
-  // A summary from an earlier run in this folder must not pass for this one's.
-  fs::remove(out / "summary.json", ec);
-  fs::remove(out / "series.csv", ec);  // result.h5 / result.xmf: the ResultWriter removes them
-  fs::remove(out / "checkpoint_final.h5", ec);
+  // Locked for the whole run; an earlier run's files must not pass for this one's or mix with them.
+  core::RunFolder folder(out);
+  const std::vector<std::string> removed =
+      folder.clear_earlier_outputs(resume_path.empty() ? fs::path() : fs::path(resume_path));
 
   print_scene(spec, rep, s);
+  if (!folder.note().empty()) std::printf("note        %s\n", folder.note().c_str());
+  if (!removed.empty())
+    std::printf("removed     %zu files of an earlier run in %s (%s%s)\n", removed.size(),
+                out.string().c_str(), removed.front().c_str(), removed.size() > 1 ? ", ..." : "");
   std::printf("threads     %zu\n\n", n_threads);
-  write_atomically(out / "case.toml", spec.text);
+  core::write_file_atomically(out / "case.toml", spec.text);
   io::RunMeta meta;
   meta.version = k_version;
   meta.git_revision = FRACDEM_GIT_REVISION;
@@ -586,8 +575,8 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   for (std::size_t k = 0; k < results.size(); ++k)
     attrs.emplace_back("stage_" + std::to_string(k) + "_end_reason", results[k].end_reason);
   result.finish(s, attrs);
-  write_atomically(out / "series.csv", series.csv());
-  write_atomically(out / "summary.json",
+  core::write_file_atomically(out / "series.csv", series.csv());
+  core::write_file_atomically(out / "summary.json",
                    summary_json(spec, rep, s, results, wall, progress.total_steps(), status));
   print_summary(spec, s, results, wall, progress.total_steps(), out);
   return exit_code;
@@ -684,6 +673,15 @@ int main(int argc, char** argv) {
   } catch (const core::InputError& e) {
     std::fprintf(stderr, "fracdem: error: %s\n", e.what());
     return k_exit_input;
+  } catch (const core::EnvironmentError& e) {
+    std::fprintf(stderr, "fracdem: error: %s\n", e.what());
+    return k_exit_environment;
+  } catch (const fs::filesystem_error& e) {
+    std::fprintf(stderr, "fracdem: error: %s\n", e.what());
+    return k_exit_environment;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "fracdem: error: out of memory\n");
+    return k_exit_environment;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fracdem: internal error: %s\n", e.what());
     return k_exit_internal;

@@ -8,6 +8,7 @@ add_library(fracdem_core
   materials.cpp
   neighbor_search.cpp
   output_h5.cpp
+  run_folder.cpp
   pairs.cpp
   particles.cpp
   scene_builder.cpp

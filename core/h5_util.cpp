@@ -1,9 +1,40 @@
 #include "core/h5_util.hpp"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
 #include <stdexcept>
 #include <variant>
 
+#include "core/input_error.hpp"
+
 namespace fracdem::io::h5 {
+
+namespace {
+
+// HDF5 1.10 keeps the id of a file whose H5Fclose failed (a full disk while flushing) but frees
+// the file itself; H5_term_library, which HDF5 runs at exit, then closes that id again and
+// crashes in H5F__close_cb. So the library's own exit hook is turned off (this runs before any
+// HDF5 call can initialise it) and ours skips the termination once a close has failed or a file
+// id is still registered: every file a run keeps is closed explicitly, and the process is ending.
+std::atomic<bool> g_close_failed{false};
+
+void terminate_library() {
+  hsize_t open_files = 0;
+  if (g_close_failed.load() || H5Inmembers(H5I_FILE, &open_files) < 0 || open_files > 0) return;
+  H5close();
+}
+
+[[maybe_unused]] const bool g_exit_hook = [] {
+  H5dont_atexit();
+  return std::atexit(terminate_library) == 0;
+}();
+
+}  // namespace
 
 Handle::Handle(hid_t id, Closer close, std::string_view what) : id_(id), close_(close) {
   if (id < 0) fail(what);
@@ -20,34 +51,62 @@ Handle& Handle::operator=(Handle&& o) noexcept {
 }
 
 void Handle::reset() noexcept {
-  if (id_ >= 0 && close_) close_(id_);
+  if (id_ >= 0 && close_ && close_(id_) < 0) {
+    // Nothing can be thrown here (this runs while unwinding); the caller's own error is the one
+    // reported, and the library must not touch the half-closed object again at exit.
+    g_close_failed = true;
+    H5Eclear2(H5E_DEFAULT);
+  }
   id_ = -1;
+}
+
+void Handle::close_checked(std::string_view what) {
+  if (id_ < 0) return;
+  const hid_t id = id_;
+  id_ = -1;
+  if (close_ && close_(id) < 0) {
+    g_close_failed = true;
+    fail(what);
+  }
 }
 
 void silence_errors() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
 
 namespace {
 
-// Collects the innermost two descriptions of the error stack: the innermost says what went
-// wrong at the bottom (e.g. "unable to open file"), the next one which call it came from.
-herr_t collect(unsigned n, const H5E_error2_t* e, void* out) {
-  auto& s = *static_cast<std::string*>(out);
-  if (n >= 2) return 0;
-  if (!s.empty()) s += "; ";
-  s += e->desc ? e->desc : "unknown error";
+// What the HDF5 error stack says: the innermost two descriptions (the innermost says what went
+// wrong at the bottom, e.g. "unable to open file", the next one which call it came from) and the
+// errno of a failed system call, which the file driver writes into its description as
+// "errno = N" (the description itself, with time, descriptor and buffer address, is cut short).
+struct ErrorStack {
+  std::string text;
+  int errno_value = 0;
+  unsigned seen = 0;
+};
+
+herr_t collect(unsigned, const H5E_error2_t* e, void* out) {
+  auto& s = *static_cast<ErrorStack*>(out);
+  std::string desc = e->desc ? e->desc : "unknown error";
+  if (const std::size_t at = desc.find("errno = "); at != std::string::npos) {
+    if (s.errno_value == 0) s.errno_value = std::atoi(desc.c_str() + at + 8);
+    desc = desc.substr(0, desc.find(':'));
+  }
+  if (s.seen++ >= 2) return 0;
+  if (!s.text.empty()) s.text += "; ";
+  s.text += desc;
   if (e->func_name) {
-    s += " (";
-    s += e->func_name;
-    s += ")";
+    s.text += " (";
+    s.text += e->func_name;
+    s.text += ")";
   }
   return 0;
 }
 
-std::string error_stack() {
-  std::string msg;
-  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, collect, &msg);
+ErrorStack error_stack() {
+  ErrorStack s;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, collect, &s);
   H5Eclear2(H5E_DEFAULT);
-  return msg;
+  return s;
 }
 
 Handle string_type(std::size_t len) {
@@ -105,16 +164,42 @@ hssize_t attr_elements(hid_t a, const std::string& name) {
 }  // namespace
 
 void fail(std::string_view what) {
-  const std::string reason = error_stack();
+  const ErrorStack stack = error_stack();
   std::string msg(what);
-  if (!reason.empty()) msg += ": " + reason;
+  // A refused system call (full disk, permission, read-only file system) is the machine's
+  // doing, not the program's: the errno text leads and the HDF5 detail follows.
+  if (stack.errno_value != 0)
+    throw core::EnvironmentError(msg + ": " + std::strerror(stack.errno_value) +
+                                 " [HDF5: " + stack.text + "]");
+  if (!stack.text.empty()) msg += ": " + stack.text;
   throw std::runtime_error(msg);
 }
 
 Handle create_file(const std::filesystem::path& path) {
   silence_errors();
-  return Handle(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
-                "cannot create HDF5 file '" + path.string() + "'");
+  const std::string what = "cannot create HDF5 file '" + path.string() + "'";
+  // Whatever is at the name (a stale temporary, a planted symlink) is unlinked, not truncated
+  // through, and the create is exclusive (O_CREAT|O_EXCL, which follows no link).
+  struct stat st {};
+  if (lstat(path.c_str(), &st) == 0) {
+    if (S_ISDIR(st.st_mode)) throw core::EnvironmentError(what + ": a folder has that name");
+    if (unlink(path.c_str()) != 0 && errno != ENOENT)
+      throw core::EnvironmentError(what +
+                                   ": cannot remove the file there: " + std::strerror(errno));
+  }
+  Handle file(H5Fcreate(path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT), H5Fclose, what);
+  // HDF5 first opens the name without O_CREAT to look for a file it has open already; a link
+  // planted after the unlink would make that open follow it (harmlessly: read-only use, then
+  // "file exists"). Check that what HDF5 holds is the regular file at the path.
+  void* handle = nullptr;
+  struct stat held {};
+  if (H5Fget_vfd_handle(file, H5P_DEFAULT, &handle) < 0 || handle == nullptr ||
+      fstat(*static_cast<int*>(handle), &held) != 0 || lstat(path.c_str(), &st) != 0 ||
+      !S_ISREG(st.st_mode) || st.st_ino != held.st_ino || st.st_dev != held.st_dev) {
+    H5Eclear2(H5E_DEFAULT);
+    throw core::EnvironmentError(what + ": the name was replaced while the file was created");
+  }
+  return file;
 }
 
 Handle open_file_readonly(const std::filesystem::path& path) {

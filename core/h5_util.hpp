@@ -33,7 +33,11 @@ class Handle {
 
   operator hid_t() const { return id_; }
   bool valid() const { return id_ >= 0; }
+  // Closes without checking (a failure is remembered: see h5_util.cpp). For unwinding.
   void reset() noexcept;
+  // Closes now and throws (fail) when the close fails: a file's close flushes its metadata, so
+  // a full disk may show up only here.
+  void close_checked(std::string_view what);
   // Gives up ownership, for a close whose result must be checked.
   hid_t release() noexcept {
     const hid_t id = id_;
@@ -48,12 +52,16 @@ class Handle {
 
 // Turns off HDF5's automatic error printing (idempotent).
 void silence_errors();
-// Throws std::runtime_error("<what>: <HDF5 reason>") and clears the HDF5 error stack.
+// Throws std::runtime_error("<what>: <HDF5 reason>") and clears the HDF5 error stack; when a
+// system call failed underneath (the stack holds an errno), core::EnvironmentError("<what>:
+// <errno text> [HDF5: <reason>]") instead.
 [[noreturn]] void fail(std::string_view what);
 inline void check(herr_t r, std::string_view what) {
   if (r < 0) fail(what);
 }
 
+// Creates a new file at `path`: whatever stood there (a stale file, a symlink) is unlinked, not
+// written through, and the create is exclusive. Throws core::EnvironmentError.
 Handle create_file(const std::filesystem::path& path);
 Handle open_file_readonly(const std::filesystem::path& path);
 // With track_attribute_order, attr_names() lists the group's attributes in the order written

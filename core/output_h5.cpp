@@ -3,13 +3,14 @@
 #include <algorithm>
 #include <array>
 #include <cstdio>
-#include <fstream>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
 
 #include "core/h5_util.hpp"
+#include "core/input_error.hpp"
+#include "core/run_folder.hpp"
 
 namespace fracdem::io {
 
@@ -112,17 +113,13 @@ ResultWriter::ResultWriter(const std::filesystem::path& dir, std::string_view ca
   std::error_code ec;
   std::filesystem::create_directories(dir_, ec);
   if (ec)
-    throw std::runtime_error("cannot create output directory '" + dir_.string() +
-                             "': " + ec.message());
-  for (const char* name : {k_h5_name, k_xmf_name}) {
-    std::filesystem::remove(dir_ / name, ec);
-    if (ec)
-      throw std::runtime_error("cannot remove the old '" + (dir_ / name).string() +
-                               "': " + ec.message());
-  }
+    throw core::EnvironmentError("cannot create output directory '" + dir_.string() +
+                                 "': " + ec.message());
+  for (const char* name : {k_h5_name, k_xmf_name}) core::remove_entry(dir_ / name);
   Impl& m = *impl_;
   try {
     m.file = h5::create_file(tmp_of(dir_ / k_h5_name));
+    created_ = true;
     h5::write_string_dataset(m.file, "case", case_text);
     h5::Handle g = h5::create_group(m.file, "meta", true);
     h5::write_attr(g, "version", meta.version);
@@ -146,6 +143,8 @@ ResultWriter::~ResultWriter() {
 
 void ResultWriter::discard() noexcept {
   impl_.reset();
+  // Only what this writer made: a name it never created may be another writer's.
+  if (!created_) return;
   std::error_code ec;
   std::filesystem::remove(tmp_of(dir_ / k_h5_name), ec);
   std::filesystem::remove(tmp_of(dir_ / k_xmf_name), ec);
@@ -287,27 +286,21 @@ void ResultWriter::finish(const core::System& s, const AttributeList& summary) {
     h5::Handle g = h5::create_group(m.file, "summary", true);
     h5::write_attribute_list(g, summary);
   }
+  // Children before the file, each close checked: the file's close flushes the metadata, so a
+  // full disk often shows only there, and it must not pass unseen in the destructor.
+  for (h5::Handle& d : m.series_sets) d.close_checked("closing a series of the result file");
   m.series_sets.clear();
-  m.series.reset();
-  m.frames.reset();
-  m.topology.reset();
-  // A failed close (full disk) would otherwise pass unseen in the destructor.
-  h5::check(H5Fclose(m.file.release()), "closing the result file");
+  m.series.close_checked("closing /series of the result file");
+  m.frames.close_checked("closing /frames of the result file");
+  m.topology.close_checked("closing /topology of the result file");
+  m.file.close_checked("closing the result file '" + tmp_of(result_path()).string() + "'");
 
-  const std::filesystem::path xmf_tmp = tmp_of(dir_ / k_xmf_name);
-  {
-    std::ofstream out(xmf_tmp, std::ios::trunc);
-    out << xdmf_text();
-    out.close();
-    if (!out) throw std::runtime_error("cannot write '" + xmf_tmp.string() + "'");
-  }
-  // The HDF5 file is renamed last: its presence marks a finished run.
-  std::error_code ec;
-  std::filesystem::rename(xmf_tmp, xdmf_path(), ec);
-  if (!ec) std::filesystem::rename(tmp_of(dir_ / k_h5_name), result_path(), ec);
-  if (ec)
-    throw std::runtime_error("cannot rename the result files in '" + dir_.string() +
-                             "': " + ec.message());
+  // result.h5 goes into place before result.xmf: the xmf only points into the h5, so it must
+  // never be there without it (and a result.h5 whose xmf failed still holds the whole run).
+  const std::filesystem::path xmf_tmp = tmp_of(xdmf_path());
+  core::write_new_file(xmf_tmp, xdmf_text());
+  core::rename_file(tmp_of(result_path()), result_path());
+  core::rename_file(xmf_tmp, xdmf_path());
   finished_ = true;
   impl_.reset();
 }

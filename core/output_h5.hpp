@@ -7,9 +7,12 @@
 //   /summary              attributes from a key/value list
 //   /topology/vertices_N  0..N-1 (N x 1), the Polyvertex connectivity the XDMF file names
 // and an XDMF 3 file beside it (a temporal collection of Polyvertex grids pointing into the
-// frames) so that ParaView opens the frames directly. Both are written under "*.tmp" names and
-// renamed by finish(); a writer destroyed without finish() deletes its temporaries, so an
-// interrupted run never leaves a file that looks complete.
+// frames) so that ParaView opens the frames directly. Both are written under "*.tmp" names,
+// created exclusively (never through a link planted at the name), and renamed by finish(),
+// result.h5 first so that result.xmf never exists without it; a writer destroyed without
+// finish() deletes its temporaries, so an interrupted run never leaves a file that looks
+// complete. Every failure to write or close throws; one the machine caused (a full disk) throws
+// core::EnvironmentError.
 #pragma once
 
 #include <cstdint>
@@ -55,7 +58,7 @@ class ResultWriter {
  public:
   // Creates `dir` if needed and opens dir/result.h5.tmp. A result.h5 / result.xmf left in dir
   // by an earlier run is removed first, so that the directory never shows a complete-looking
-  // file that this run did not finish. Throws std::runtime_error on I/O failure.
+  // file that this run did not finish. Throws core::EnvironmentError on I/O failure.
   ResultWriter(const std::filesystem::path& dir, std::string_view case_text, const RunMeta& meta);
   ~ResultWriter();
   ResultWriter(const ResultWriter&) = delete;
@@ -102,6 +105,7 @@ class ResultWriter {
   std::vector<FrameInfo> frames_;
   std::vector<std::string> frame_fields_ = frame_field_names();
   bool finished_ = false;
+  bool created_ = false;  // the temporaries are this writer's to remove
   bool writes(std::string_view field) const;
 };
 
