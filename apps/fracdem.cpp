@@ -115,6 +115,12 @@ std::string json_number(double v) {
   return os.str();
 }
 
+// Writes `text` to path.tmp, created exclusively (a link planted at that name is removed, never
+// followed), and renames it, so a reader never sees a partial file.
+void write_atomically(const fs::path& path, const std::string& text) {
+  core::write_file_atomically(path, text);
+}
+
 // ---------------------------------------------------------------- series
 
 struct Series {
@@ -489,7 +495,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     std::printf("removed     %zu files of an earlier run in %s (%s%s)\n", removed.size(),
                 out.string().c_str(), removed.front().c_str(), removed.size() > 1 ? ", ..." : "");
   std::printf("threads     %zu\n\n", n_threads);
-  core::write_file_atomically(out / "case.toml", spec.text);
+  write_atomically(out / "case.toml", spec.text);
   io::RunMeta meta;
   meta.version = k_version;
   meta.git_revision = FRACDEM_GIT_REVISION;
@@ -575,8 +581,8 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   for (std::size_t k = 0; k < results.size(); ++k)
     attrs.emplace_back("stage_" + std::to_string(k) + "_end_reason", results[k].end_reason);
   result.finish(s, attrs);
-  core::write_file_atomically(out / "series.csv", series.csv());
-  core::write_file_atomically(out / "summary.json",
+  write_atomically(out / "series.csv", series.csv());
+  write_atomically(out / "summary.json",
                    summary_json(spec, rep, s, results, wall, progress.total_steps(), status));
   print_summary(spec, s, results, wall, progress.total_steps(), out);
   return exit_code;

@@ -118,8 +118,9 @@ ResultWriter::ResultWriter(const std::filesystem::path& dir, std::string_view ca
   for (const char* name : {k_h5_name, k_xmf_name}) core::remove_entry(dir_ / name);
   Impl& m = *impl_;
   try {
-    m.file = h5::create_file(tmp_of(dir_ / k_h5_name));
+    // Set first: a create that fails half-way (a full disk) may leave the file behind.
     created_ = true;
+    m.file = h5::create_file(tmp_of(dir_ / k_h5_name));
     h5::write_string_dataset(m.file, "case", case_text);
     h5::Handle g = h5::create_group(m.file, "meta", true);
     h5::write_attr(g, "version", meta.version);
@@ -154,7 +155,8 @@ void ResultWriter::require_open() const {
   if (finished_) throw std::logic_error("ResultWriter used after finish()");
 }
 
-void ResultWriter::append_series(const SeriesRow& row) {
+// A full disk shows up in whichever HDF5 call needed room; the message says which row or frame.
+void ResultWriter::append_series(const SeriesRow& row) try {
   require_open();
   Impl& m = *impl_;
   if (rows_ == 0 && series_names_.empty()) {
@@ -198,9 +200,12 @@ void ResultWriter::append_series(const SeriesRow& row) {
     h5::check(H5Dwrite(d, H5T_NATIVE_DOUBLE, mem, file_space, H5P_DEFAULT, &row[k].second), what);
   }
   ++rows_;
+} catch (const core::EnvironmentError& e) {
+  throw core::EnvironmentError("writing series row " + std::to_string(rows_) + " to '" +
+                               tmp_of(result_path()).string() + "': " + e.what());
 }
 
-void ResultWriter::write_frame(const core::System& s) {
+void ResultWriter::write_frame(const core::System& s) try {
   require_open();
   const core::ParticleStore& p = s.particles;
   const std::size_t n = p.size();
@@ -250,6 +255,9 @@ void ResultWriter::write_frame(const core::System& s) {
     m.vertex_counts.push_back(n);
   }
   frames_.push_back({name, s.time, n});
+} catch (const core::EnvironmentError& e) {
+  throw core::EnvironmentError("writing frame " + frame_group(frames_.size()) + " to '" +
+                               tmp_of(result_path()).string() + "': " + e.what());
 }
 
 void ResultWriter::flush() {
@@ -288,11 +296,13 @@ void ResultWriter::finish(const core::System& s, const AttributeList& summary) {
   }
   // Children before the file, each close checked: the file's close flushes the metadata, so a
   // full disk often shows only there, and it must not pass unseen in the destructor.
-  for (h5::Handle& d : m.series_sets) d.close_checked("closing a series of the result file");
+  const std::string of = " of '" + tmp_of(result_path()).string() + "'";
+  for (std::size_t k = 0; k < m.series_sets.size(); ++k)
+    m.series_sets[k].close_checked("closing series '" + series_names_[k] + "'" + of);
   m.series_sets.clear();
-  m.series.close_checked("closing /series of the result file");
-  m.frames.close_checked("closing /frames of the result file");
-  m.topology.close_checked("closing /topology of the result file");
+  m.series.close_checked("closing /series" + of);
+  m.frames.close_checked("closing /frames" + of);
+  m.topology.close_checked("closing /topology" + of);
   m.file.close_checked("closing the result file '" + tmp_of(result_path()).string() + "'");
 
   // result.h5 goes into place before result.xmf: the xmf only points into the h5, so it must
