@@ -484,7 +484,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   }
   const fs::path out =
       out_opt.empty() ? fs::path("runs") / spec.simulation.name : fs::path(out_opt);
-  // Locked for the whole run; an earlier run's files must not pass for this one's or mix with them.
+  // Locked for the whole run; an earlier run's files must not pass for this one's or mix in.
   core::RunFolder folder(out);
   const std::vector<std::string> removed =
       folder.clear_earlier_outputs(resume_path.empty() ? fs::path() : fs::path(resume_path));
@@ -492,8 +492,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   print_scene(spec, rep, s);
   if (!folder.note().empty()) std::printf("note        %s\n", folder.note().c_str());
   if (!removed.empty())
-    std::printf("removed     %zu files of an earlier run in %s (%s%s)\n", removed.size(),
-                out.string().c_str(), removed.front().c_str(), removed.size() > 1 ? ", ..." : "");
+    std::printf("removed     %zu file%s of an earlier run in %s (%s%s)\n", removed.size(),
+                removed.size() > 1 ? "s" : "", out.string().c_str(), removed.front().c_str(),
+                removed.size() > 1 ? ", ..." : "");
   std::printf("threads     %zu\n\n", n_threads);
   write_atomically(out / "case.toml", spec.text);
   io::RunMeta meta;

@@ -286,7 +286,7 @@ void write_checkpoint(const std::filesystem::path& path, const core::System& s,
       h5::Handle g = h5::create_group(file, "extras", true);
       h5::write_attribute_list(g, extras);
     }
-    h5::check(H5Fclose(file.release()), "closing checkpoint '" + tmp.string() + "'");
+    file.close_checked("closing checkpoint '" + tmp.string() + "'");
   } catch (...) {
     std::error_code ec;
     std::filesystem::remove(tmp, ec);

@@ -19,14 +19,13 @@ namespace {
 // HDF5 1.10 keeps the id of a file whose H5Fclose failed (a full disk while flushing) but frees
 // the file itself; H5_term_library, which HDF5 runs at exit, then closes that id again and
 // crashes in H5F__close_cb. So the library's own exit hook is turned off (this runs before any
-// HDF5 call can initialise it) and ours skips the termination once a close has failed or a file
-// id is still registered: every file a run keeps is closed explicitly, and the process is ending.
+// HDF5 call can initialise it) and ours skips the termination once a close has failed: every
+// file a run keeps is closed explicitly before, and the process is ending. Hence every close of
+// this code goes through Handle (reset or close_checked), which notes a failure.
 std::atomic<bool> g_close_failed{false};
 
 void terminate_library() {
-  hsize_t open_files = 0;
-  if (g_close_failed.load() || H5Inmembers(H5I_FILE, &open_files) < 0 || open_files > 0) return;
-  H5close();
+  if (!g_close_failed.load()) H5close();
 }
 
 [[maybe_unused]] const bool g_exit_hook = [] {

@@ -58,7 +58,9 @@ class ResultWriter {
  public:
   // Creates `dir` if needed and opens dir/result.h5.tmp. A result.h5 / result.xmf left in dir
   // by an earlier run is removed first, so that the directory never shows a complete-looking
-  // file that this run did not finish. Throws core::EnvironmentError on I/O failure.
+  // file that this run did not finish. A stale result.h5.tmp is replaced, so `dir` must be this
+  // writer's alone (the driver holds a core::RunFolder lock on it). Throws
+  // core::EnvironmentError on I/O failure.
   ResultWriter(const std::filesystem::path& dir, std::string_view case_text, const RunMeta& meta);
   ~ResultWriter();
   ResultWriter(const ResultWriter&) = delete;
