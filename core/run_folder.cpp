@@ -223,9 +223,10 @@ std::vector<std::string> RunFolder::clear_earlier_outputs(const fs::path& keep) 
   std::vector<std::string> removed;
   for (fs::directory_iterator it(dir_, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    if (!is_output(name) || it->symlink_status(ec).type() == fs::file_type::directory) continue;
-    if (!keep.empty() && fs::equivalent(it->path(), keep, ec) && !ec) continue;
-    ec.clear();
+    std::error_code entry_ec;  // an entry that vanished meanwhile is simply not there
+    if (!is_output(name) || it->symlink_status(entry_ec).type() == fs::file_type::directory)
+      continue;
+    if (!keep.empty() && fs::equivalent(it->path(), keep, entry_ec)) continue;
     removed.push_back(name);
   }
   if (ec)
