@@ -7,6 +7,8 @@
 #include <toml++/toml.h>
 #include <unistd.h>
 
+#include <csignal>
+
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
 #include <cerrno>
@@ -55,9 +57,13 @@ std::string fmt(double v, int precision = 4) {
 
 std::string duration_text(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "?";
+  // Beyond a century the figure means nothing, and llround would overflow near 9e18 s.
+  if (seconds >= 100.0 * 365.25 * 86400.0) return ">100y";
   const auto s = static_cast<long>(std::llround(seconds));
   char buf[32];
-  if (s >= 3600)
+  if (s >= 86400)
+    std::snprintf(buf, sizeof buf, "%ldd%02ldh", s / 86400, s / 3600 % 24);
+  else if (s >= 3600)
     std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, s / 60 % 60);
   else if (s >= 60)
     std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
@@ -205,7 +211,11 @@ class Progress {
     const double stage_elapsed = std::chrono::duration<double>(now - stage_start_).count();
     const double rate =
         stage_elapsed > 0 ? static_cast<double>(total_steps_ - stage_steps0_) / stage_elapsed : 0.0;
-    const double eta = p.fraction > 0 ? stage_elapsed * (1.0 - p.fraction) / p.fraction : NAN;
+    // Unknown ("?") until the stage has made measurable progress; the fraction is clamped to
+    // [0, 1], so the estimate is never negative.
+    const double eta = p.fraction > 0 && stage_elapsed > 0
+                           ? stage_elapsed * (1.0 - p.fraction) / p.fraction
+                           : NAN;
     double ke = 0.0;
     for (std::size_t k = 0; k < s.particles.size(); ++k) {
       if (s.particles.flags[k] & core::k_fixed) continue;
@@ -293,23 +303,19 @@ void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep, const
   std::printf("dt_crit     %.4g s\n", rep.dt_critical);
   std::printf("dt          %.4g s (%s)\n", rep.dt,
               spec.simulation.dt > 0 ? "fixed" : ("safety " + fmt(spec.simulation.safety)).c_str());
-  std::uint64_t bound = 0;
+  // Each stage's bound is at most core::k_max_stage_steps (check_step_bounds ran), so the sum
+  // is exact in a double and fits the integer.
+  double bound = 0;
   bool time_bounded = false;
   for (const auto& st : spec.stages) {
-    std::uint64_t b = st.steps;
-    if (st.duration > 0) {
-      const auto t = static_cast<std::uint64_t>(std::ceil(st.duration / rep.dt));
-      b = b == 0 ? t : std::min(b, t);
-      time_bounded = true;
-    }
-    bound += b;
+    bound += core::stage_step_bound(st, rep.dt);
+    time_bounded = time_bounded || st.duration > 0;
   }
-  std::printf("stages      %zu, at most %llu steps%s\n", spec.stages.size(),
-              static_cast<unsigned long long>(bound),
+  std::printf("stages      %zu, at most %.0f steps%s\n", spec.stages.size(), bound,
               time_bounded ? " (time bounds at the initial dt)" : "");
   if (estimated_seconds >= 0)
     std::printf("run time    at most about %s (the step bound at %.0f steps/s, timed on a copy)\n",
-                duration_text(estimated_seconds * static_cast<double>(bound)).c_str(),
+                duration_text(estimated_seconds * bound).c_str(),
                 estimated_seconds > 0 ? 1.0 / estimated_seconds : 0.0);
   std::printf("kernel      %s\n", s.kernel_set.name.c_str());
   std::printf("memory      about %s (machine: %s)\n", bytes_text(rep.memory_bytes).c_str(),
@@ -325,6 +331,7 @@ int command_check(const std::string& case_path, const std::vector<std::string>& 
   const core::CaseSpec spec = core::read_case_file(case_path, sets);
   core::System s;
   const core::BuildReport rep = core::build_system(spec, s);
+  core::check_step_bounds(spec, rep.dt);
   print_scene(spec, rep, s, seconds_per_step(s));
   std::printf("ok\n");
   return 0;
@@ -345,6 +352,10 @@ std::string summary_json(const core::CaseSpec& spec, const core::BuildReport& re
   j << "  \"case_file\": " << json_string(spec.file) << ",\n";
   j << "  \"fracdem_version\": " << json_string(k_version) << ",\n";
   j << "  \"status\": " << json_string(status) << ",\n";
+  j << "  \"overrides\": [";
+  for (std::size_t k = 0; k < spec.overrides.size(); ++k)
+    j << (k ? ", " : "") << json_string(spec.overrides[k]);
+  j << "],\n";
   j << "  \"particles\": " << rep.particles << ",\n";
   j << "  \"bonds_initial\": " << rep.bonds << ",\n";
   j << "  \"bonds_remaining\": " << s.bonds.size() << ",\n";
@@ -415,8 +426,21 @@ void print_summary(const core::CaseSpec& spec, const core::System& s,
 
 // The stage cursor travels in the checkpoint's extras (DESIGN §7: the stage and step belong to
 // the state a resumed run needs).
-io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c) {
-  return {{"stage", static_cast<std::int64_t>(stage)},
+// run_completed = 1 marks the checkpoint written after the last stage ended: resuming it starts
+// the stage after `stage`, never reruns it. The resolved case text (after --set) lets a resume
+// see which keys changed; it is cut into parts because an HDF5 attribute holds at most 64 KiB.
+constexpr std::size_t k_case_part = 32768;
+
+io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c,
+                                const std::string& resolved_case, bool completed = false) {
+  io::AttributeList extras{
+      {"run_completed", std::int64_t{completed}},
+      {"case_resolved_parts",
+       static_cast<std::int64_t>((resolved_case.size() + k_case_part - 1) / k_case_part)}};
+  for (std::size_t k = 0; k * k_case_part < resolved_case.size(); ++k)
+    extras.emplace_back("case_resolved_" + std::to_string(k),
+                        resolved_case.substr(k * k_case_part, k_case_part));
+  const io::AttributeList cursor{{"stage", static_cast<std::int64_t>(stage)},
           {"stage_steps", static_cast<std::int64_t>(c.steps)},
           {"stage_start_time", c.start_time},
           {"stage_broken0", static_cast<std::int64_t>(c.broken0)},
@@ -427,6 +451,76 @@ io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c) {
           {"stage_energy_budget0", c.energy_budget0},
           {"stage_low_before", static_cast<std::int64_t>(c.low_before)},
           {"stage_ke_before", c.ke_before}};
+  extras.insert(extras.end(), cursor.begin(), cursor.end());
+  return extras;
+}
+
+const io::AttributeValue* extra(const io::AttributeList& extras, const std::string& key) {
+  for (const auto& [k, v] : extras)
+    if (k == key) return &v;
+  return nullptr;
+}
+
+// The resolved case a checkpoint keeps, or nullopt for one written before it kept it.
+std::optional<std::string> saved_case(const io::AttributeList& extras, const std::string& path) {
+  const auto* parts = extra(extras, "case_resolved_parts");
+  if (!parts || !std::holds_alternative<std::int64_t>(*parts)) return std::nullopt;
+  std::string text;
+  for (std::int64_t k = 0; k < std::get<std::int64_t>(*parts); ++k) {
+    const auto* part = extra(extras, "case_resolved_" + std::to_string(k));
+    if (!part || !std::holds_alternative<std::string>(*part))
+      throw core::InputError("checkpoint '" + path + "': extras lack case_resolved_" +
+                             std::to_string(k) + " of its case record; the file is damaged");
+    text += std::get<std::string>(*part);
+  }
+  return text;
+}
+
+bool saved_completed(const io::AttributeList& extras) {
+  const auto* v = extra(extras, "run_completed");
+  return v && std::holds_alternative<std::int64_t>(*v) && std::get<std::int64_t>(*v) != 0;
+}
+
+// ---------------------------------------------------------------- signals
+
+// SIGINT, SIGTERM, SIGHUP: the first asks the stage runner to stop at the next step boundary
+// (the driver then writes a checkpoint and every file); the handler restores the default action
+// of all three, so a second signal ends the process at once. Only async-signal-safe calls here.
+constexpr int k_stop_signals[] = {SIGINT, SIGTERM, SIGHUP};
+// Which of them the driver handles; written before any handler is installed, then only read.
+bool g_handling[3] = {false, false, false};
+
+extern "C" void on_stop_signal(int sig) {
+  core::request_stop(sig);
+  struct sigaction dfl {};
+  dfl.sa_handler = SIG_DFL;
+  sigemptyset(&dfl.sa_mask);
+  for (int k = 0; k < 3; ++k)
+    if (g_handling[k]) sigaction(k_stop_signals[k], &dfl, nullptr);
+  const char msg[] =
+      "\nfracdem: signal received: stopping at the next step and writing a checkpoint (a second "
+      "signal stops at once)\n";
+  const ssize_t ignored = write(STDERR_FILENO, msg, sizeof msg - 1);
+  (void)ignored;
+}
+
+// A signal ignored when fracdem starts (nohup's SIGHUP, SIGINT of a background job in a
+// script) stays ignored: the caller asked for that.
+void install_stop_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;  // a signal in the middle of a write must not fail the write
+  for (int k = 0; k < 3; ++k) {
+    struct sigaction old {};
+    g_handling[k] = sigaction(k_stop_signals[k], nullptr, &old) == 0 && old.sa_handler != SIG_IGN;
+  }
+  for (int k = 0; k < 3; ++k)
+    if (g_handling[k]) sigaction(k_stop_signals[k], &sa, nullptr);
+}
+
+const char* signal_name(int sig) {
+  return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP" : "signal";
 }
 
 struct Resumed {
@@ -458,6 +552,7 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path) {
 
 int command_run(const std::string& case_path, const std::string& out_opt, int threads,
                 const std::vector<std::string>& sets, const std::string& resume_path) {
+  install_stop_handlers();
   const core::CaseSpec spec = core::read_case_file(case_path, sets);
   const std::size_t n_threads = threads > 0 ? static_cast<std::size_t>(threads)
                                 : spec.simulation.threads > 0
@@ -466,6 +561,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, n_threads);
   core::System s;
   const core::BuildReport rep = core::build_system(spec, s);
+  core::check_step_bounds(spec, rep.dt);
   // A resumed run rebuilds the scene from the case, applies the stages up to the saved one
   // (they set materials the checkpoint checks) and then takes the whole state from the file.
   std::size_t first_stage = 0;
@@ -481,10 +577,39 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
       throw core::InputError("checkpoint '" + resume_path + "' is in stage " +
                              std::to_string(r.stage + 1) + ", but the case has " +
                              std::to_string(spec.stages.size()) + " stages");
+    // A resume may change what is written and how fast it runs ([output], [checkpoint],
+    // [measure], the name, threads, kernel: another kernel rounds differently, so the
+    // continuation is then no longer bitwise) and the stages not yet started; anything else
+    // would be silently overruled by the saved state, so it is refused.
+    if (const auto saved = saved_case(extras, resume_path)) {
+      const auto conflicts = core::resume_conflicts(*saved, spec.resolved_text, r.stage + 1);
+      if (!conflicts.empty()) {
+        std::string list;
+        for (const auto& c : conflicts) list += "\n  " + c;
+        throw core::InputError(
+            "--resume " + resume_path +
+            ": the case differs from the one the checkpoint was written by in keys a resume "
+            "cannot change (it may change [output], [checkpoint], [measure], simulation.name, "
+            "threads and kernel, and the stages after #" +
+            std::to_string(r.stage + 1) + " '" + spec.stages[r.stage].name + "'):" + list);
+      }
+    } else {
+      std::fprintf(stderr,
+                   "fracdem: warning: checkpoint '%s' keeps no case record (an older version "
+                   "wrote it): changed keys cannot be detected\n",
+                   resume_path.c_str());
+    }
+    const bool completed = saved_completed(extras);
+    if (completed && r.stage + 1 >= spec.stages.size())
+      throw core::InputError(
+          "--resume " + resume_path + ": the checkpoint was written when the run had completed "
+          "all " + std::to_string(r.stage + 1) + " stages, so there is nothing to resume; to go "
+          "on from its state, add a [[stage]] after the last one (a resume may add stages)");
     for (std::size_t k = 0; k <= r.stage; ++k) core::apply_stage(s, spec.stages[k]);
     io::read_checkpoint(resume_path, s);
-    first_stage = r.stage;
-    resume_cursor = r.cursor;
+    // A completed run's checkpoint resumes with the next stage, from its start.
+    first_stage = completed ? r.stage + 1 : r.stage;
+    if (!completed) resume_cursor = r.cursor;
   }
   const fs::path out =
       out_opt.empty() ? fs::path("runs") / spec.simulation.name : fs::path(out_opt);
@@ -500,7 +625,22 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
 
   print_scene(spec, rep, s);
   std::printf("threads     %zu\n\n", n_threads);
-  write_atomically(out / "case.toml", spec.text);
+  // With --set, the case text as read does not reproduce the run: case.toml (and /case) is then
+  // the TOML after the overrides, headed by a comment that lists them.
+  std::string case_record = spec.text;
+  if (!spec.overrides.empty()) {
+    case_record = "# fracdem run: the case '" + spec.file +
+                  "' with these --set overrides applied; the TOML below\n# is the result (comments "
+                  "dropped), so this file alone reproduces the run.\n";
+    for (const auto& o : spec.overrides) {
+      std::string line = o;
+      for (std::size_t p = 0; (p = line.find_first_of("\r\n", p)) != std::string::npos;)
+        line.replace(p, 1, "\\n");
+      case_record += "#   --set " + line + "\n";
+    }
+    case_record += "\n" + spec.resolved_text + "\n";
+  }
+  write_atomically(out / "case.toml", case_record);
   io::RunMeta meta;
   meta.version = k_version;
   meta.git_revision = FRACDEM_GIT_REVISION;
@@ -508,7 +648,8 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   meta.threads = static_cast<std::int64_t>(n_threads);
   meta.dt = s.dt;
   meta.precision = spec.simulation.precision;
-  io::ResultWriter result(out, spec.text, meta);
+  for (const auto& o : spec.overrides) meta.overrides += (meta.overrides.empty() ? "" : "\n") + o;
+  io::ResultWriter result(out, case_record, meta);
   if (!spec.output.fields.empty()) result.set_frame_fields(spec.output.fields);
   std::size_t stage_now = 0;
   // The standard series of the result file plus the driver's own columns, same order every row.
@@ -540,7 +681,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
           char name[40];
           std::snprintf(name, sizeof name, "checkpoint_%010llu.h5",
                         static_cast<unsigned long long>(sys.step));
-          io::write_checkpoint(out / name, sys, cursor_extras(k, p.cursor));
+          io::write_checkpoint(out / name, sys, cursor_extras(k, p.cursor, spec.resolved_text));
         }
         if (sys.step % spec.output.series_interval == 0) {
           series.record(s, spec, k);
@@ -563,10 +704,37 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     std::fprintf(stderr, "fracdem: run stopped: %s\n", e.what());
     status = std::string("stopped: ") + e.what();
     exit_code = k_exit_run;
+  } catch (const core::Interrupted& e) {
+    // Stopped between two steps: the state and the stage cursor agree, so the checkpoint
+    // resumes the run exactly; it is written whatever [checkpoint] at_end says.
+    progress.end_line();
+    status = std::string("interrupted: ") + signal_name(e.signal());
+    exit_code = 128 + e.signal();
+    const core::StageCursor& c = e.cursor();
+    core::StageResult partial;
+    partial.name = spec.stages[e.stage()].name;
+    partial.end_reason = status;
+    partial.steps = c.steps;
+    partial.start_time = c.start_time;
+    partial.duration = s.time - c.start_time;
+    partial.bonds_broken = s.bonds_broken - c.broken0;
+    partial.unbalanced_ratio = core::unbalanced_force_ratio(s);
+    s.update_energy();
+    partial.kinetic_energy = s.energy.kinetic;
+    results.push_back(partial);
+    io::write_checkpoint(out / "checkpoint_final.h5", s,
+                         cursor_extras(e.stage(), c, spec.resolved_text));
+    std::fprintf(stderr,
+                 "fracdem: %s at step %llu (stage %zu '%s', step %llu of it); the state is in "
+                 "%s: continue with --resume %s\n",
+                 status.c_str(), static_cast<unsigned long long>(s.step), e.stage() + 1,
+                 partial.name.c_str(), static_cast<unsigned long long>(c.steps),
+                 (out / "checkpoint_final.h5").string().c_str(),
+                 (out / "checkpoint_final.h5").string().c_str());
   }
   if (spec.checkpoint.at_end && exit_code == 0)
     io::write_checkpoint(out / "checkpoint_final.h5", s,
-                         cursor_extras(stage_now, core::StageCursor{}));
+                         cursor_extras(stage_now, core::StageCursor{}, spec.resolved_text, true));
   s.update_energy();
   series.record(s, spec, stage_now);
   result_row();
@@ -586,7 +754,10 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   for (std::size_t k = 0; k < results.size(); ++k)
     attrs.emplace_back("stage_" + std::to_string(k) + "_end_reason", results[k].end_reason);
   result.finish(s, attrs);
-  write_atomically(out / "series.csv", series.csv());
+  // A run that did not complete says so at the end of its table ('#' starts a comment line, as
+  // in the particle files fracdem reads).
+  write_atomically(out / "series.csv",
+                   series.csv() + (status == "completed" ? "" : "# status: " + status + "\n"));
   write_atomically(out / "summary.json",
                    summary_json(spec, rep, s, results, wall, progress.total_steps(), status));
   print_summary(spec, s, results, wall, progress.total_steps(), out);

@@ -1,11 +1,16 @@
 #include "core/case_file.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <toml++/toml.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <numbers>
@@ -14,6 +19,7 @@
 
 #include "core/input_error.hpp"
 #include "core/output_h5.hpp"
+#include "core/stage_runner.hpp"
 #include "core/units.hpp"
 #include "kernels/dispatch.hpp"
 
@@ -111,6 +117,8 @@ struct Range {
   }
 };
 
+constexpr double k_max_magnitude = 1e50;
+
 constexpr Range k_any{};
 constexpr Range k_positive{0.0, k_inf, true, false, false};
 constexpr Range k_positive_or_inf{0.0, k_inf, true, false, true};
@@ -190,6 +198,14 @@ class Reader {
            std::string(element) + "a value " +
                r.text(angle ? std::numbers::pi / 180.0 : 1.0, angle ? " deg" : unit.c_str()));
     }
+    // Masses, stiffnesses, forces and energies are products of up to six inputs (density R^3
+    // v^2, kn R^2 ...): with every input within 1e-50..1e50 they stay within the double range
+    // (~1e308) with room to spare, where 1e308 N/m would overflow the contact law into NaN.
+    if (std::isfinite(v) && v != 0.0 &&
+        (std::abs(v) > k_max_magnitude || std::abs(v) < 1.0 / k_max_magnitude))
+      fail(key, n,
+           std::string(element) + "a magnitude between 1e-50 and 1e50 in SI units (" +
+               describe(d) + "), so that the products the model forms stay finite");
     return v;
   }
 
@@ -316,17 +332,33 @@ std::string peek_name(const toml::table& t) {
 
 // ---------------------------------------------------------------- sections
 
+// The one rule for the names of the case, materials, walls and stages. They become a folder
+// name, HDF5 dataset and attribute names, series.csv column headers and JSON strings, so '/',
+// ',', quotes, control characters and newlines are out; inner spaces are kept for stage names
+// such as "stage 1".
+constexpr std::size_t k_max_name = 64;
+
+bool valid_name(const std::string& name) {
+  if (name.empty() || name.size() > k_max_name || name == "." || name == "..") return false;
+  if (name.front() == ' ' || name.back() == ' ') return false;
+  return std::all_of(name.begin(), name.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.' ||
+           c == ' ';
+  });
+}
+
+std::optional<std::string> name_key(Reader& r, std::string_view key, const char* used_as) {
+  auto name = r.string(key);
+  if (name && !valid_name(*name))
+    r.fail(key, *r.node(key),
+           "a name of 1 to 64 letters, digits, '_', '-', '.' and inner spaces (it is used as " +
+               std::string(used_as) + ")");
+  return name;
+}
+
 SimulationSpec read_simulation(Reader& r) {
   SimulationSpec s;
-  if (auto name = r.string("name")) {
-    const bool safe = !name->empty() && std::all_of(name->begin(), name->end(), [](char c) {
-      return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
-    });
-    if (!safe || *name == "." || *name == "..")
-      r.fail("name", *r.node("name"),
-             "a non-empty name of letters, digits, '_', '-', '.' (it names the output folder)");
-    s.name = *name;
-  }
+  if (auto name = name_key(r, "name", "the output folder's name")) s.name = *name;
   s.dt = r.quantity_or("dt", dim::time, 0.0, k_positive);
   s.safety = r.quantity_or("safety", dim::dimensionless, s.safety, {0.0, 1.0, true, false});
   s.seed = static_cast<std::uint64_t>(r.integer("seed", 0).value_or(1));
@@ -348,8 +380,8 @@ SimulationSpec read_simulation(Reader& r) {
 
 Material read_material(Reader& r, const std::vector<std::string>& earlier) {
   Material m;
-  const auto name = r.string("name");
-  if (!name || name->empty()) r.fail_missing("name", "a non-empty string naming the material");
+  const auto name = name_key(r, "name", "a key in checkpoints and --set paths");
+  if (!name) r.fail_missing("name", "a non-empty string naming the material");
   if (std::find(earlier.begin(), earlier.end(), *name) != earlier.end())
     r.fail("name", *r.node("name"), "a name no other [[material]] uses");
   m.name = *name;
@@ -652,8 +684,8 @@ WallSpec read_wall(Reader& r, const std::vector<std::string>& earlier, const Dom
   WallSpec ws;
   Wall& w = ws.wall;
   ws.line = r.line();
-  const auto name = r.string("name");
-  if (!name || name->empty()) r.fail_missing("name", "a non-empty string naming the wall");
+  const auto name = name_key(r, "name", "HDF5 series names and series.csv column headers");
+  if (!name) r.fail_missing("name", "a non-empty string naming the wall");
   if (std::find(earlier.begin(), earlier.end(), *name) != earlier.end())
     r.fail("name", *r.node("name"), "a name no other [[wall]] uses");
   w.name = *name;
@@ -728,7 +760,8 @@ std::string wall_name(Reader& r, std::string_view key, const std::vector<std::st
 StageSpec read_stage(Reader& r, std::size_t index, const std::vector<std::string>& walls) {
   StageSpec s;
   s.line = r.line();
-  s.name = r.string("name").value_or("stage " + std::to_string(index + 1));
+  s.name = name_key(r, "name", "the stage's label in the outputs")
+               .value_or("stage " + std::to_string(index + 1));
   s.gravity = r.vec3("gravity", dim::acceleration);
   s.damping = r.quantity("damping", dim::dimensionless, k_unit_open);
   s.friction = r.quantity("friction", dim::dimensionless, k_non_negative);
@@ -747,7 +780,8 @@ StageSpec read_stage(Reader& r, std::size_t index, const std::vector<std::string
       s.walls.push_back(read_wall_change(wr, name));
     }
   }
-  s.steps = static_cast<std::uint64_t>(r.integer("steps", 1).value_or(0));
+  // The bound of core::k_max_stage_steps (stage_runner.hpp), which run_stage enforces.
+  s.steps = static_cast<std::uint64_t>(r.integer("steps", 1, 10'000'000'000).value_or(0));
   s.duration = r.quantity_or("time", dim::time, 0.0, k_positive);
   s.strain = r.quantity_or("strain", dim::dimensionless, 0.0, {0.0, 1.0, true, false});
   s.strain_wall = wall_name(r, "strain_wall", walls);
@@ -902,7 +936,126 @@ void apply_override(toml::table& root, const std::string& o) {
   t->insert_or_assign(toml::key{parts.back(), where}, std::move(*value));
 }
 
+// ---------------------------------------------------------------- resume comparison
+
+std::string show_or_absent(const toml::node* n) { return n ? show(*n) : "(absent)"; }
+
+bool same_leaf(const toml::node& a, const toml::node& b) {
+  // 1e6 and 1000000 are one stiffness; other values compare by type and content.
+  if ((a.is_integer() || a.is_floating_point()) && (b.is_integer() || b.is_floating_point()))
+    return a.value<double>() == b.value<double>();
+  if (a.type() != b.type()) return false;
+  if (a.is_string()) return a.as_string()->get() == b.as_string()->get();
+  if (a.is_boolean()) return a.as_boolean()->get() == b.as_boolean()->get();
+  return show(a) == show(b);  // dates and times: their printed form
+}
+
+struct Comparison {
+  std::size_t first_free_stage;
+  std::vector<std::string> out;
+
+  void differ(const std::string& path, const toml::node* a, const toml::node* b) {
+    out.push_back(path + " = " + show_or_absent(a) + " in the checkpoint's case, " +
+                  show_or_absent(b) + " now");
+  }
+
+  bool free_key(const std::vector<std::string>& path) const {
+    if (path.size() == 1)
+      return path[0] == "output" || path[0] == "checkpoint" || path[0] == "measure";
+    if (path.size() == 2 && path[0] == "simulation")
+      return path[1] == "threads" || path[1] == "kernel" || path[1] == "name";
+    return false;
+  }
+
+  void node(std::vector<std::string>& path, const toml::node* a, const toml::node* b) {
+    if (free_key(path)) return;
+    std::string dotted;
+    for (const auto& p : path) dotted += (dotted.empty() ? "" : ".") + p;
+    if (!a || !b) {
+      if (a != b) differ(dotted, a, b);
+      return;
+    }
+    if (a->is_table() && b->is_table()) {
+      std::vector<std::string> keys;
+      for (auto&& [k, v] : *a->as_table()) keys.emplace_back(k.str());
+      for (auto&& [k, v] : *b->as_table())
+        if (!a->as_table()->contains(k.str())) keys.emplace_back(k.str());
+      for (const auto& k : keys) {
+        path.push_back(k);
+        node(path, a->as_table()->get(k), b->as_table()->get(k));
+        path.pop_back();
+      }
+      return;
+    }
+    if (a->is_array() && b->is_array()) {
+      const toml::array &x = *a->as_array(), &y = *b->as_array();
+      const bool stages = path.size() == 1 && path[0] == "stage";
+      const std::size_t n = std::max(x.size(), y.size());
+      const std::size_t fixed = stages ? std::min(n, first_free_stage) : n;
+      if ((x.size() != y.size() && !stages) ||
+          (stages && (x.size() < fixed || y.size() < fixed))) {
+        out.push_back(dotted + ": " + std::to_string(x.size()) +
+                      " entries in the checkpoint's case, " + std::to_string(y.size()) + " now");
+        return;
+      }
+      for (std::size_t k = 0; k < fixed; ++k) {
+        path.push_back(std::to_string(k));
+        node(path, x.get(k), y.get(k));
+        path.pop_back();
+      }
+      return;
+    }
+    if (a->is_table() || b->is_table() || a->is_array() || b->is_array() || !same_leaf(*a, *b))
+      differ(dotted, a, b);
+  }
+};
+
 }  // namespace
+
+std::vector<std::string> resume_conflicts(std::string_view saved, std::string_view now,
+                                          std::size_t first_free_stage) {
+  toml::table a, b;
+  try {
+    a = toml::parse(saved, std::string("the checkpoint's case"));
+    b = toml::parse(now, std::string("the case"));
+  } catch (const toml::parse_error& e) {
+    throw InputError(location("case record", e.source()) +
+                     ": TOML syntax error: " + std::string(e.description()));
+  }
+  Comparison c{first_free_stage, {}};
+  std::vector<std::string> path;
+  c.node(path, &a, &b);
+  return c.out;
+}
+
+std::string read_regular_file(const std::filesystem::path& file, const std::string& what) {
+  // O_NONBLOCK: opening a FIFO without a writer would block; fstat then says what it is.
+  const int fd = ::open(file.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0)
+    throw InputError("cannot read " + what + " '" + file.string() + "': " + std::strerror(errno));
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    const bool dir = S_ISDIR(st.st_mode);
+    ::close(fd);
+    throw InputError("cannot read " + what + " '" + file.string() + "': not a regular file (" +
+                     (dir ? "a folder" : "a FIFO, socket or device") + ")");
+  }
+  std::string text;
+  char buf[65536];
+  while (true) {
+    const ssize_t got = ::read(fd, buf, sizeof buf);
+    if (got < 0 && errno == EINTR) continue;
+    if (got < 0) {
+      const int err = errno;
+      ::close(fd);
+      throw InputError("cannot read " + what + " '" + file.string() + "': " + std::strerror(err));
+    }
+    if (got == 0) break;
+    text.append(buf, static_cast<std::size_t>(got));
+  }
+  ::close(fd);
+  return text;
+}
 
 // ---------------------------------------------------------------- entry points
 
@@ -916,11 +1069,15 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
                      ": TOML syntax error: " + std::string(e.description()));
   }
   for (const auto& o : overrides) apply_override(root, o);
+  std::ostringstream resolved;
+  resolved << toml::toml_formatter{root};
 
   const Context ctx{file};
   CaseSpec spec;
   spec.file = file;
   spec.text = std::string(text);
+  spec.overrides = overrides;
+  spec.resolved_text = resolved.str();
   Reader top(ctx, root, "case");
 
   const toml::table empty;
@@ -998,16 +1155,13 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
     spec.measure = read_measure(r, wall_names);
   }
   top.finish(" at the top level");
+  if (spec.simulation.dt > 0) check_step_bounds(spec, spec.simulation.dt);
   return spec;
 }
 
 CaseSpec read_case_file(const std::filesystem::path& file,
                         const std::vector<std::string>& overrides) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw InputError("cannot read case file '" + file.string() + "'");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return read_case_text(text.str(), file.string(), overrides);
+  return read_case_text(read_regular_file(file, "case file"), file.string(), overrides);
 }
 
 }  // namespace fracdem::core

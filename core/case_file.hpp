@@ -120,6 +120,8 @@ struct MeasureSpec {
 struct CaseSpec {
   std::string file;  // as given, for messages
   std::string text;  // the case text as read (the HDF5 /case record)
+  std::vector<std::string> overrides;  // the --set options applied to `text`, in order
+  std::string resolved_text;           // the TOML after the overrides (what a checkpoint keeps)
   SimulationSpec simulation;
   Domain domain;
   std::vector<Material> materials;
@@ -140,6 +142,17 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
                         const std::vector<std::string>& overrides = {});
 CaseSpec read_case_file(const std::filesystem::path& file,
                         const std::vector<std::string>& overrides = {});
+
+// The whole content of a regular file. A FIFO, device or folder is refused (InputError naming
+// `what` and the path) instead of blocking on it or reading without end.
+std::string read_regular_file(const std::filesystem::path& file, const std::string& what);
+
+// What a resume may not change: the keys whose values differ between the case a checkpoint was
+// written by (`saved`, its resolved text) and the resuming one (`now`), except [output],
+// [checkpoint], [measure], simulation.name/threads/kernel and the stages from `first_free_stage`
+// on (not yet started). Each entry names the key as a --set path with both values.
+std::vector<std::string> resume_conflicts(std::string_view saved, std::string_view now,
+                                          std::size_t first_free_stage);
 
 struct BuildReport {
   std::vector<std::size_t> particles_per_generate;

@@ -131,6 +131,7 @@ ResultWriter::ResultWriter(const std::filesystem::path& dir, std::string_view ca
     h5::write_attr(g, "threads", meta.threads);
     h5::write_attr(g, "dt", meta.dt);
     h5::write_attr(g, "precision", meta.precision);
+    h5::write_attr(g, "overrides", meta.overrides);
     m.series = h5::create_group(m.file, "series");
     m.frames = h5::create_group(m.file, "frames");
   } catch (...) {

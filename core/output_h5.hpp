@@ -32,6 +32,7 @@ struct RunMeta {
   std::int64_t threads = 1;
   double dt = 0.0;
   std::string precision = "double";
+  std::string overrides;  // the run's --set options, one a line ("" when none)
 };
 
 // One output row of the time series, in the caller's order; every row must name the same

@@ -455,10 +455,13 @@ std::vector<std::string_view> split_csv(std::string_view line) {
 // columns are ignored; '#' starts a comment line). Positions and radii are in `unit`.
 std::vector<Imported> csv_spheres(const CaseSpec& spec, const GenerateSpec& g) {
   const std::filesystem::path path = std::filesystem::path(spec.file).parent_path() / g.path;
-  std::ifstream in(path);
-  if (!in)
-    fail_build(spec, g.line, generate_where(g),
-               "cannot read the particle file '" + path.string() + "'");
+  std::string text;
+  try {
+    text = read_regular_file(path, "the particle file");
+  } catch (const InputError& e) {
+    fail_build(spec, g.line, generate_where(g), e.what());
+  }
+  std::istringstream in(text);
   const std::string where = path.string();
   std::string line;
   std::size_t line_no = 0;
@@ -469,6 +472,13 @@ std::vector<Imported> csv_spheres(const CaseSpec& spec, const GenerateSpec& g) {
     if (t.empty() || t.front() == '#') continue;
     for (auto c : split_csv(t)) header.emplace_back(c);
   }
+  // A repeated name would make the column it stands for ambiguous.
+  for (std::size_t a = 0; a < header.size(); ++a)
+    for (std::size_t b = 0; b < a; ++b)
+      if (!header[a].empty() && header[a] == header[b])
+        throw InputError(where + ":" + std::to_string(line_no) + ": column " +
+                         std::to_string(a + 1) + " of the header repeats the name '" + header[a] +
+                         "' of column " + std::to_string(b + 1) + "; each column needs its own name");
   auto column = [&](const char* name) -> int {
     const auto it = std::find(header.begin(), header.end(), name);
     return it == header.end() ? -1 : static_cast<int>(it - header.begin());
@@ -529,6 +539,13 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
   const std::filesystem::path path = std::filesystem::path(spec.file).parent_path() / g.path;
   const std::string where = path.string();
   std::vector<double> x, y, z, r, vx, vy, vz;
+  std::string velocity_datasets;  // for messages
+  // HDF5 would block opening a FIFO just as a stream does; only a regular file is read.
+  if (std::error_code ec; !std::filesystem::is_regular_file(path, ec))
+    fail_build(spec, g.line, generate_where(g),
+               "cannot read the particle file '" + where + "': " +
+                   (std::filesystem::exists(path, ec) ? "not a regular file"
+                                                      : "no such file"));
   try {
     h5::silence_errors();
     const h5::Handle file = h5::open_file_readonly(path);
@@ -550,7 +567,14 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
         throw InputError(where + ": /frames/" + name + "/position holds " +
                          std::to_string(pos.size()) + " values for " + std::to_string(r.size()) +
                          " radii; expected N x 3");
-      if (h5::exists(f, "velocity")) h5::read_column(f, "velocity", vel);
+      if (h5::exists(f, "velocity")) {
+        h5::read_column(f, "velocity", vel);
+        velocity_datasets = "dataset /frames/" + std::string(name) + "/velocity";
+        if (vel.size() != pos.size())
+          throw InputError(where + ": /frames/" + name + "/velocity holds " +
+                           std::to_string(vel.size()) + " values for " +
+                           std::to_string(r.size()) + " particles; expected N x 3");
+      }
       for (std::size_t k = 0; k < r.size(); ++k) {
         x.push_back(pos[3 * k]);
         y.push_back(pos[3 * k + 1]);
@@ -570,10 +594,20 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
       h5::read_column(file, "y", y);
       h5::read_column(file, "z", z);
       h5::read_column(file, "radius", r);
-      if (h5::exists(file, "vx") && h5::exists(file, "vy") && h5::exists(file, "vz")) {
+      const int velocities = h5::exists(file, "vx") + h5::exists(file, "vy") + h5::exists(file, "vz");
+      if (velocities != 0 && velocities != 3)
+        throw InputError(where + ": datasets vx, vy, vz come together; the file has only " +
+                         std::to_string(velocities) + " of them");
+      if (velocities == 3) {
+        velocity_datasets = "datasets vx, vy, vz";
         h5::read_column(file, "vx", vx);
         h5::read_column(file, "vy", vy);
         h5::read_column(file, "vz", vz);
+        for (const auto& [c, v] : {std::pair{"vx", &vx}, {"vy", &vy}, {"vz", &vz}})
+          if (v->size() != r.size())
+            throw InputError(where + ": dataset '" + c + "' holds " + std::to_string(v->size()) +
+                             " values for " + std::to_string(r.size()) +
+                             " radii; expected one per particle");
       }
       if (x.size() != r.size() || y.size() != r.size() || z.size() != r.size())
         throw InputError(where + ": datasets x, y, z, radius differ in length");
@@ -592,7 +626,14 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
         !std::isfinite(y[k]) || !std::isfinite(z[k]))
       throw InputError(where + ": particle " + std::to_string(k) +
                        ": expected finite coordinates and a radius > 0");
-    if (vx.size() == r.size()) im.velocity = {vx[k], vy[k], vz[k]};
+    if (!vx.empty()) {
+      im.velocity = {vx[k], vy[k], vz[k]};
+      for (int a = 0; a < 3; ++a)
+        if (!std::isfinite(im.velocity[a]))
+          throw InputError(where + ": particle " + std::to_string(k) + ": " + velocity_datasets +
+                           " holds a non-finite velocity " + fmt(im.velocity[a]) +
+                           "; expected finite numbers [m/s]");
+    }
     for (int a = 0; a < 3; ++a)
       if (!spec.domain.periodic(a) &&
           (im.sphere.x[a] < spec.domain.lo[a] || im.sphere.x[a] > spec.domain.hi[a]))

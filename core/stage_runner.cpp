@@ -4,9 +4,28 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/input_error.hpp"
+
 namespace fracdem::core {
 
 namespace {
+
+// The one word a signal handler may touch; lock-free so that the store is async-signal-safe.
+std::atomic<int> g_stop_signal{0};
+static_assert(std::atomic<int>::is_always_lock_free);
+
+const char* signal_name(int signal) {
+  switch (signal) {
+    case 1:
+      return "SIGHUP";
+    case 2:
+      return "SIGINT";
+    case 15:
+      return "SIGTERM";
+    default:
+      return "a signal";
+  }
+}
 
 std::string fmt(double v) {
   std::ostringstream os;
@@ -93,7 +112,62 @@ void guard_state(const System& s, const CaseSpec& spec, const std::string& stage
   }
 }
 
+// A non-finite entry of the energy account means the forces overflowed somewhere even though
+// positions and velocities may still look finite (e.g. an infinite contact energy from huge
+// stiffnesses); the kinetic-energy comparison cannot see it, since NaN compares false.
+void guard_energy(const System& s, const CaseSpec& spec, const std::string& stage, double ke) {
+  const Energy& e = s.energy;
+  const std::pair<const char*, double> items[] = {{"kinetic energy", ke},
+                                                  {"elastic contact energy", e.elastic_contact},
+                                                  {"elastic bond energy", e.elastic_bond},
+                                                  {"elastic wall energy", e.elastic_wall},
+                                                  {"work of gravity", e.work_gravity},
+                                                  {"work of the walls", e.work_walls},
+                                                  {"work of the boundary loads", e.work_boundary},
+                                                  {"energy dissipated by damping", e.damping},
+                                                  {"energy dissipated by friction", e.friction},
+                                                  {"plastic work", e.plastic},
+                                                  {"energy of broken bonds", e.bond_break}};
+  for (const auto& [what, v] : items)
+    if (!std::isfinite(v))
+      throw RunFailure("stage '" + stage + "', step " + std::to_string(s.step) +
+                       ", t = " + fmt(s.time) + " s: the " + what + " is " + fmt(v) +
+                       ": the forces overflowed or the integration went unstable" + hint(spec));
+}
+
 }  // namespace
+
+Interrupted::Interrupted(int signal, std::size_t stage, const StageCursor& cursor)
+    : std::runtime_error(std::string("interrupted by ") + signal_name(signal)),
+      signal_(signal),
+      stage_(stage),
+      cursor_(cursor) {}
+
+void request_stop(int signal) noexcept { g_stop_signal.store(signal, std::memory_order_relaxed); }
+
+int stop_requested() noexcept { return g_stop_signal.load(std::memory_order_relaxed); }
+
+double stage_step_bound(const StageSpec& stage, double dt) {
+  double b = static_cast<double>(stage.steps);
+  if (stage.duration > 0) {
+    const double by_time = dt > 0 ? std::ceil(stage.duration / dt) : k_inf;
+    b = stage.steps == 0 ? by_time : std::min(b, by_time);
+  }
+  return b;
+}
+
+void check_step_bounds(const CaseSpec& spec, double dt) {
+  for (std::size_t k = 0; k < spec.stages.size(); ++k) {
+    const StageSpec& st = spec.stages[k];
+    const double b = stage_step_bound(st, dt);
+    if (b <= k_max_stage_steps) continue;
+    throw InputError(spec.file + ":" + std::to_string(st.line) + ": [[stage]] #" +
+                     std::to_string(k + 1) + " '" + st.name + "': time = " + fmt(st.duration) +
+                     " s at dt = " + fmt(dt) + " s needs " + fmt(b) + " steps, more than the " +
+                     fmt(k_max_stage_steps) +
+                     " a stage may take; check [simulation] dt and the stage's time");
+  }
+}
 
 void apply_stage(System& s, const StageSpec& stage) {
   if (stage.gravity) s.gravity = *stage.gravity;
@@ -200,12 +274,14 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
   StageProgress prog;
   prog.stage = index;
   auto bound = [&]() {
-    std::uint64_t b = st.steps;
-    if (st.duration > 0) {
-      const auto by_time = static_cast<std::uint64_t>(std::ceil(st.duration / s.dt));
-      b = b == 0 ? by_time : std::min(b, by_time);
-    }
-    return b;
+    const double b = stage_step_bound(st, s.dt);
+    // The adaptive step can shrink during the stage until its time bound is out of reach.
+    if (!(b <= k_max_stage_steps))
+      throw RunFailure("stage '" + st.name + "', step " + std::to_string(s.step) + ": time = " +
+                       fmt(st.duration) + " s at dt = " + fmt(s.dt) + " s needs " + fmt(b) +
+                       " steps, more than the " + fmt(k_max_stage_steps) + " a stage may take" +
+                       hint(spec));
+    return static_cast<std::uint64_t>(b);
   };
   prog.step_bound = bound();
 
@@ -251,6 +327,10 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
         // Nothing can give the particles more kinetic energy than they had plus the work done on
         // them; far beyond that the integration is unstable.
         const double ke = kinetic_energy(s);
+        // The elastic terms are only known after a recount; a NaN there is the one sign of a
+        // contact law that overflowed into "no force" (spheres then pass through each other).
+        s.update_energy();
+        guard_energy(s, spec, st.name, ke);
         const double budget = std::max(0.0, energy_budget0 + s.energy.work_in());
         if (ke > 10.0 * budget + 1e-30)
           throw RunFailure("stage '" + st.name + "', step " + std::to_string(s.step) +
@@ -291,6 +371,8 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
       break;
     }
     if (observe) observe(s, prog);
+    // A step boundary: the state and the cursor agree, so a checkpoint taken now resumes exactly.
+    if (const int sig = stop_requested()) throw Interrupted(sig, index, prog.cursor);
   }
   guard_state(s, spec, st.name);
   res.steps = n;

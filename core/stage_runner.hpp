@@ -6,6 +6,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -35,6 +36,40 @@ struct StageCursor {
   bool low_before = false;        // quasi-static: last check was below the threshold
   double ke_before = 0.0;         // quasi-static: kinetic energy at the last check
 };
+
+// A run stopped at a step boundary because a signal asked for it (SIGINT, SIGTERM, SIGHUP). It
+// carries where the run stands, so the driver can write a checkpoint that resumes it.
+class Interrupted : public std::runtime_error {
+ public:
+  Interrupted(int signal, std::size_t stage, const StageCursor& cursor);
+  int signal() const { return signal_; }
+  std::size_t stage() const { return stage_; }
+  const StageCursor& cursor() const { return cursor_; }
+
+ private:
+  int signal_;
+  std::size_t stage_;
+  StageCursor cursor_;
+};
+
+// Asks run_stage to stop at the next step boundary. Async-signal-safe (one lock-free atomic
+// store), so a signal handler may call it; 0 withdraws the request.
+void request_stop(int signal) noexcept;
+// The signal of a pending request, 0 when none.
+int stop_requested() noexcept;
+
+// A stage may take at most this many steps (its steps key, or time / dt). At the ~1e4-1e6 steps/s
+// of this code that is hours to years: anything beyond is a mistyped time step or duration, and
+// the bound must stay far from the 2^64 step counter.
+constexpr double k_max_stage_steps = 1e10;
+
+// The step bound of a stage at time step dt: its steps key, or ceil(time / dt), the smaller of
+// the two when both are given. Returned as a double so that a tiny dt cannot overflow it.
+double stage_step_bound(const StageSpec& stage, double dt);
+
+// Refuses (InputError) a case one of whose stages needs more than k_max_stage_steps at dt,
+// naming the stage, its duration and dt.
+void check_step_bounds(const CaseSpec& spec, double dt);
 
 struct StageProgress {
   std::size_t stage = 0;         // index into CaseSpec::stages

@@ -197,7 +197,7 @@ TEST(Output, RoundTripIsExact) {
   s.cracks.push_back({2.5e-3, {-0.1, 1.0 / 3.0, 0.0}, core::CrackMode::shear, 4, 7});
 
   const std::string case_text = "[simulation]\ndt = \"1 us\"\n# ü and a \"quote\"\n";
-  io::RunMeta meta{"0.1.0", "abc1234", "scalar", 2, 1.25e-6, "double"};
+  io::RunMeta meta{"0.1.0", "abc1234", "scalar", 2, 1.25e-6, "double", ""};
   std::vector<FrameExpect> frames;
   std::vector<std::vector<core::ParticleId>> plastic_ids;
   std::vector<double> frame_times;
