@@ -59,4 +59,5 @@ if(BUILD_TESTING)
                    -DPRESENT_FILE2=${cli_runs}/impact/result.h5 -DPRESENT_FILE3=${cli_runs}/impact/result.xmf
                    -DJSON_KEY=stages -DABSENT_FILE=${cli_runs}/impact/summary.json.tmp
                    "-DFILE_REGEX=\"status\": \"completed\".*\"end_reason\": \"time\"" -P ${cli_expect})
+  include(${CMAKE_CURRENT_SOURCE_DIR}/tests_signals.cmake)
 endif()

@@ -491,12 +491,18 @@ constexpr int k_stop_signals[] = {SIGINT, SIGTERM, SIGHUP};
 bool g_handling[3] = {false, false, false};
 
 extern "C" void on_stop_signal(int sig) {
-  core::request_stop(sig);
+  const bool second = core::request_stop(sig) != 0;
   struct sigaction dfl {};
   dfl.sa_handler = SIG_DFL;
   sigemptyset(&dfl.sa_mask);
   for (int k = 0; k < 3; ++k)
     if (g_handling[k]) sigaction(k_stop_signals[k], &dfl, nullptr);
+  // Two signals can reach two threads at once, both before the defaults are back: the later
+  // one re-raises itself, pending until this handler returns, then taking the default action.
+  if (second) {
+    raise(sig);
+    return;
+  }
   const char msg[] =
       "\nfracdem: signal received: stopping at the next step and writing a checkpoint (a second "
       "signal stops at once)\n";
@@ -509,7 +515,9 @@ extern "C" void on_stop_signal(int sig) {
 void install_stop_handlers() {
   struct sigaction sa {};
   sa.sa_handler = on_stop_signal;
+  // The others wait while the handler runs, so one arriving then meets the default action.
   sigemptyset(&sa.sa_mask);
+  for (const int s : k_stop_signals) sigaddset(&sa.sa_mask, s);
   sa.sa_flags = SA_RESTART;  // a signal in the middle of a write must not fail the write
   for (int k = 0; k < 3; ++k) {
     struct sigaction old {};
@@ -603,8 +611,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     if (completed && r.stage + 1 >= spec.stages.size())
       throw core::InputError(
           "--resume " + resume_path + ": the checkpoint was written when the run had completed "
-          "all " + std::to_string(r.stage + 1) + " stages, so there is nothing to resume; to go "
-          "on from its state, add a [[stage]] after the last one (a resume may add stages)");
+          "its last stage (#" + std::to_string(r.stage + 1) + " '" + spec.stages[r.stage].name +
+          "'), so there is nothing to resume; to go on from its state, add a [[stage]] after it "
+          "(a resume may add stages)");
     for (std::size_t k = 0; k <= r.stage; ++k) core::apply_stage(s, spec.stages[k]);
     io::read_checkpoint(resume_path, s);
     // A completed run's checkpoint resumes with the next stage, from its start.

@@ -318,9 +318,11 @@ std::vector<const toml::table*> table_array(Reader& root, std::string_view key) 
   return out;
 }
 
+bool valid_name(const std::string& name);
+
 std::string entry_name(const std::string& section, std::size_t k, const std::string& name) {
   std::string s = "[[" + section + "]] #" + std::to_string(k + 1);
-  if (!name.empty()) s += " '" + name + "'";
+  if (valid_name(name)) s += " '" + name + "'";  // a bad one is shown by its own refusal
   return s;
 }
 
@@ -938,7 +940,7 @@ void apply_override(toml::table& root, const std::string& o) {
 
 // ---------------------------------------------------------------- resume comparison
 
-std::string show_or_absent(const toml::node* n) { return n ? show(*n) : "(absent)"; }
+std::string show_or_absent(const toml::node* n) { return n ? show(*n) : "(not set: the default)"; }
 
 bool same_leaf(const toml::node& a, const toml::node& b) {
   // 1e6 and 1000000 are one stiffness; other values compare by type and content.
@@ -948,6 +950,16 @@ bool same_leaf(const toml::node& a, const toml::node& b) {
   if (a.is_string()) return a.as_string()->get() == b.as_string()->get();
   if (a.is_boolean()) return a.as_boolean()->get() == b.as_boolean()->get();
   return show(a) == show(b);  // dates and times: their printed form
+}
+
+bool same_values(const toml::node& a, const toml::node& b) {
+  if (a.is_array() != b.is_array() || a.is_table() || b.is_table()) return false;
+  if (!a.is_array()) return same_leaf(a, b);
+  const toml::array &x = *a.as_array(), &y = *b.as_array();
+  if (x.size() != y.size()) return false;
+  for (std::size_t k = 0; k < x.size(); ++k)
+    if (!same_values(*x.get(k), *y.get(k))) return false;
+  return true;
 }
 
 struct Comparison {
@@ -985,6 +997,12 @@ struct Comparison {
         node(path, a->as_table()->get(k), b->as_table()->get(k));
         path.pop_back();
       }
+      return;
+    }
+    if (a->is_array() && b->is_array() &&
+        !(a->as_array()->is_array_of_tables() && b->as_array()->is_array_of_tables())) {
+      // A vector is one value: reported whole.
+      if (!same_values(*a, *b)) differ(dotted, a, b);
       return;
     }
     if (a->is_array() && b->is_array()) {

@@ -143,7 +143,13 @@ Interrupted::Interrupted(int signal, std::size_t stage, const StageCursor& curso
       stage_(stage),
       cursor_(cursor) {}
 
-void request_stop(int signal) noexcept { g_stop_signal.store(signal, std::memory_order_relaxed); }
+int request_stop(int signal) noexcept {
+  int earlier = 0;
+  g_stop_signal.compare_exchange_strong(earlier, signal, std::memory_order_relaxed);
+  return earlier;
+}
+
+void clear_stop() noexcept { g_stop_signal.store(0, std::memory_order_relaxed); }
 
 int stop_requested() noexcept { return g_stop_signal.load(std::memory_order_relaxed); }
 

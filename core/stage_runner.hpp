@@ -52,9 +52,11 @@ class Interrupted : public std::runtime_error {
   StageCursor cursor_;
 };
 
-// Asks run_stage to stop at the next step boundary. Async-signal-safe (one lock-free atomic
-// store), so a signal handler may call it; 0 withdraws the request.
-void request_stop(int signal) noexcept;
+// Asks run_stage to stop at the next step boundary and returns the signal of an earlier request
+// (0 if none; the first request is kept). Async-signal-safe (one lock-free atomic operation),
+// so a signal handler may call it. clear_stop() withdraws the request.
+int request_stop(int signal) noexcept;
+void clear_stop() noexcept;
 // The signal of a pending request, 0 when none.
 int stop_requested() noexcept;
 

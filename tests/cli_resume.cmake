@@ -11,7 +11,9 @@ foreach(cp IN LISTS CHECKPOINTS)
   if(NOT EXISTS ${DIR}/full/${cp})
     message(FATAL_ERROR "the run left no ${cp}")
   endif()
+  # The same --set as the first run: the final checkpoint keeps the resolved case text.
   execute_process(COMMAND ${FRACDEM} run ${CASE} --out ${DIR}/from_${cp} --resume ${DIR}/full/${cp}
+                          --set checkpoint.interval=${INTERVAL}
                   RESULT_VARIABLE rc OUTPUT_QUIET ERROR_VARIABLE err)
   if(NOT rc EQUAL 0)
     message(FATAL_ERROR "resumed run from ${cp} failed (${rc}):\n${err}")
