@@ -7,13 +7,12 @@
 #include <toml++/toml.h>
 #include <unistd.h>
 
-#include <csignal>
-
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -213,9 +212,8 @@ class Progress {
         stage_elapsed > 0 ? static_cast<double>(total_steps_ - stage_steps0_) / stage_elapsed : 0.0;
     // Unknown ("?") until the stage has made measurable progress; the fraction is clamped to
     // [0, 1], so the estimate is never negative.
-    const double eta = p.fraction > 0 && stage_elapsed > 0
-                           ? stage_elapsed * (1.0 - p.fraction) / p.fraction
-                           : NAN;
+    const double eta =
+        p.fraction > 0 && stage_elapsed > 0 ? stage_elapsed * (1.0 - p.fraction) / p.fraction : NAN;
     double ke = 0.0;
     for (std::size_t k = 0; k < s.particles.size(); ++k) {
       if (s.particles.flags[k] & core::k_fixed) continue;
@@ -426,21 +424,8 @@ void print_summary(const core::CaseSpec& spec, const core::System& s,
 
 // The stage cursor travels in the checkpoint's extras (DESIGN §7: the stage and step belong to
 // the state a resumed run needs).
-// run_completed = 1 marks the checkpoint written after the last stage ended: resuming it starts
-// the stage after `stage`, never reruns it. The resolved case text (after --set) lets a resume
-// see which keys changed; it is cut into parts because an HDF5 attribute holds at most 64 KiB.
-constexpr std::size_t k_case_part = 32768;
-
-io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c,
-                                const std::string& resolved_case, bool completed = false) {
-  io::AttributeList extras{
-      {"run_completed", std::int64_t{completed}},
-      {"case_resolved_parts",
-       static_cast<std::int64_t>((resolved_case.size() + k_case_part - 1) / k_case_part)}};
-  for (std::size_t k = 0; k * k_case_part < resolved_case.size(); ++k)
-    extras.emplace_back("case_resolved_" + std::to_string(k),
-                        resolved_case.substr(k * k_case_part, k_case_part));
-  const io::AttributeList cursor{{"stage", static_cast<std::int64_t>(stage)},
+io::AttributeList cursor_attributes(std::size_t stage, const core::StageCursor& c) {
+  return {{"stage", static_cast<std::int64_t>(stage)},
           {"stage_steps", static_cast<std::int64_t>(c.steps)},
           {"stage_start_time", c.start_time},
           {"stage_broken0", static_cast<std::int64_t>(c.broken0)},
@@ -451,7 +436,23 @@ io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c,
           {"stage_energy_budget0", c.energy_budget0},
           {"stage_low_before", static_cast<std::int64_t>(c.low_before)},
           {"stage_ke_before", c.ke_before}};
-  extras.insert(extras.end(), cursor.begin(), cursor.end());
+}
+
+// run_completed = 1 marks the checkpoint written after the last stage ended: resuming it starts
+// the stage after `stage`, never reruns it. The resolved case text (after --set) lets a resume
+// see which keys changed; it is cut into parts because an HDF5 attribute holds at most 64 KiB.
+constexpr std::size_t k_case_part = 32768;
+
+io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c,
+                                const std::string& resolved_case, bool completed = false) {
+  io::AttributeList extras = cursor_attributes(stage, c);
+  extras.emplace_back("run_completed", std::int64_t{completed});
+  extras.emplace_back(
+      "case_resolved_parts",
+      static_cast<std::int64_t>((resolved_case.size() + k_case_part - 1) / k_case_part));
+  for (std::size_t k = 0; k * k_case_part < resolved_case.size(); ++k)
+    extras.emplace_back("case_resolved_" + std::to_string(k),
+                        resolved_case.substr(k * k_case_part, k_case_part));
   return extras;
 }
 
@@ -491,6 +492,11 @@ constexpr int k_stop_signals[] = {SIGINT, SIGTERM, SIGHUP};
 bool g_handling[3] = {false, false, false};
 
 extern "C" void on_stop_signal(int sig) {
+  const char msg[] =
+      "\nfracdem: signal received: stopping at the next step and writing a checkpoint (a second "
+      "signal stops at once)\n";
+  const ssize_t ignored = write(STDERR_FILENO, msg, sizeof msg - 1);
+  (void)ignored;
   const bool second = core::request_stop(sig) != 0;
   struct sigaction dfl {};
   dfl.sa_handler = SIG_DFL;
@@ -501,13 +507,7 @@ extern "C" void on_stop_signal(int sig) {
   // one re-raises itself, pending until this handler returns, then taking the default action.
   if (second) {
     raise(sig);
-    return;
   }
-  const char msg[] =
-      "\nfracdem: signal received: stopping at the next step and writing a checkpoint (a second "
-      "signal stops at once)\n";
-  const ssize_t ignored = write(STDERR_FILENO, msg, sizeof msg - 1);
-  (void)ignored;
 }
 
 // A signal ignored when fracdem starts (nohup's SIGHUP, SIGINT of a background job in a
@@ -528,7 +528,10 @@ void install_stop_handlers() {
 }
 
 const char* signal_name(int sig) {
-  return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP" : "signal";
+  return sig == SIGINT    ? "SIGINT"
+         : sig == SIGTERM ? "SIGTERM"
+         : sig == SIGHUP  ? "SIGHUP"
+                          : "signal";
 }
 
 struct Resumed {
@@ -610,8 +613,10 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     const bool completed = saved_completed(extras);
     if (completed && r.stage + 1 >= spec.stages.size())
       throw core::InputError(
-          "--resume " + resume_path + ": the checkpoint was written when the run had completed "
-          "its last stage (#" + std::to_string(r.stage + 1) + " '" + spec.stages[r.stage].name +
+          "--resume " + resume_path +
+          ": the checkpoint was written when the run had completed "
+          "its last stage (#" +
+          std::to_string(r.stage + 1) + " '" + spec.stages[r.stage].name +
           "'), so there is nothing to resume; to go on from its state, add a [[stage]] after it "
           "(a resume may add stages)");
     for (std::size_t k = 0; k <= r.stage; ++k) core::apply_stage(s, spec.stages[k]);
@@ -734,11 +739,10 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     io::write_checkpoint(out / "checkpoint_final.h5", s,
                          cursor_extras(e.stage(), c, spec.resolved_text));
     std::fprintf(stderr,
-                 "fracdem: %s at step %llu (stage %zu '%s', step %llu of it); the state is in "
-                 "%s: continue with --resume %s\n",
+                 "fracdem: %s at step %llu (stage %zu '%s', step %llu of it); to continue, run "
+                 "the same case with the same --set options and --resume %s\n",
                  status.c_str(), static_cast<unsigned long long>(s.step), e.stage() + 1,
                  partial.name.c_str(), static_cast<unsigned long long>(c.steps),
-                 (out / "checkpoint_final.h5").string().c_str(),
                  (out / "checkpoint_final.h5").string().c_str());
   }
   if (spec.checkpoint.at_end && exit_code == 0)

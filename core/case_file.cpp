@@ -6,9 +6,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -204,8 +204,8 @@ class Reader {
     if (std::isfinite(v) && v != 0.0 &&
         (std::abs(v) > k_max_magnitude || std::abs(v) < 1.0 / k_max_magnitude))
       fail(key, n,
-           std::string(element) + "a magnitude between 1e-50 and 1e50 in SI units (" +
-               describe(d) + "), so that the products the model forms stay finite");
+           std::string(element) + "a magnitude between 1e-50 and 1e50 in SI units (" + describe(d) +
+               "), so that the products the model forms stay finite");
     return v;
   }
 
@@ -1010,8 +1010,7 @@ struct Comparison {
       const bool stages = path.size() == 1 && path[0] == "stage";
       const std::size_t n = std::max(x.size(), y.size());
       const std::size_t fixed = stages ? std::min(n, first_free_stage) : n;
-      if ((x.size() != y.size() && !stages) ||
-          (stages && (x.size() < fixed || y.size() < fixed))) {
+      if ((x.size() != y.size() && !stages) || (stages && (x.size() < fixed || y.size() < fixed))) {
         out.push_back(dotted + ": " + std::to_string(x.size()) +
                       " entries in the checkpoint's case, " + std::to_string(y.size()) + " now");
         return;

@@ -118,8 +118,8 @@ struct MeasureSpec {
 };
 
 struct CaseSpec {
-  std::string file;  // as given, for messages
-  std::string text;  // the case text as read (the HDF5 /case record)
+  std::string file;                    // as given, for messages
+  std::string text;                    // the case text as read (the HDF5 /case record)
   std::vector<std::string> overrides;  // the --set options applied to `text`, in order
   std::string resolved_text;           // the TOML after the overrides (what a checkpoint keeps)
   SimulationSpec simulation;

@@ -478,7 +478,8 @@ std::vector<Imported> csv_spheres(const CaseSpec& spec, const GenerateSpec& g) {
       if (!header[a].empty() && header[a] == header[b])
         throw InputError(where + ":" + std::to_string(line_no) + ": column " +
                          std::to_string(a + 1) + " of the header repeats the name '" + header[a] +
-                         "' of column " + std::to_string(b + 1) + "; each column needs its own name");
+                         "' of column " + std::to_string(b + 1) +
+                         "; each column needs its own name");
   auto column = [&](const char* name) -> int {
     const auto it = std::find(header.begin(), header.end(), name);
     return it == header.end() ? -1 : static_cast<int>(it - header.begin());
@@ -544,8 +545,7 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
   if (std::error_code ec; !std::filesystem::is_regular_file(path, ec))
     fail_build(spec, g.line, generate_where(g),
                "cannot read the particle file '" + where + "': " +
-                   (std::filesystem::exists(path, ec) ? "not a regular file"
-                                                      : "no such file"));
+                   (std::filesystem::exists(path, ec) ? "not a regular file" : "no such file"));
   try {
     h5::silence_errors();
     const h5::Handle file = h5::open_file_readonly(path);
@@ -572,8 +572,8 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
         velocity_datasets = "dataset /frames/" + std::string(name) + "/velocity";
         if (vel.size() != pos.size())
           throw InputError(where + ": /frames/" + name + "/velocity holds " +
-                           std::to_string(vel.size()) + " values for " +
-                           std::to_string(r.size()) + " particles; expected N x 3");
+                           std::to_string(vel.size()) + " values for " + std::to_string(r.size()) +
+                           " particles; expected N x 3");
       }
       for (std::size_t k = 0; k < r.size(); ++k) {
         x.push_back(pos[3 * k]);
@@ -594,7 +594,8 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
       h5::read_column(file, "y", y);
       h5::read_column(file, "z", z);
       h5::read_column(file, "radius", r);
-      const int velocities = h5::exists(file, "vx") + h5::exists(file, "vy") + h5::exists(file, "vz");
+      const int velocities =
+          h5::exists(file, "vx") + h5::exists(file, "vy") + h5::exists(file, "vz");
       if (velocities != 0 && velocities != 3)
         throw InputError(where + ": datasets vx, vy, vz come together; the file has only " +
                          std::to_string(velocities) + " of them");

@@ -283,10 +283,10 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
     const double b = stage_step_bound(st, s.dt);
     // The adaptive step can shrink during the stage until its time bound is out of reach.
     if (!(b <= k_max_stage_steps))
-      throw RunFailure("stage '" + st.name + "', step " + std::to_string(s.step) + ": time = " +
-                       fmt(st.duration) + " s at dt = " + fmt(s.dt) + " s needs " + fmt(b) +
-                       " steps, more than the " + fmt(k_max_stage_steps) + " a stage may take" +
-                       hint(spec));
+      throw RunFailure("stage '" + st.name + "', step " + std::to_string(s.step) +
+                       ": time = " + fmt(st.duration) + " s at dt = " + fmt(s.dt) + " s needs " +
+                       fmt(b) + " steps, more than the " + fmt(k_max_stage_steps) +
+                       " a stage may take" + hint(spec));
     return static_cast<std::uint64_t>(b);
   };
   prog.step_bound = bound();

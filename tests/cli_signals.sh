@@ -63,6 +63,7 @@ case $mode in
   twice)
     interrupt stopped INT TERM
     [ "$rc" -eq 130 ] || [ "$rc" -eq 143 ] || fail "exit status $rc, expected death by a signal"
+    grep -q "signal received" "$dir/stopped.err" || fail "the first signal was not handled"
     [ ! -e "$dir/stopped/summary.json" ] || fail "the second signal did not stop the run at once"
     ;;
   *) fail "unknown mode $mode" ;;

@@ -195,8 +195,8 @@ TEST_F(Guards, Hdf5VelocitiesMustBeFiniteAndOnePerParticle) {
     h5::write_column(g, "radius", std::vector<double>{0.5e-3, 0.5e-3});
     h5::write_column(g, "velocity", std::vector<double>{0.1, 0, 0});
   }
-  const std::string frame = build_error(replace(
-      replace(k_import_case, "FILE", "frame.h5"), "unit = \"mm\"\n", ""));
+  const std::string frame =
+      build_error(replace(replace(k_import_case, "FILE", "frame.h5"), "unit = \"mm\"\n", ""));
   EXPECT_HAS(frame, "/frames/000000/velocity holds 3 values for 2 particles");
 }
 
@@ -208,7 +208,9 @@ TEST_F(Guards, OneNameRuleForCaseMaterialWallAndStage) {
     for (const char* key : {"wall.0.name", "material.0.name", "stage.0.name", "simulation.name"}) {
       std::string value = "\"";  // a TOML basic string
       for (const char c : name)
-        value += c == '\n' ? std::string("\\n") : c == '"' ? std::string("\\\"") : std::string(1, c);
+        value += c == '\n'  ? std::string("\\n")
+                 : c == '"' ? std::string("\\\"")
+                            : std::string(1, c);
       value += "\"";
       const std::string msg = read_error(k_case, {std::string(key) + "=" + value});
       EXPECT_HAS(msg, "key 'name'");
@@ -225,9 +227,9 @@ TEST_F(Guards, OneNameRuleForCaseMaterialWallAndStage) {
 TEST_F(Guards, StepBoundsThatOverflowOrExceedTheLimitAreRefused) {
   // 0.1 ms at 1e-30 s is 1e26 steps: once "at most 0 steps" and a run that never ended.
   const std::string msg = read_error(k_case, {"simulation.dt=1e-30"});
-  const auto stage_line = 1 + std::count(k_case.begin(), k_case.begin() + static_cast<long>(
-                                                                    k_case.find("[[stage]]")),
-                                          '\n');
+  const auto stage_line =
+      1 + std::count(k_case.begin(), k_case.begin() + static_cast<long>(k_case.find("[[stage]]")),
+                     '\n');
   EXPECT_HAS(msg, "case.toml:" + std::to_string(stage_line) + ": [[stage]] #1 'impact'");
   EXPECT_HAS(msg, "time = 0.0001 s at dt = 1e-30 s needs 1e+26 steps");
   EXPECT_HAS(msg, "more than the 1e+10");
@@ -321,11 +323,11 @@ TEST_F(Guards, ResumeMayChangeOutputsAndLaterStagesOnly) {
     return core::resume_conflicts(text == k_case ? base : base2, resolved(sets, text), first_free);
   };
   // Allowed: outputs, threads, kernel, name, and stages not yet started (also added ones).
-  EXPECT_TRUE(conflicts({"output.series_interval=7", "checkpoint.interval=9",
-                         "simulation.threads=1", "simulation.kernel=\"scalar\"",
-                         "simulation.name=other", "measure.energy=false"},
-                        1)
-                  .empty());
+  EXPECT_TRUE(
+      conflicts({"output.series_interval=7", "checkpoint.interval=9", "simulation.threads=1",
+                 "simulation.kernel=\"scalar\"", "simulation.name=other", "measure.energy=false"},
+                1)
+          .empty());
   EXPECT_TRUE(conflicts({"stage.1.steps=50"}, 1, two).empty());
   EXPECT_TRUE(core::resume_conflicts(base, base2, 1).empty());  // a stage added after the last
   EXPECT_TRUE(core::resume_conflicts(resolved({"material.0.kn=1000000"}),
