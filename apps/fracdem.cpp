@@ -564,6 +564,9 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path) {
 int command_run(const std::string& case_path, const std::string& out_opt, int threads,
                 const std::vector<std::string>& sets, const std::string& resume_path) {
   install_stop_handlers();
+  // HDF5 would block opening a FIFO; only a regular file can be a checkpoint.
+  if (std::error_code ec; !resume_path.empty() && !fs::is_regular_file(resume_path, ec))
+    throw core::InputError("--resume " + resume_path + ": not a regular file");
   const core::CaseSpec spec = core::read_case_file(case_path, sets);
   const std::size_t n_threads = threads > 0 ? static_cast<std::size_t>(threads)
                                 : spec.simulation.threads > 0
@@ -573,6 +576,12 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   core::System s;
   const core::BuildReport rep = core::build_system(spec, s);
   core::check_step_bounds(spec, rep.dt);
+  // A signal during a long build (a packing) takes effect here, before anything is written.
+  if (const int sig = core::stop_requested()) {
+    std::fprintf(stderr, "fracdem: interrupted by %s while building the scene; nothing written\n",
+                 signal_name(sig));
+    return 128 + sig;
+  }
   // A resumed run rebuilds the scene from the case, applies the stages up to the saved one
   // (they set materials the checkpoint checks) and then takes the whole state from the file.
   std::size_t first_stage = 0;

@@ -540,7 +540,7 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
   const std::filesystem::path path = std::filesystem::path(spec.file).parent_path() / g.path;
   const std::string where = path.string();
   std::vector<double> x, y, z, r, vx, vy, vz;
-  std::string velocity_datasets;  // for messages
+  std::string velocity_datasets;  // for messages; "" for the root datasets vx, vy, vz
   // HDF5 would block opening a FIFO just as a stream does; only a regular file is read.
   if (std::error_code ec; !std::filesystem::is_regular_file(path, ec))
     fail_build(spec, g.line, generate_where(g),
@@ -600,7 +600,6 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
         throw InputError(where + ": datasets vx, vy, vz come together; the file has only " +
                          std::to_string(velocities) + " of them");
       if (velocities == 3) {
-        velocity_datasets = "datasets vx, vy, vz";
         h5::read_column(file, "vx", vx);
         h5::read_column(file, "vy", vy);
         h5::read_column(file, "vz", vz);
@@ -631,7 +630,10 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
       im.velocity = {vx[k], vy[k], vz[k]};
       for (int a = 0; a < 3; ++a)
         if (!std::isfinite(im.velocity[a]))
-          throw InputError(where + ": particle " + std::to_string(k) + ": " + velocity_datasets +
+          throw InputError(where + ": particle " + std::to_string(k) + ": " +
+                           (velocity_datasets.empty()
+                                ? "dataset 'v" + std::string(1, "xyz"[a]) + "'"
+                                : velocity_datasets + " component " + std::to_string(a)) +
                            " holds a non-finite velocity " + fmt(im.velocity[a]) +
                            "; expected finite numbers [m/s]");
     }

@@ -53,3 +53,11 @@ string(JSON steps GET "${more}" stages 0 steps)
 if(NOT n EQUAL 1 OR NOT name STREQUAL "rest" OR NOT steps EQUAL 100)
   message(FATAL_ERROR "resuming the final checkpoint ran ${n} stages (first '${name}', ${steps} steps); expected 'rest' alone, 100 steps:\n${more}")
 endif()
+
+# A FIFO given as the checkpoint is refused, not blocked on (the TIMEOUT catches a hang).
+execute_process(COMMAND mkfifo ${DIR}/fifo.h5)
+execute_process(COMMAND ${FRACDEM} run ${PROFILE} --out ${DIR}/fifo --resume ${DIR}/fifo.h5
+                RESULT_VARIABLE rc ERROR_VARIABLE err TIMEOUT 20)
+if(NOT rc STREQUAL "1" OR NOT err MATCHES "fifo.h5: not a regular file")
+  message(FATAL_ERROR "--resume of a FIFO: exit status ${rc}, expected 1 naming it:\n${err}")
+endif()

@@ -178,7 +178,7 @@ TEST_F(Guards, Hdf5VelocitiesMustBeFiniteAndOnePerParticle) {
   const std::string nan = import_error("nan.h5");
   EXPECT_HAS(nan, "nan.h5");
   EXPECT_HAS(nan, "particle 1");
-  EXPECT_HAS(nan, "non-finite velocity");
+  EXPECT_HAS(nan, "dataset 'vx' holds a non-finite velocity");
   file("short.h5", {0.1});
   const std::string shorter = import_error("short.h5");
   EXPECT_HAS(shorter, "short.h5");
