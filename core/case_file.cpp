@@ -983,6 +983,11 @@ struct Comparison {
     if (free_key(path)) return;
     std::string dotted;
     for (const auto& p : path) dotted += (dotted.empty() ? "" : ".") + p;
+    // A table on one side only is compared key by key with an empty one, so that a section
+    // holding only keys a resume may change ([simulation] threads) is no difference.
+    static const toml::table empty;
+    if (!a && b && b->is_table()) a = &empty;
+    if (!b && a && a->is_table()) b = &empty;
     if (!a || !b) {
       if (a != b) differ(dotted, a, b);
       return;

@@ -329,6 +329,11 @@ TEST_F(Guards, ResumeMayChangeOutputsAndLaterStagesOnly) {
                 1)
           .empty());
   EXPECT_TRUE(conflicts({"stage.1.steps=50"}, 1, two).empty());
+  // A section that exists on one side only, holding free keys only.
+  const std::string bare = replace(k_case, "[simulation]\nname = \"guards\"\ndt = \"50 ns\"\n", "");
+  EXPECT_TRUE(
+      core::resume_conflicts(resolved({}, bare), resolved({"simulation.threads=1"}, bare), 1)
+          .empty());
   EXPECT_TRUE(core::resume_conflicts(base, base2, 1).empty());  // a stage added after the last
   EXPECT_TRUE(core::resume_conflicts(resolved({"material.0.kn=1000000"}),
                                      resolved({"material.0.kn=1e6"}), 1)
@@ -345,8 +350,9 @@ TEST_F(Guards, ResumeMayChangeOutputsAndLaterStagesOnly) {
   for (const char* set : {"simulation.seed=4", "wall.0.friction=0.3", "wall.0.point=[0, 0, 0]",
                           "stage.0.time=\"0.2 ms\"", "simulation.precision=\"float\""})
     EXPECT_EQ(conflicts({set}, 1).size(), 1u) << set;
-  EXPECT_HAS(conflicts({"stage.0.walls.floor.motion=\"fixed\""}, 1).at(0),
-             "stage.0.walls = (not set: the default)");
+  EXPECT_HAS(
+      conflicts({"stage.0.walls.floor.motion=\"fixed\""}, 1).at(0),
+      "stage.0.walls.floor.motion = (not set: the default) in the checkpoint's case, 'fixed' now");
   EXPECT_EQ(conflicts({"stage.1.steps=50"}, 2, two).size(), 1u);  // stage 1 had started
   EXPECT_HAS(core::resume_conflicts(base2, base, 2).at(0), "stage: 2 entries");
 }
