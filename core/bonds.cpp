@@ -16,7 +16,7 @@ void BondList::add(std::uint32_t bi, std::uint32_t bj, const ParticleStore& p,
   sy.push_back(0);
   model.push_back(model_index);
   rbar.push_back(bond_radius);
-  for (auto* c : {&n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s})
+  for (auto* c : {&n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
     c->push_back(0.0);
 }
 

@@ -24,6 +24,7 @@ struct BondList {
   AlignedVector<double> rbar;          // bond radius R̄ = λ̄ min(R_i, R_j)
   AlignedVector<double> n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z;
   AlignedVector<double> up_n, up_s;
+  AlignedVector<double> up_acc;  // Σ|Δu_p| of both springs, the ductility measure (§3.4)
 
   // Gather index as in PairList: 2*bond + side.
   std::vector<std::uint32_t> csr_start, csr_entry;
@@ -45,7 +46,8 @@ struct BondList {
   void for_each_column(F&& f_u32, G&& g_i8, H&& h_f64) {
     for (auto* c : {&i, &j, &id_i, &id_j, &model}) f_u32(*c);
     for (auto* c : {&sx, &sy}) g_i8(*c);
-    for (auto* c : {&rbar, &n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s})
+    for (auto* c :
+         {&rbar, &n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
       h_f64(*c);
   }
 };

@@ -42,6 +42,7 @@ void bond_columns(B& b, F&& f) {
   f("model", b.model), f("rbar", b.rbar), f("n_force", b.n_force);
   f("s_x", b.s_x), f("s_y", b.s_y), f("s_z", b.s_z), f("t_moment", b.t_moment);
   f("b_x", b.b_x), f("b_y", b.b_y), f("b_z", b.b_z), f("up_n", b.up_n), f("up_s", b.up_s);
+  f("up_acc", b.up_acc);
   f("csr_start", b.csr_start), f("csr_entry", b.csr_entry);
 }
 

@@ -136,7 +136,11 @@ double unbalanced_force_ratio(const System& s) {
   std::size_t n = 0;
   for (std::size_t k = 0; k < s.pairs.size() && k < s.pair_out.fx.size(); ++k) {
     if (!s.pairs.active[k]) continue;
-    contact += std::hypot(s.pair_out.fx[k], s.pair_out.fy[k], s.pair_out.fz[k]);
+    // A dented pair (0 < U_n <= U_p) carries no force and is no contact (DESIGN §3.2): it must
+    // not dilute the mean contact force. Every loaded contact has F_n > 0, so |F| > 0.
+    const double f = std::hypot(s.pair_out.fx[k], s.pair_out.fy[k], s.pair_out.fz[k]);
+    if (!(f > 0.0)) continue;
+    contact += f;
     ++n;
   }
   for (std::size_t k = 0; k < s.bonds.size() && k < s.bond_out.fx.size(); ++k) {

@@ -241,10 +241,10 @@ void System::compute_forces() {
   if (bonds.size() > 0) {
     bond_out.resize(bonds.size());
     bond_broken.resize(bonds.size());  // the bond kernel writes every entry
-    const kernels::BondView bv{bonds.i,        bonds.j,       bonds.sx,  bonds.sy,  bonds.model,
-                               bonds.rbar,     bonds.n_force, bonds.s_x, bonds.s_y, bonds.s_z,
-                               bonds.t_moment, bonds.b_x,     bonds.b_y, bonds.b_z, bonds.up_n,
-                               bonds.up_s,     bond_broken};
+    const kernels::BondView bv{bonds.i,        bonds.j,       bonds.sx,   bonds.sy,  bonds.model,
+                               bonds.rbar,     bonds.n_force, bonds.s_x,  bonds.s_y, bonds.s_z,
+                               bonds.t_moment, bonds.b_x,     bonds.b_y,  bonds.b_z, bonds.up_n,
+                               bonds.up_s,     bonds.up_acc,  bond_broken};
     const kernels::ItemOut bond_items = item_out(bond_out);
     const kernels::BondTables bt = bond_tables.view();
     const auto bond = kernel_set.bond;
@@ -274,11 +274,33 @@ void System::compute_forces() {
         cracks.push_back(c);
         const auto bp = kernels::bond_params(materials.bond_models[bonds.model[k]], bonds.rbar[k],
                                              p.radius[i], p.radius[j]);
-        // The state of a broken bond is still that of the step before: its stored energy is
-        // released.
-        energy.bond_break +=
-            bond_energy(bp, bonds.n_force[k], bonds.s_x[k], bonds.s_y[k], bonds.s_z[k],
-                        bonds.t_moment[k], bonds.b_x[k], bonds.b_y[k], bonds.b_z[k]);
+        // The columns still hold the state of the step before (energy E_n-1); the law evaluated
+        // again gives the state that broke (E_n) and this step's plastic work W_p. The particles
+        // felt the bond for the first half-kick only, about half of the step's work on it, so
+        // its loss is E_n-1 + (E_n - E_n-1 + W_p)/2: released ½(E_n-1 + E_n), plastic ½W_p
+        // (the kernel leaves a breaking bond's W_p out of its sum).
+        const kernels::BondState<double> old{
+            bonds.n_force[k],  {bonds.s_x[k], bonds.s_y[k], bonds.s_z[k]},
+            bonds.t_moment[k], {bonds.b_x[k], bonds.b_y[k], bonds.b_z[k]},
+            bonds.up_n[k],     bonds.up_s[k],
+            bonds.up_acc[k]};
+        kernels::BondInput<double> in;
+        in.dx = {dx[0], dx[1], dx[2]};
+        in.ri = p.radius[i];
+        in.rj = p.radius[j];
+        in.vi = {p.vx[i], p.vy[i], p.vz[i]};
+        in.vj = {p.vx[j], p.vy[j], p.vz[j]};
+        in.wi = {p.wx[i], p.wy[i], p.wz[i]};
+        in.wj = {p.wx[j], p.wy[j], p.wz[j]};
+        in.dt = dt;
+        const kernels::BondOutput<double> r = kernels::bond_law(in, bp, old);
+        const auto& st = r.state;
+        const double e_old =
+            bond_energy(bp, old.n, old.s.x, old.s.y, old.s.z, old.t, old.b.x, old.b.y, old.b.z);
+        const double e_new =
+            bond_energy(bp, st.n, st.s.x, st.s.y, st.s.z, st.t, st.b.x, st.b.y, st.b.z);
+        energy.bond_break += 0.5 * (e_old + e_new);
+        energy.plastic += 0.5 * r.plastic_work;
       }
       bonds.compact(keep);
       bonds.build_csr(n);
@@ -539,8 +561,11 @@ double critical_time_step(const System& s) {
         k_sh * li * (li * ii + lj * std::sqrt(ii * ij) + std::sqrt(ii * mi) + std::sqrt(ii * mj)) +
         k_rot * (ii + std::sqrt(ii * ij));
   };
-  auto pair_term = [&](std::uint32_t i, std::uint32_t j, double k_max, double k_sh, double k_rot) {
-    const double li = p.radius[i], lj = p.radius[j];
+  // Lever arms l = R - U_n/2 (DESIGN §2); R itself for touching pairs is an upper bound, but a
+  // gapped bond's arms are longer than R.
+  auto pair_term = [&](std::uint32_t i, std::uint32_t j, double k_max, double k_sh, double k_rot,
+                       double half_gap) {
+    const double li = p.radius[i] + half_gap, lj = p.radius[j] + half_gap;
     add(i, inv_m(i), inv_i(i), inv_m(j), inv_i(j), k_max, k_sh, k_rot, li, lj);
     add(j, inv_m(j), inv_i(j), inv_m(i), inv_i(i), k_max, k_sh, k_rot, lj, li);
   };
@@ -550,16 +575,19 @@ double critical_time_step(const System& s) {
     const auto bp = kernels::bond_params(s.materials.bond_models[s.bonds.model[k]], s.bonds.rbar[k],
                                          p.radius[i], p.radius[j]);
     const PairSprings c = pair_springs(s, i, j);
+    const auto dx = separation(s, i, j, s.bonds.sx[k], s.bonds.sy[k]);
+    const double d = std::sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]);
+    const double half_gap = std::max(0.0, 0.5 * (d - p.radius[i] - p.radius[j]));
     // A bonded pair may also touch: its contact springs act in parallel.
     pair_term(i, j, std::max(bp.kn_a + c.kn, bp.ks_a + c.ks), bp.ks_a + c.ks,
-              std::max(bp.kn_i, bp.ks_j));
+              std::max(bp.kn_i, bp.ks_j), half_gap);
     bonded.insert(pair_key(p.id[i], p.id[j]));
   }
   for (std::size_t k = 0; k < s.pairs.size(); ++k) {
     const std::uint32_t i = s.pairs.i[k], j = s.pairs.j[k];
     if (bonded.count(pair_key(p.id[i], p.id[j]))) continue;
     const PairSprings c = pair_springs(s, i, j);
-    pair_term(i, j, std::max(c.kn, c.ks), c.ks, 0.0);
+    pair_term(i, j, std::max(c.kn, c.ks), c.ks, 0.0, 0.0);
   }
   for (const auto& w : s.walls)
     for (std::uint32_t k : w.idx) {
@@ -568,13 +596,45 @@ double critical_time_step(const System& s) {
                    ks = series(w.ks, mat.ks_of(p.radius[k]));
       add(k, inv_m(k), inv_i(k), 0.0, 0.0, std::max(kn, ks), ks, 0.0, p.radius[k], 0.0);
     }
+  // Until the next estimate a particle may meet any grain of the scene, not only one of its own
+  // material: a soft heavy shale grain touching a stiff light proppant grain has a faster mode
+  // than either pair of equals. Per material present, the worst partner: stiffest springs
+  // (largest radius), lightest free mass and inertia, longest lever arm, each taken on its own,
+  // so the single-contact row sums below bound those of any real partner.
+  struct Partner {
+    double kn = 0, ks = 0, inv_m = 0, inv_i = 0, r = 0;
+    bool present = false;
+  };
+  std::vector<Partner> partner(s.materials.n);
+  for (std::uint32_t k = 0; k < n; ++k) {
+    if (p.flags[k] & k_padding) continue;
+    Partner& q = partner[p.material[k]];
+    const Material& mat = s.materials.materials[p.material[k]];
+    q.present = true;
+    q.kn = std::max(q.kn, mat.kn_of(p.radius[k]));
+    q.ks = std::max(q.ks, mat.ks_of(p.radius[k]));
+    q.inv_m = std::max(q.inv_m, inv_m(k));
+    q.inv_i = std::max(q.inv_i, inv_i(k));
+    q.r = std::max(q.r, p.radius[k]);
+  }
   double worst = 0.0;
-  for (std::size_t k = 0; k < n; ++k) {
-    // A free particle with no partner yet may meet one of its own kind.
-    const PairSprings self =
-        pair_springs(s, static_cast<std::uint32_t>(k), static_cast<std::uint32_t>(k));
-    const double m = inv_m(static_cast<std::uint32_t>(k));
-    worst = std::max({worst, lt[k], lr[k], 2.0 * std::max(self.kn, self.ks) * m});
+  for (std::uint32_t k = 0; k < n; ++k) {
+    worst = std::max({worst, lt[k], lr[k]});
+    const double mk = inv_m(k), ik = inv_i(k);
+    if (mk == 0.0 && ik == 0.0) continue;
+    const Material& mat = s.materials.materials[p.material[k]];
+    const double kn_k = mat.kn_of(p.radius[k]), ks_k = mat.ks_of(p.radius[k]);
+    for (const Partner& q : partner) {
+      if (!q.present) continue;
+      const double kn = series(kn_k, q.kn), ks = series(ks_k, q.ks);
+      const double k_max = std::max(kn, ks);
+      const double t = k_max * (mk + std::sqrt(mk * q.inv_m)) +
+                       ks * (p.radius[k] * std::sqrt(mk * ik) + q.r * std::sqrt(mk * q.inv_i));
+      const double r = ks * p.radius[k] *
+                       (p.radius[k] * ik + q.r * std::sqrt(ik * q.inv_i) + std::sqrt(ik * mk) +
+                        std::sqrt(ik * q.inv_m));
+      worst = std::max({worst, t, r});
+    }
   }
   if (!(worst > 0.0)) return k_inf;
   return 2.0 / std::sqrt(worst);

@@ -42,6 +42,11 @@ WallStats wall_forces(std::vector<Wall>& walls, ParticleStore& p, const Material
   using kernels::Vec3;
   WallStats stats;
   for (auto& w : walls) {
+    // Velocity Verlet moves the particles' kinetic energy by the trapezoid of the step's end
+    // forces, ½(F_n + F_n+1)·Δx; the wall's work is booked the same way, ½(F_n + F_n+1)·v Δt,
+    // or the balance runs ahead by ½F·v Δt. F_n is the force of the step before, still here
+    // (and checkpointed: Wall::force).
+    const std::array<double, 3> before = w.force;
     w.force = {0, 0, 0};
     w.contact_stiffness = 0.0;
     const Vec3<double> nw{w.normal[0], w.normal[1], w.normal[2]};
@@ -90,8 +95,11 @@ WallStats wall_forces(std::vector<Wall>& walls, ParticleStore& p, const Material
       for (int a = 0; a < 3; ++a) w.force[a] -= (a == 0 ? out.f.x : a == 1 ? out.f.y : out.f.z);
       normal_force += kernels::dot(out.f, nw);
       w.contact_stiffness += in.kn;
-      stats.work += kernels::dot(out.f, vw) * dt;
     }
+    // w.force is the force on the wall; the particles receive its opposite.
+    double f_dot_v = 0.0;
+    for (int a = 0; a < 3; ++a) f_dot_v -= 0.5 * (before[a] + w.force[a]) * w.velocity[a];
+    stats.work += f_dot_v * dt;
     if (w.contact_stiffness == 0.0) w.contact_stiffness = k_one;
     w.stress = normal_force / w.area;
   }

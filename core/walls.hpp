@@ -31,7 +31,8 @@ struct Wall {
   double max_speed = 0.1;            // [m/s] servo speed limit
 
   // Measured each step.
-  std::array<double, 3> force{};         // total force the particles exert on the wall
+  // Total force the particles exert on the wall; the next step's wall work uses it as F_n.
+  std::array<double, 3> force{};
   double stress = 0.0;                   // normal force on the wall / area, compression positive
   double contact_stiffness = 0.0;        // sum of K_n over the wall's contacts
   std::array<double, 3> displacement{};  // since the start
@@ -54,7 +55,7 @@ void rebuild_wall_contacts(std::vector<Wall>& walls, const ParticleStore& p, dou
 
 struct WallStats {
   double slip_work = 0;
-  double work = 0;  // work done by moving walls on the particles this step
+  double work = 0;  // work of the moving walls on the particles this step, ½(F_n + F_n+1)·v Δt
 };
 
 // Contact forces between walls and particles, added to the particle forces and torques.

@@ -39,6 +39,9 @@ struct BondState {
   T t;           // twisting moment on j about n
   Vec3<T> b;     // bending moment on j
   T up_n, up_s;  // plastic normal (signed, + = stretch) and shear (accumulated) displacements
+  // Accumulated plastic displacement Σ|Δu_p| over both springs, the ductility measure (DESIGN
+  // §3.4): unlike |u_p,n| + u_p,s it never decreases, so tension–compression cycles add up.
+  T up_acc;
 };
 
 template <class T>
@@ -129,6 +132,7 @@ FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T
     const T du = select(tension, ft.du, select(compression, -fc.du, zero));
     out.plastic_work = select(tension, ft.work, select(compression, fc.work, zero));
     st.up_n = st.up_n + du;
+    st.up_acc = st.up_acc + abs(du);
     st.n = st.n - p.kn_a * du;
     // Shear spring.
     const T ys = p.yield_s + p.h_s * st.up_s;
@@ -138,6 +142,7 @@ FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T
     const T dus = select(sliding, divide(m - ys, p.ks_a + p.h_s), zero);
     out.plastic_work = out.plastic_work + select(sliding, dus * (ys + half * p.h_s * dus), zero);
     st.up_s = st.up_s + dus;
+    st.up_acc = st.up_acc + dus;
     st.s = select(sliding, divide(m - p.ks_a * dus, m), T(1)) * st.s;
   }
   // Moments stay elastic.
@@ -148,8 +153,7 @@ FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T
   out.tau = root(norm2(st.s)) * p.inv_area + p.beta * abs(st.t) * (half * p.bend_factor);
   const T tau_c = p.cohesion + max0(-st.n) * p.inv_area * p.tan_phi;
   T ductile = zero;
-  if constexpr (F.plasticity)
-    ductile = select(abs(st.up_n) + st.up_s > p.ductility_length, T(3), zero);
+  if constexpr (F.plasticity) ductile = select(st.up_acc > p.ductility_length, T(3), zero);
   out.broken = select(out.sigma >= p.sigma_c, T(1), select(out.tau >= tau_c, T(2), ductile));
   out.state = st;
   out.f = st.s - st.n * n;

@@ -45,6 +45,9 @@ struct ContactOutput {
   T slip_work;     // energy dissipated by Coulomb slip (incl. shear energy lost at separation)
   T plastic_work;  // energy dissipated by normal plasticity
   T slipped;       // 1 where the contact slid this step
+  // 1 where the pair carries force (U_n > U_p): a contact in every count and ratio. A dented
+  // pair (0 < U_n <= U_p) keeps its history but is no contact (DESIGN §3.2).
+  T loaded;
 };
 
 template <ContactFeatures F = k_all_contact_features, class T>
@@ -79,6 +82,9 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
     fn = max0(in.kn * un);
   }
 
+  const Mask<T> loaded = mask_and(touching, fn > zero);
+  out.loaded = select(loaded, one, zero);
+
   Vec3<T> fs = zero3;
   if constexpr (F.friction) {
     const T li = in.ri - half * un, lj = in.rj - half * un;
@@ -101,7 +107,7 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
     // The sliding force cap acts over the slip length (m - cap) / K_s.
     out.slip_work = select(mask_and(slipping, in.ks > zero), divide(cap * (m - cap), in.ks), zero);
     fs = select(slipping, divide(cap, m), one) * fs;
-    out.slipped = select(mask_and(slipping, touching), one, zero);
+    out.slipped = select(mask_and(slipping, loaded), one, zero);
     out.ti = -(li * cross(n, fs));
     out.tj = -(lj * cross(n, fs));
     // Separation releases (dissipates) the stored shear energy and drops the history.

@@ -312,7 +312,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     const ContactOutput<B> r = contact_law<F>(in, old);
     slip = slip + valid * r.slip_work;
     plastic = plastic + valid * r.plastic_work;
-    touching = touching + valid * r.hist.active;
+    touching = touching + valid * r.loaded;
     sliding = sliding + valid * r.slipped;
     const ItemWriter<B> put{k0, nl, fast};
     if constexpr (F.friction)
@@ -354,7 +354,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
   // clang-format off
   enum : int {
     DX, DY, DZ, RI, RJ, RBAR, VIX, VIY, VIZ, VJX, VJY, VJZ, WIX, WIY, WIZ, WJX, WJY, WJZ, N, SX,
-    SY, SZ, T, BX, BY, BZ, UPN, UPS, VALID, N_IN
+    SY, SZ, T, BX, BY, BZ, UPN, UPS, UPA, VALID, N_IN
   };
   // clang-format on
   // clang-format off
@@ -377,7 +377,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     BondState<B> old;
     B rbar, valid = one;
     B mc[N_MODEL];
-    old.up_n = old.up_s = zero;
+    old.up_n = old.up_s = old.up_acc = zero;
     bool fast = false;
     if constexpr (k_fast_path<B>) fast = nl == W;
     if constexpr (k_fast_path<B>) {
@@ -393,6 +393,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
         if constexpr (F.plasticity) {
           old.up_n = col(b.up_n);
           old.up_s = col(b.up_s);
+          old.up_acc = col(b.up_acc);
         }
         for (int c = 0; c < N_MODEL; ++c)
           mc[c] = one_model
@@ -442,6 +443,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
         if constexpr (F.plasticity) {
           put(UPN, b.up_n[k]);
           put(UPS, b.up_s[k]);
+          put(UPA, b.up_acc[k]);
         }
         for (int f = 0; f < N_MODEL; ++f) model_buf[f][l] = static_cast<Real>(model_col[f][m]);
       }
@@ -462,6 +464,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
       if constexpr (F.plasticity) {
         old.up_n = ld(UPN);
         old.up_s = ld(UPS);
+        old.up_acc = ld(UPA);
       }
       for (int f = 0; f < N_MODEL; ++f) mc[f] = L::load(model_buf[f]);
     }
@@ -475,17 +478,19 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
                          in.ri, in.rj);
     }
     const BondOutput<B> r = bond_law<F>(in, bp, old);
-    plastic = plastic + valid * r.plastic_work;
-    // A broken bond exerts nothing this step and keeps the state of the step before, whose
-    // energy the caller books as released.
+    // A broken bond exerts nothing this step and keeps the state of the step before. The caller
+    // books its whole loss (released energy and the plastic work of this last step, DESIGN
+    // §3.3–3.4) from that state, so its plastic work is not summed here: it would count twice.
     const auto intact = !(r.broken > zero);
+    plastic = plastic + valid * select(intact, r.plastic_work, zero);
     const Vec3<B> zero3{zero, zero, zero};
     const Vec3<B> f = select(intact, r.f, zero3), mi = select(intact, r.mi, zero3),
                   mj = select(intact, r.mj, zero3);
     const BondState<B> st{
-        select(intact, r.state.n, old.n),       select(intact, r.state.s, old.s),
-        select(intact, r.state.t, old.t),       select(intact, r.state.b, old.b),
-        select(intact, r.state.up_n, old.up_n), select(intact, r.state.up_s, old.up_s)};
+        select(intact, r.state.n, old.n),          select(intact, r.state.s, old.s),
+        select(intact, r.state.t, old.t),          select(intact, r.state.b, old.b),
+        select(intact, r.state.up_n, old.up_n),    select(intact, r.state.up_s, old.up_s),
+        select(intact, r.state.up_acc, old.up_acc)};
     const ItemWriter<B> put{k0, nl, fast};
     put.item(out, f, mi, mj);
     put(st.n, b.n_force);
@@ -499,6 +504,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     if constexpr (F.plasticity) {
       put(st.up_n, b.up_n);
       put(st.up_s, b.up_s);
+      put(st.up_acc, b.up_acc);
     }
     broken += put.flags(r.broken, b.broken);
   }

@@ -14,6 +14,7 @@
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -225,7 +226,7 @@ INSTANTIATE_TEST_SUITE_P(Sizes, ContactSimd, ::testing::Values(1, 7, 8, 9, 1000,
 // break this step in tension, some in shear.
 struct BondScene : PairScene {
   std::vector<std::uint32_t> model;
-  std::vector<double> rbar, n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z, up_n, up_s;
+  std::vector<double> rbar, n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z, up_n, up_s, up_acc;
   std::vector<std::uint8_t> broken;
   BondTableStore tables;
   BondScene(std::size_t n, std::uint64_t seed) : PairScene(n, seed) {
@@ -244,6 +245,10 @@ struct BondScene : PairScene {
       b_z.push_back(1e-5 * u(rng));
       up_n.push_back(k % 3 == 0 ? 1e-7 * u(rng) : 0.0);
       up_s.push_back(k % 5 == 0 ? 1e-7 * (1 + u(rng)) : 0.0);
+      // Accumulated plastic displacement, at least |u_p,n| + u_p,s; for some around the
+      // ductility limit of model a (1e-3 (R_i + R_j) ~ 6e-7 m), so that ductility breaks occur.
+      up_acc.push_back(std::abs(up_n.back()) + up_s.back() +
+                       (k % 7 == 0 ? 6e-7 * (1 + u(rng)) : 0.0));
     }
     broken.assign(n, 0);
     core::BondModel a, b;
@@ -280,8 +285,9 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
         BondScene a = base, b = base;
         Outputs oa(n), ob(n);
         auto run = [&](BondFn fn, BondScene& s, Outputs& o) {
-          BondView bv{s.i,   s.j,        s.sx,  s.sy,  s.model, s.rbar, s.n_force, s.s_x,   s.s_y,
-                      s.s_z, s.t_moment, s.b_x, s.b_y, s.b_z,   s.up_n, s.up_s,    s.broken};
+          BondView bv{s.i,       s.j,   s.sx,   s.sy,   s.model,    s.rbar,
+                      s.n_force, s.s_x, s.s_y,  s.s_z,  s.t_moment, s.b_x,
+                      s.b_y,     s.b_z, s.up_n, s.up_s, s.up_acc,   s.broken};
           return fn(s.particles(), bv, o.view(), s.tables.view(), s.lx, s.ly, 1e-7, 0, n);
         };
         const BondStats sa = run(t.bond[prec][f], a, oa);
@@ -299,10 +305,14 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
         expect_close({&a.s_x, &a.s_y, &a.s_z}, {&b.s_x, &b.s_y, &b.s_z}, tol, what + " S");
         expect_close({&a.t_moment}, {&b.t_moment}, tol, what + " T");
         expect_close({&a.b_x, &a.b_y, &a.b_z}, {&b.b_x, &b.b_y, &b.b_z}, tol, what + " B");
-        expect_close({&a.up_n, &a.up_s}, {&b.up_n, &b.up_s}, tol, what + " plastic");
+        expect_close({&a.up_n, &a.up_s, &a.up_acc}, {&b.up_n, &b.up_s, &b.up_acc}, tol,
+                     what + " plastic");
         EXPECT_NEAR(sa.plastic_work, sb.plastic_work, tol * std::abs(sb.plastic_work) + 1e-300);
         if (n >= 1000 && prec == 0) {
           EXPECT_GT(sb.broken, n / 50) << "the scene must exercise breaks";
+          if (f & 1) {  // plasticity: ductility breaks too
+            EXPECT_GT(std::count(b.broken.begin(), b.broken.end(), std::uint8_t{3}), 0) << what;
+          }
           EXPECT_LT(sb.broken, n / 2);
         }
       }
