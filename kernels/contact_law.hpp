@@ -99,20 +99,30 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
     fs = select(m_new2 > zero, root(divide(m_old2, m_new2)), one) * fs;
     const T spin = half * dot(in.wi + in.wj, n) * in.dt;
     fs = fs - spin * cross(fs, n);
+    const Vec3<T> carried = fs;  // a: the step's start force in the current plane
     fs = fs - (in.ks * in.dt) * vt;
     const T cap = in.mu * fn;
     const T fs2 = norm2(fs);
     const Mask<T> slipping = fs2 > cap * cap;
     const T m = root(fs2);
-    // The sliding force cap acts over the slip length (m - cap) / K_s.
-    out.slip_work = select(mask_and(slipping, in.ks > zero), divide(cap * (m - cap), in.ks), zero);
+    // Dissipated by slip: what the particles did on the spring over the step by the trapezoid
+    // (the rule velocity Verlet's kinetic energy follows), ½(a + c)·(-v_t Δt), less the change of
+    // its energy (|c|² - |a|²)/(2K_s); with the trial t = a - K_s v_t Δt and the capped c = cap t/m
+    // that is (m - cap)(a·t/m + cap)/(2K_s). Booking cap (m - cap)/K_s instead (the final force
+    // over the slip length) is off by (m - cap)(cap - a·t/m)/(2K_s) whenever the cap moves while
+    // sliding: an O(Δt) drift of the account in frictional runs.
+    const T at = dot(carried, fs);
+    out.slip_work = select(mask_and(slipping, in.ks > zero),
+                           divide((m - cap) * (divide(at, m) + cap), (one + one) * in.ks), zero);
     fs = select(slipping, divide(cap, m), one) * fs;
     out.slipped = select(mask_and(slipping, loaded), one, zero);
     out.ti = -(li * cross(n, fs));
     out.tj = -(lj * cross(n, fs));
-    // Separation releases (dissipates) the stored shear energy and drops the history.
-    const T released = select(mask_and(old.active > zero, in.ks > zero),
-                              divide(half * norm2(old.fs), in.ks), zero);
+    // Separation drops the history. The particles felt the stored force only in the step's first
+    // half-kick, so the same trapezoid with c = 0 gives the energy lost: a·t/(2K_s), i.e. the
+    // stored |a|²/(2K_s) less the work ½a·v_t Δt they still received from it.
+    const T released =
+        select(mask_and(old.active > zero, in.ks > zero), divide(half * at, in.ks), zero);
     out.slip_work = select(touching, out.slip_work, released);
     out.ti = select(touching, out.ti, zero3);
     out.tj = select(touching, out.tj, zero3);

@@ -696,4 +696,81 @@ TEST(ElastoPlastic, BondShearLoadReverseLoop) {
   EXPECT_NEAR(drv.work, ys * u + 0.5 * h * u * u, k_tol_loop * ys * u);
 }
 
+// Ductility (DESIGN §3.4): the limit is on the accumulated plastic displacement Σ|Δu_p|, so a
+// bond cycled between tension and compression breaks after a predictable number of cycles even
+// though its net plastic displacement stays bounded. Perfectly plastic (η̄ = 0), symmetric yield
+// Y = σ̄_y A, amplitude a = 3 Y/K: leg 0 (0 -> +a) flows p = a - Y/K = 2 Y/K; every later leg
+// (±a -> ∓a) unloads 2 Y/K elastically and flows 2p. With the limit L = 4.5 p the sum reaches
+// p, 3p, then L during leg 2, after 2 Y/K + 1.5 p of its 2a: step ceil(41.67) = 42 of 50 (a
+// step of δ = a/25). The net measure |u_p,n| never exceeds p < L: it never breaks.
+struct DuctilityCycle {
+  core::BondModel bm = bond_model();
+  double k = 0, y = 0, a = 0, p = 0, delta = 0;
+  static constexpr int first_leg = 25, leg = 50;
+  int predicted_step = 0;  // 1-based, counted over all legs
+  DuctilityCycle() {
+    bm.yield_tension = bm.yield_compression = 5e6;
+    bm.hardening = 0.0;
+    const auto bp = kernels::bond_params(bm, k_r, k_r, k_r);
+    k = bp.kn_a;
+    y = bm.yield_tension * k_area;
+    a = 3 * y / k;
+    p = a - y / k;
+    bm.ductility = 4.5 * p / (2 * k_r);
+    delta = a / first_leg;
+    const double in_leg = (2 * y / k + 1.5 * p) / delta;
+    // The crossing lies well inside a step, so rounding cannot move it.
+    EXPECT_GT(in_leg - std::floor(in_leg), 0.2);
+    EXPECT_LT(in_leg - std::floor(in_leg), 0.8);
+    predicted_step = first_leg + leg + static_cast<int>(std::ceil(in_leg));
+  }
+  // Signed displacement increment of step q (1-based): out to +a, then legs of 2a.
+  double increment(int q) const {
+    if (q <= first_leg) return delta;
+    return ((q - first_leg - 1) / leg) % 2 == 0 ? -delta : delta;
+  }
+};
+
+TEST(ElastoPlastic, CyclicBondBreaksByDuctilityAtThePredictedCycle) {
+  const DuctilityCycle c;
+  BondDriver drv{kernels::bond_params(c.bm, k_r, k_r, k_r)};
+  int broke_at = 0;
+  double net_max = 0.0;
+  for (int q = 1; q <= c.first_leg + 8 * c.leg && broke_at == 0; ++q) {
+    const auto out = drv.move(c.increment(q), 0.0);
+    net_max = std::max(net_max, std::abs(out.state.up_n));
+    if (q == c.first_leg) {
+      EXPECT_NEAR(out.state.up_acc, c.p, k_tol_loop * c.p);
+    }
+    if (q == c.first_leg + c.leg) {
+      EXPECT_NEAR(out.state.up_acc, 3 * c.p, k_tol_loop * c.p);
+    }
+    if (out.broken != 0) {
+      EXPECT_EQ(out.broken, static_cast<double>(kernels::BondBreak::ductility));
+      broke_at = q;
+    }
+  }
+  EXPECT_EQ(broke_at, c.predicted_step) << "leg 2 of the cycle, step 42";
+  EXPECT_LT(net_max, 1.0001 * c.p);  // the net plastic displacement alone stays below L
+}
+
+// The same cycle through the System (bond columns, dispatch, the widest kernel): particle 1 is
+// moved by a prescribed velocity, and the bond is gone after the predicted step.
+TEST(ElastoPlastic, CyclicBondInASystemBreaksByDuctilityAtThePredictedStep) {
+  const DuctilityCycle c;
+  core::System s = bonded_pair(c.bm, k_gap, core::k_fixed, core::k_prescribed_velocity);
+  s.dt = k_dt;
+  s.prepare();
+  expect_orientation(s);
+  int broke_at = 0;
+  for (int q = 1; q <= c.first_leg + 8 * c.leg && broke_at == 0; ++q) {
+    set_motion(s, 1, {c.increment(q) / k_dt, 0, 0}, {0, 0, 0});
+    s.advance();
+    if (s.bonds.size() == 0) broke_at = q;
+  }
+  EXPECT_EQ(broke_at, c.predicted_step);
+  ASSERT_EQ(s.cracks.size(), 1u);
+  EXPECT_EQ(s.cracks[0].mode, core::CrackMode::ductile);
+}
+
 }  // namespace

@@ -2,9 +2,12 @@
 // (DESIGN §3.5–3.8; issue Step 2, tests 9–12).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <random>
 
+#include "core/stage_runner.hpp"
 #include "kernels/integrate_scalar.hpp"
 #include "physics_util.hpp"
 #include "test_util.hpp"
@@ -299,6 +302,52 @@ TEST(Stability, BlowUpStopsWithStepAndParticle) {
     EXPECT_NE(msg.find("particle id "), std::string::npos) << msg;
     EXPECT_NE(msg.find("[simulation] safety"), std::string::npos) << msg;
   }
+}
+
+// DESIGN §3.2: a dented pair (0 < U_n <= U_p) keeps its plastic overlap but carries no force and
+// is no contact: not in the contact or sliding counts, not in the unbalanced-force ratio's mean
+// contact force. Pair A–B is pressed to 10 U_y (perfectly plastic: U_p = 9 U_y), backed off to
+// 5 U_y and then sheared; pair C–D is an elastic contact at U_y/2 whose free grain D (heavy, so
+// it stays put over the 31 steps) feels only that force: the ratio is |F_CD| / |F_CD| = 1.
+TEST(Contacts, DentedPairIsNoContactInAnyCount) {
+  const double r = 1e-3, kn = 1e6;
+  core::Material m = elastic_material(kn, 0.5 * kn, 0.5);
+  m.yield_stress = 1e4;
+  m.hardening = 0.0;
+  // The pair spring is K_n = k_n/2 (two equal grains in series): U_y = F_y / K_n.
+  const double fy = m.yield_stress * std::numbers::pi * r * r, uy = fy / (0.5 * kn);
+  core::System s = make_system({m}, 0.2 * r);
+  s.particles.add(0, 0, 0, r, 2650, 0, core::k_fixed);                    // A
+  s.particles.add(2 * r, 0, 0, r, 2650, 0, core::k_prescribed_velocity);  // B
+  s.particles.add(0, 0.5, 0, r, 2650, 0, core::k_fixed);                  // C
+  s.particles.add(2 * r - 0.5 * uy * (1 + 1e-9), 0.5, 0, r, 1e12, 0);     // D
+  s.dt = 1e-6;
+  s.prepare();
+  const double step = 0.5 * uy;
+  auto move_b = [&](double vx, double vy, int steps) {
+    for (int q = 0; q < steps; ++q) {
+      const std::size_t b = index_of(s, 1);
+      s.particles.vx[b] = vx;
+      s.particles.vy[b] = vy;
+      s.advance();
+    }
+  };
+  move_b(-step / s.dt, 0, 20);  // overlap 10 U_y
+  move_b(step / s.dt, 0, 10);   // back to 5 U_y: dented
+  move_b(0, 0.1 * step / s.dt, 1);
+  std::size_t dented = 0;
+  for (std::size_t k = 0; k < s.pairs.size(); ++k) {
+    const core::ParticleId a = s.particles.id[s.pairs.i[k]], b = s.particles.id[s.pairs.j[k]];
+    if (std::min(a, b) != 0 || std::max(a, b) != 1) continue;
+    EXPECT_TRUE(s.pairs.active[k]) << "a dented pair keeps its history";
+    EXPECT_NEAR(s.pairs.u_p[k], 9 * uy, 1e-6 * uy);
+    ++dented;
+  }
+  ASSERT_EQ(dented, 1u);
+  EXPECT_EQ(s.counters.contacts, 1u) << "only C–D carries force";
+  EXPECT_EQ(s.counters.sliding, 0u) << "a pair without normal force cannot slide";
+  // 1e-12: both means are the one force |F_CD|, a few roundings apart.
+  EXPECT_NEAR(core::unbalanced_force_ratio(s), 1.0, 1e-12);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -91,6 +92,34 @@ double exact_bound(const core::System& s) {
     const std::size_t at[2] = {6 * i, 6 * j};
     for (int r = 0; r < 2; ++r)
       for (int c = 0; c < 2; ++c) k.block(at[r], at[c], 6, 6) += kl.block(6 * r, 6 * c, 6, 6);
+  }
+  // Touching contacts (not bonded): K_n along n and K_s across it at the same lever arms.
+  for (std::size_t c = 0; c < s.pairs.size(); ++c) {
+    const std::uint32_t i = s.pairs.i[c], j = s.pairs.j[c];
+    bool bonded = false;
+    for (std::size_t b = 0; b < s.bonds.size(); ++b)
+      bonded = bonded || (std::minmax(s.bonds.i[b], s.bonds.j[b]) == std::minmax(i, j));
+    Eigen::Vector3d dx(p.x[j] - p.x[i], p.y[j] - p.y[i], p.z[j] - p.z[i]);
+    const double d = dx.norm();
+    const double un = p.radius[i] + p.radius[j] - d;
+    if (bonded || un <= 0) continue;
+    const Eigen::Vector3d nv = dx / d;
+    const double li = p.radius[i] - 0.5 * un, lj = p.radius[j] - 0.5 * un;
+    const core::Material& mi = s.materials.materials[p.material[i]];
+    const core::Material& mj = s.materials.materials[p.material[j]];
+    const double kn = core::series(mi.kn_of(p.radius[i]), mj.kn_of(p.radius[j]));
+    const double ks = core::series(mi.ks_of(p.radius[i]), mj.ks_of(p.radius[j]));
+    const Eigen::Matrix3d nn = nv * nv.transpose(), tt = Eigen::Matrix3d::Identity() - nn;
+    Eigen::Matrix<double, 3, 12> bs = Eigen::Matrix<double, 3, 12>::Zero();
+    bs.block<3, 3>(0, 0) = -Eigen::Matrix3d::Identity();
+    bs.block<3, 3>(0, 3) = li * skew(nv);
+    bs.block<3, 3>(0, 6) = Eigen::Matrix3d::Identity();
+    bs.block<3, 3>(0, 9) = lj * skew(nv);
+    const Eigen::Matrix3d ds = kn * nn + ks * tt;
+    const Eigen::Matrix<double, 12, 12> kl = bs.transpose() * ds * bs;
+    const std::size_t at[2] = {6 * i, 6 * j};
+    for (int r = 0; r < 2; ++r)
+      for (int c2 = 0; c2 < 2; ++c2) k.block(at[r], at[c2], 6, 6) += kl.block(6 * r, 6 * c2, 6, 6);
   }
   std::vector<int> free_dof;
   std::vector<double> inv_sqrt_m;
@@ -197,6 +226,61 @@ TEST(TimeStep, TwoEqualSpheresOnOneNormalSpringIsSqrt2SqrtMOverK) {
   // 2x2 system. 1e-12: a handful of roundings.
   const double expect = std::sqrt(2.0) * std::sqrt(m / k);
   EXPECT_NEAR(core::critical_time_step(s), expect, 1e-12 * expect);
+}
+
+// A bond installed across a gap has lever arms l = R - U_n/2 > R (DESIGN §2): its shear spring
+// turns the spheres with the longer arm, and the bound must use it. Gap 0.8 R, a thin bond
+// (λ̄ = 0.5: small bending and twisting springs) and κ̄ = 1, so that the shear–rotation modes
+// are the fastest. With the arm R the bound came out 1.155x the exact limit (unsafe).
+TEST(TimeStep, GappedBondUsesItsRealLeverArm) {
+  core::System s = make_system({grain()}, 0.2 * k_r);
+  core::BondModel b = bond_model();
+  b.stiffness_ratio = 1.0;
+  b.radius_multiplier = 0.5;
+  b.gap_tolerance = 1.0;
+  s.materials.bond_models = {b};
+  s.particles.add(0, 0, 0, k_r, k_rho, 0);
+  s.particles.add(2.8 * k_r, 0, 0, k_r, k_rho, 0);
+  ASSERT_EQ(core::install_bonds(s), 1u);
+  check_bounds(s, "bond across a 0.8 R gap");
+}
+
+// Until the next estimate a particle may meet a grain of another material. A soft, heavy shale
+// grain and a stiff, light proppant grain, apart: each alone would be bounded by a partner of its
+// own kind (old rule, k/m with the translational spring only). Brought into contact, the
+// proppant grain's shear–rotation modes are faster than that: the bound estimated while they
+// were apart must already be safe against the exact 2/ω_max of the touching pair.
+TEST(TimeStep, BoundBeforeContactIsSafeForEveryMaterialPresent) {
+  core::Material shale, proppant;
+  shale.name = "shale";
+  shale.density = 2500;
+  shale.youngs_modulus = 10e9;
+  shale.stiffness_ratio = 1.0;
+  proppant.name = "proppant";
+  proppant.density = 3000;
+  proppant.youngs_modulus = 60e9;
+  proppant.stiffness_ratio = 1.0;
+  const double rs = 1e-3, rp = 0.3e-3;
+  core::System apart = make_system({shale, proppant}, 0.1 * rp);
+  apart.particles.add(0, 0, 0, rs, shale.density, 0);
+  apart.particles.add(0.1, 0, 0, rp, proppant.density, 1);
+  core::System touching = apart;
+  touching.particles.x[1] = rs + rp - 1e-9;
+  apart.prepare();
+  touching.prepare();
+  ASSERT_EQ(apart.pairs.size(), 0u);
+  ASSERT_EQ(touching.pairs.size(), 1u);
+  const double before = core::critical_time_step(apart);
+  const double after = core::critical_time_step(touching);
+  const double exact = exact_bound(touching);
+  std::printf("[measured] two materials: bound apart %.4e s, touching %.4e s, exact %.4e s\n",
+              before, after, exact);
+  EXPECT_LE(before, exact) << "the bound estimated apart must be safe once they touch";
+  EXPECT_LE(after, exact);
+  // The worst-partner rule is a bound, not a guess: within a factor 4 of the exact limit (the
+  // Gershgorin slack of one contact, see check_bounds).
+  EXPECT_GT(before, 0.25 * exact);
+  EXPECT_GT(after, 0.5 * exact);
 }
 
 }  // namespace
