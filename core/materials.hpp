@@ -1,8 +1,13 @@
 // Materials, bond models and the pre-mixed per-pair tables (DESIGN §3).
-// A material's contact stiffness is given either directly (k_n, k_s in N/m) or through a
-// Young's modulus, k_n = 2 E R (the stiffness of a cylinder of radius R and length 2R joining
-// two grain centres; PFC's convention) and k_s = k_n / stiffness_ratio. Pair values are mixed
-// once at set-up: K = k_i k_j / (k_i + k_j), mu = min, plasticity from the weaker material.
+// A material's contact stiffness is given either directly (k_n, k_s in N/m) or through a grain
+// modulus E, k_n = 2 E R and k_s = k_n / stiffness_ratio: stiffness proportional to the radius,
+// so that two equal grains in series give K_n = E R and a packing's stiffness does not depend on
+// its grain size (a project choice; it is neither the stiffness of a cylinder of radius R and
+// length 2R, which is pi E R / 2, nor PFC3D's older ball convention k_n = 4 E R).
+// `youngs_modulus` is therefore a micro (grain) modulus, not the rock's Young's modulus: that one
+// is a result of the packing, the grain and bond moduli and the stiffness ratios, and comes from
+// calibration against a test (issue 10). Pair values are mixed once at set-up:
+// K = k_i k_j / (k_i + k_j), mu = min, plasticity from the weaker material.
 #pragma once
 
 #include <cstdint>
@@ -19,7 +24,7 @@ struct Material {
   double density = 2650.0;      // [kg/m^3]
   double kn = 0.0;              // [N/m] used when youngs_modulus == 0
   double ks = 0.0;              // [N/m]
-  double youngs_modulus = 0;    // [Pa] > 0: k_n = 2 E R
+  double youngs_modulus = 0;    // [Pa] > 0: grain (micro) modulus, k_n = 2 E R
   double stiffness_ratio = 1;   // k_n / k_s with youngs_modulus
   double friction = 0.0;        // Coulomb coefficient mu
   double damping = 0.0;         // local damping alpha (DESIGN §3.5)
@@ -51,7 +56,8 @@ struct BondModel {
   double yield_compression = k_inf;  // [Pa]
   double yield_shear = k_inf;        // [Pa]
   double hardening = 0.0;            // eta-bar
-  double ductility = k_inf;          // eps-bar_p,max: break at plastic disp > this * (R_i + R_j)
+  // eps-bar_p,max: break when the accumulated plastic displacement exceeds this * (R_i + R_j).
+  double ductility = k_inf;
 
   double kn_bar_of(double ri, double rj) const {
     return bond_modulus > 0 ? bond_modulus / (ri + rj) : kn_bar;
