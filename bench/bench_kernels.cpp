@@ -145,9 +145,9 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(true, k);
   core::BondList& b = s.bonds;
   s.bond_broken.assign(b.size(), 0);
-  const kernels::BondView bv{b.i,       b.j,   b.sx,   b.sy,   b.model,      b.rbar,
-                             b.n_force, b.s_x, b.s_y,  b.s_z,  b.t_moment,   b.b_x,
-                             b.b_y,     b.b_z, b.up_n, b.up_s, b.up_acc, s.bond_broken};
+  const kernels::BondView bv{b.i,       b.j,   b.sx,   b.sy,   b.model,    b.rbar,
+                             b.n_force, b.s_x, b.s_y,  b.s_z,  b.t_moment, b.b_x,
+                             b.b_y,     b.b_z, b.up_n, b.up_s, b.up_acc,   s.bond_broken};
   s.bond_out.resize(b.size());
   core::ItemForces& o = s.bond_out;
   const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tx, o.ty, o.tz};
