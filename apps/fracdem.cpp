@@ -277,11 +277,12 @@ void print_scene(const core::CaseSpec& spec, const core::BuildReport& rep, const
   std::printf("case        %s (%s)\n", spec.simulation.name.c_str(), spec.file.c_str());
   for (std::size_t k = 0; k < spec.generate.size(); ++k) {
     const auto& g = spec.generate[k];
-    const char* kind = g.kind == core::GenerateKind::lattice   ? "lattice"
-                       : g.kind == core::GenerateKind::random  ? "random"
-                       : g.kind == core::GenerateKind::packing ? "packing"
-                       : g.kind == core::GenerateKind::file    ? "file"
-                                                               : "sphere";
+    const char* kind = g.kind == core::GenerateKind::lattice    ? "lattice"
+                       : g.kind == core::GenerateKind::random   ? "random"
+                       : g.kind == core::GenerateKind::packing  ? "packing"
+                       : g.kind == core::GenerateKind::file     ? "file"
+                       : g.kind == core::GenerateKind::specimen ? "specimen"
+                                                                : "sphere";
     std::printf("generate %zu  %-8s %-10s %zu particles\n", k + 1, kind, g.material.c_str(),
                 rep.particles_per_generate[k]);
   }

@@ -6,6 +6,7 @@ add_library(fracdem_core
   gather_index.cpp
   h5_util.cpp
   materials.cpp
+  measure.cpp
   neighbor_search.cpp
   output_h5.cpp
   pairs.cpp

@@ -558,11 +558,57 @@ void read_radii(Reader& r, GenerateSpec& g) {
   }
 }
 
+// A bonded test specimen (kind = "specimen"): shape, size, resolution and the packing's radius
+// ratio and porosity; the bounding box from `lo` must lie inside the non-periodic box.
+void read_specimen(Reader& r, GenerateSpec& g, const Domain& d) {
+  g.kind = GenerateKind::specimen;
+  SpecimenSpec& sp = g.specimen;
+  const std::string shape = r.choice("shape", {"prism", "cylinder", "disc"}, "prism");
+  sp.shape = shape == "cylinder" ? SpecimenShape::cylinder
+             : shape == "disc"   ? SpecimenShape::disc
+                                 : SpecimenShape::prism;
+  sp.width = r.required_quantity("width", dim::length, k_positive);
+  const bool disc = sp.shape == SpecimenShape::disc;
+  if (disc && r.has("height"))
+    r.fail("height", *r.node("height"), "no height for a disc (its height is the width)");
+  if (!disc && r.has("thickness"))
+    r.fail("thickness", *r.node("thickness"), "thickness only for shape = \"disc\"");
+  // H/W = 2 (ISRM, ASTM D7012) and t/D = 0.5 (ISRM Brazilian) unless given.
+  sp.height = disc ? sp.width : r.quantity_or("height", dim::length, 2.0 * sp.width, k_positive);
+  sp.thickness =
+      disc ? r.quantity_or("thickness", dim::length, 0.5 * sp.width, k_positive) : sp.width;
+  sp.resolution = static_cast<std::uint32_t>(r.integer("resolution", 3, 400).value_or(16));
+  sp.radius_ratio = r.quantity_or("radius_ratio", dim::dimensionless, 1.66, {1.0, 10.0});
+  // Radius expansion relaxes its overlaps above ~0.36 porosity (DESIGN §4 packing).
+  sp.porosity = r.quantity_or("porosity", dim::dimensionless, 0.40, {0.36, 0.9});
+  sp.confining_stress = r.quantity_or("confining_stress", dim::stress, 0.0, k_non_negative);
+  if (sp.confining_stress > 0 && sp.shape != SpecimenShape::prism)
+    r.fail("confining_stress", *r.node("confining_stress"),
+           "shape = \"prism\" for a confining stress (plane lateral walls confine a prism)");
+  sp.lo = r.vec3("lo", dim::length).value_or(d.lo);
+  if (d.periodic_x || d.periodic_y)
+    r.fail_table("a specimen needs a [domain] without periodic axes (it stands free)");
+  g.lo = sp.lo;
+  g.hi = {sp.lo[0] + sp.width, sp.lo[1] + sp.thickness, sp.lo[2] + sp.height};
+  if (r.has("lo")) require_inside(r, "lo", g.lo, d);
+  for (int a = 0; a < 3; ++a)
+    if (g.hi[a] > d.hi[a])
+      r.fail_table("the specimen's box reaches " + std::to_string(g.hi[a]) + " m along axis " +
+                   std::to_string(a) + ", beyond the [domain] hi " + std::to_string(d.hi[a]) +
+                   " m; enlarge the box or make the specimen smaller");
+  g.radius_min = sp.radius_min();
+  g.radius_max = sp.radius_max();
+  g.radius = g.radius_max;
+  g.solid_fraction = 1.0 - sp.porosity;
+}
+
 GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, const Domain& d) {
   GenerateSpec g;
   g.line = r.line();
-  const std::string kind = r.choice("kind", {"lattice", "random", "packing", "sphere", "file"}, "");
-  if (kind.empty()) r.fail_missing("kind", "one of lattice, random, packing, sphere, file");
+  const std::string kind =
+      r.choice("kind", {"lattice", "random", "packing", "sphere", "file", "specimen"}, "");
+  if (kind.empty())
+    r.fail_missing("kind", "one of lattice, random, packing, sphere, file, specimen");
   const toml::node* mat = r.node("material");
   if (!mat) r.fail_missing("material", "the name of a [[material]]");
   g.material = names[material_index(r, "material", *mat, names)];
@@ -614,6 +660,8 @@ GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, con
       g.count = count ? static_cast<std::size_t>(*count) : 0;
       g.solid_fraction = phi.value_or(0.0);
     }
+  } else if (kind == "specimen") {
+    read_specimen(r, g, d);
   } else if (kind == "file") {
     g.kind = GenerateKind::file;
     const auto path = r.string("path");
@@ -906,6 +954,22 @@ void apply_override(toml::table& root, const std::string& o) {
 
 // ---------------------------------------------------------------- entry points
 
+double SpecimenSpec::cross_section() const {
+  return shape == SpecimenShape::cylinder ? std::numbers::pi / 4.0 * width * width
+                                          : width * thickness;
+}
+
+double SpecimenSpec::radius_min() const {
+  // Uniform radii: mean radius (R_min + R_max) / 2 = width / (2 resolution).
+  return width / (static_cast<double>(resolution) * (1.0 + radius_ratio));
+}
+
+const GenerateSpec* specimen_entry(const CaseSpec& spec) {
+  for (const auto& g : spec.generate)
+    if (g.kind == GenerateKind::specimen) return &g;
+  return nullptr;
+}
+
 CaseSpec read_case_text(std::string_view text, const std::string& file,
                         const std::vector<std::string>& overrides) {
   toml::table root;
@@ -968,6 +1032,12 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
     spec.generate.push_back(read_generate(r, material_names, spec.domain));
     spec.generate.back().index = k;
   }
+
+  for (std::size_t k = 0, seen = 0; k < spec.generate.size(); ++k)
+    if (spec.generate[k].kind == GenerateKind::specimen && ++seen > 1)
+      throw InputError(file + ":" + std::to_string(spec.generate[k].line) + ": [[generate]] #" +
+                       std::to_string(k + 1) +
+                       ": a case holds at most one kind = \"specimen\" entry");
 
   std::vector<std::string> wall_names;
   const auto walls = table_array(top, "wall");

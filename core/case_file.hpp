@@ -36,9 +36,32 @@ struct SimulationSpec {
   bool track_energy = true;
 };
 
-enum class GenerateKind { lattice, random, packing, sphere, file };
+enum class GenerateKind { lattice, random, packing, sphere, file, specimen };
 enum class LatticeKind { cubic, hcp };
 enum class RadiusDistribution { uniform, lognormal };
+enum class SpecimenShape { prism, cylinder, disc };
+
+// A bonded rock specimen for UCS, triaxial and Brazilian tests (kind = "specimen"): a dense
+// random packing of radii uniform in [R_min, R_max] filling the bounding box from `lo`, trimmed
+// to the shape. Prism and cylinder stand along z; the disc's axis is y (thickness) and it is
+// loaded across its diameter along z.
+struct SpecimenSpec {
+  SpecimenShape shape = SpecimenShape::prism;
+  double width = 0.0;             // [m] prism side, cylinder or disc diameter
+  double height = 0.0;            // [m] along z (the disc: its diameter)
+  double thickness = 0.0;         // [m] along y (prism and cylinder: the width)
+  std::uint32_t resolution = 16;  // mean particle diameters across the width
+  double radius_ratio = 1.66;     // R_max / R_min
+  double porosity = 0.40;         // of the packing before trimming
+  double confining_stress = 0.0;  // [Pa] by four lateral servo walls (prism only)
+  Vec3d lo{};                     // [m] corner of the bounding box
+
+  // Area normal to z the platens load [m^2]: the stress cross-section (the disc: D t).
+  double cross_section() const;
+  // Radii bounds from the width, resolution and ratio: mean diameter = width / resolution.
+  double radius_min() const;
+  double radius_max() const { return radius_ratio * radius_min(); }
+};
 
 struct GenerateSpec {
   GenerateKind kind = GenerateKind::lattice;
@@ -61,6 +84,7 @@ struct GenerateSpec {
   std::string
       path;  // file: CSV or HDF5 (.h5) of x, y, z, radius [, vx, vy, vz], relative to the case
   double unit_scale = 1.0;  // file: metres per unit of the position and radius columns
+  SpecimenSpec specimen;    // specimen
 };
 
 struct WallSpec {
@@ -131,6 +155,13 @@ struct CaseSpec {
   CheckpointSpec checkpoint;
   MeasureSpec measure;
 };
+
+// The case's kind = "specimen" entry (at most one), or nullptr.
+const GenerateSpec* specimen_entry(const CaseSpec& spec);
+
+// Names of the lateral servo walls a specimen with a confining stress adds (x-, x+, y-, y+).
+inline const std::array<const char*, 4> k_confining_walls{"confine_x0", "confine_x1", "confine_y0",
+                                                          "confine_y1"};
 
 // Parses and validates a case. `overrides` are "dotted.key=value" strings (--set): the value is
 // a TOML value (number, "string", [array], true) or, if it does not parse as one, a bare string.

@@ -660,6 +660,44 @@ void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::
                       std::to_string(pk.steps) + " relaxation steps");
       break;
     }
+    case GenerateKind::specimen: {
+      const SpecimenSpec& sp = g.specimen;
+      GenerateSpec box = g;
+      box.kind = GenerateKind::packing;
+      const Packed pk = packed_spheres(spec, box, mat);
+      OverlapGrid grid(spec.domain, 2.0 * std::max(g.radius_max, max_radius(s.particles)));
+      for (std::size_t k = 0; k < s.particles.size(); ++k)
+        grid.add({s.particles.x[k], s.particles.y[k], s.particles.z[k]},
+                 0.99 * s.particles.radius[k]);
+      // Trimmed by whole grains: a grain stays when it lies inside the shape, so the surface is
+      // the packing's own, as a core drilled from a block.
+      const double half = 0.5 * sp.width;
+      const double cx = sp.lo[0] + half, cy = sp.lo[1] + half, cz = sp.lo[2] + half;
+      std::size_t kept = 0;
+      for (const Placed& p : pk.spheres) {
+        const double rho = sp.shape == SpecimenShape::cylinder
+                               ? std::hypot(p.x[0] - cx, p.x[1] - cy)
+                           : sp.shape == SpecimenShape::disc ? std::hypot(p.x[0] - cx, p.x[2] - cz)
+                                                             : 0.0;
+        if (rho + p.r > half) continue;
+        if (grid.overlaps(p.x, 0.99 * p.r))
+          fail_build(spec, g.line, generate_where(g),
+                     "the specimen overlaps particles of an earlier [[generate]] entry");
+        add(p.x, p.r);
+        ++kept;
+      }
+      const char* shape = sp.shape == SpecimenShape::prism      ? "prism"
+                          : sp.shape == SpecimenShape::cylinder ? "cylinder"
+                                                                : "disc";
+      notes.push_back(generate_where(g) + " specimen: " + shape + " " + fmt(sp.width) + " x " +
+                      fmt(sp.thickness) + " x " + fmt(sp.height) + " m, radii " +
+                      fmt(g.radius_min) + "-" + fmt(g.radius_max) + " m, " + std::to_string(kept) +
+                      " of " + std::to_string(pk.spheres.size()) +
+                      " packed grains kept; packing solid fraction " + fmt(pk.solid_fraction) +
+                      ", coordination " + fmt(pk.coordination) + ", overlap mean " +
+                      fmt(100.0 * pk.mean_overlap) + " % of the radius");
+      break;
+    }
     case GenerateKind::file: {
       const bool hdf5 = g.path.ends_with(".h5") || g.path.ends_with(".hdf5");
       const std::vector<Imported> rows = hdf5 ? h5_spheres(spec, g) : csv_spheres(spec, g);
@@ -734,6 +772,46 @@ void check_walls(const CaseSpec& spec, const System& s) {
   }
 }
 
+// A specimen's platens take its cross-section as their stress area unless the case gives one;
+// a confining stress adds four frictionless lateral servo walls touching the prism's faces.
+void specimen_walls(const CaseSpec& spec, System& s) {
+  const GenerateSpec* g = specimen_entry(spec);
+  if (!g) return;
+  const SpecimenSpec& sp = g->specimen;
+  int below = 0, above = 0;
+  for (std::size_t w = 0; w < spec.walls.size(); ++w) {
+    Wall& wall = s.walls[w];
+    if (std::abs(wall.normal[2]) < 1.0 - 1e-9) continue;
+    (wall.normal[2] > 0 ? below : above) += 1;
+    if (!spec.walls[w].area_given) wall.area = sp.cross_section();
+  }
+  if (below == 0 || above == 0)
+    fail_build(spec, g->line, generate_where(*g),
+               "a specimen test needs two platens: a [[wall]] with normal [0, 0, 1] below the "
+               "specimen and one with normal [0, 0, -1] above it");
+  if (sp.confining_stress <= 0) return;
+  const auto& p = s.particles;
+  for (int k = 0; k < 4; ++k) {
+    const int a = k / 2;
+    const double sign = k % 2 == 0 ? 1.0 : -1.0;
+    Wall w;
+    w.name = k_confining_walls[static_cast<std::size_t>(k)];
+    w.normal = {0, 0, 0};
+    w.normal[a] = sign;
+    double face = sign > 0 ? k_inf : -k_inf;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const double c = a == 0 ? p.x[i] : p.y[i];
+      face = sign > 0 ? std::min(face, c - p.radius[i]) : std::max(face, c + p.radius[i]);
+    }
+    w.point = {sp.lo[0], sp.lo[1], sp.lo[2]};
+    w.point[a] = face;
+    w.motion = WallMotion::servo;
+    w.target_stress = sp.confining_stress;
+    w.area = sp.width * sp.height;
+    s.walls.push_back(w);
+  }
+}
+
 void check_domain(const CaseSpec& spec, const System& s) {
   const auto& p = s.particles;
   for (std::size_t k = 0; k < p.size(); ++k) {
@@ -793,6 +871,7 @@ BuildReport build_system(const CaseSpec& spec, System& s) {
   for (const WallSpec& w : spec.walls) s.walls.push_back(w.wall);
   touch_walls(spec, s);
   check_walls(spec, s);
+  specimen_walls(spec, s);
 
   rep.skin = spec.simulation.skin > 0 ? spec.simulation.skin : 0.2 * max_radius(s.particles);
   s.neighbors = NeighborSearch(NeighborSettings{rep.skin, ReorderPolicy::every, 1});

@@ -21,17 +21,6 @@ auto& wall_named(S& s, const std::string& name) {
   throw std::logic_error("stage names wall '" + name + "', which the validated case lacks");
 }
 
-double kinetic_energy(const System& s) {
-  const ParticleStore& p = s.particles;
-  double ke = 0.0;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    if (p.flags[k] & k_fixed) continue;
-    ke += 0.5 / p.inv_mass[k] * (p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-    ke += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
-  }
-  return ke;
-}
-
 std::string hint(const CaseSpec& spec) {
   return spec.simulation.dt > 0
              ? "; the fixed dt = " + fmt(spec.simulation.dt) +
@@ -116,46 +105,6 @@ void apply_stage(System& s, const StageSpec& stage) {
     // A wall switched to fixed stops; one switched to servo starts from rest.
     if (c.motion && *c.motion != WallMotion::velocity && !c.velocity) w.velocity = {0, 0, 0};
   }
-}
-
-double unbalanced_force_ratio(const System& s) {
-  const ParticleStore& p = s.particles;
-  double unbalanced = 0.0;
-  std::size_t free = 0;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    if (p.flags[k] & (k_fixed | k_prescribed_velocity)) continue;
-    const double m = 1.0 / p.inv_mass[k];
-    // The force columns hold the damped force; the damping part is kept beside them.
-    const bool damped = s.dfx.size() > k;
-    const double fx = p.fx[k] - (damped ? s.dfx[k] : 0.0), fy = p.fy[k] - (damped ? s.dfy[k] : 0.0),
-                 fz = p.fz[k] - (damped ? s.dfz[k] : 0.0);
-    unbalanced += std::hypot(fx + m * s.gravity[0], fy + m * s.gravity[1], fz + m * s.gravity[2]);
-    ++free;
-  }
-  double contact = 0.0;
-  std::size_t n = 0;
-  for (std::size_t k = 0; k < s.pairs.size() && k < s.pair_out.fx.size(); ++k) {
-    if (!s.pairs.active[k]) continue;
-    contact += std::hypot(s.pair_out.fx[k], s.pair_out.fy[k], s.pair_out.fz[k]);
-    ++n;
-  }
-  for (std::size_t k = 0; k < s.bonds.size() && k < s.bond_out.fx.size(); ++k) {
-    contact += std::hypot(s.bond_out.fx[k], s.bond_out.fy[k], s.bond_out.fz[k]);
-    ++n;
-  }
-  if (free == 0) return 0.0;
-  if (n == 0 || contact == 0.0) return k_inf;
-  return (unbalanced / static_cast<double>(free)) / (contact / static_cast<double>(n));
-}
-
-double extent_along(const ParticleStore& p, const std::array<double, 3>& n) {
-  double lo = k_inf, hi = -k_inf;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    const double c = p.x[k] * n[0] + p.y[k] * n[1] + p.z[k] * n[2];
-    lo = std::min(lo, c - p.radius[k]);
-    hi = std::max(hi, c + p.radius[k]);
-  }
-  return hi > lo ? hi - lo : 0.0;
 }
 
 StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/case_file.hpp"
+#include "core/measure.hpp"  // kinetic energy, unbalanced-force ratio, extents
 #include "core/system.hpp"
 
 namespace fracdem::core {
@@ -59,13 +60,6 @@ using StepObserver = std::function<void(const System&, const StageProgress&)>;
 
 // Sets the stage's walls, gravity and damping on the system.
 void apply_stage(System& s, const StageSpec& stage);
-
-// Mean |sum of forces incl. gravity| over free particles divided by the mean contact and bond
-// force magnitude (DESIGN §4); infinity when nothing touches.
-double unbalanced_force_ratio(const System& s);
-
-// Extent of the particles along a unit direction: max(x.n + R) - min(x.n - R).
-double extent_along(const ParticleStore& p, const std::array<double, 3>& n);
 
 // Runs stage `index` to its end. With `resume`, the System is a restored checkpoint taken
 // inside this stage: the stage is not applied again and continues from the cursor.
