@@ -4,6 +4,7 @@
 // on stderr, a run stopped by a guard with status 3; nothing here lets an exception escape.
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/version.h>
+#include <sys/wait.h>
 #include <toml++/toml.h>
 #include <unistd.h>
 
@@ -29,6 +30,7 @@
 #include "core/case_file.hpp"
 #include "core/checkpoint.hpp"
 #include "core/input_error.hpp"
+#include "core/measure.hpp"
 #include "core/output_h5.hpp"
 #include "core/stage_runner.hpp"
 #include "kernels/dispatch.hpp"
@@ -131,7 +133,8 @@ struct Series {
   std::vector<std::string> columns;
   std::ostringstream rows;
 
-  void record(core::System& s, const core::CaseSpec& spec, std::size_t stage) {
+  void record(core::System& s, const core::CaseSpec& spec, std::size_t stage,
+              const core::NamedValues& extra) {
     std::vector<std::pair<std::string, double>> row;
     row.reserve(16 + 3 * s.walls.size());
     row.emplace_back("step", static_cast<double>(s.step));
@@ -163,6 +166,7 @@ struct Series {
                                                w.displacement[1] * w.normal[1] +
                                                w.displacement[2] * w.normal[2]);
     }
+    row.insert(row.end(), extra.begin(), extra.end());
     if (columns.empty())
       for (const auto& [name, v] : row) columns.push_back(name);
     for (std::size_t k = 0; k < row.size(); ++k) {
@@ -333,7 +337,8 @@ int command_check(const std::string& case_path, const std::vector<std::string>& 
 
 std::string summary_json(const core::CaseSpec& spec, const core::BuildReport& rep,
                          const core::System& s, const std::vector<core::StageResult>& stages,
-                         double wall_seconds, std::uint64_t steps, const std::string& status) {
+                         double wall_seconds, std::uint64_t steps, const std::string& status,
+                         const core::NamedValues& results) {
   std::size_t tensile = 0, shear = 0, ductile = 0;
   for (const auto& c : s.cracks) {
     tensile += c.mode == core::CrackMode::tensile;
@@ -352,6 +357,8 @@ std::string summary_json(const core::CaseSpec& spec, const core::BuildReport& re
   j << "  \"bonds_broken\": " << s.bonds_broken << ",\n";
   j << "  \"cracks\": {\"tensile\": " << tensile << ", \"shear\": " << shear
     << ", \"ductile\": " << ductile << "},\n";
+  for (const auto& [name, v] : results)
+    j << "  " << json_string(name) << ": " << json_number(v) << ",\n";
   j << "  \"dt_critical_initial\": " << json_number(rep.dt_critical) << ",\n";
   j << "  \"dt_final\": " << json_number(s.dt) << ",\n";
   j << "  \"steps\": " << steps << ",\n";
@@ -391,7 +398,7 @@ std::string summary_json(const core::CaseSpec& spec, const core::BuildReport& re
 
 void print_summary(const core::CaseSpec& spec, const core::System& s,
                    const std::vector<core::StageResult>& stages, double wall_seconds,
-                   std::uint64_t steps, const fs::path& out) {
+                   std::uint64_t steps, const fs::path& out, const core::NamedValues& results) {
   std::printf("\n%-20s %10s %12s %-14s %8s %12s\n", "stage", "steps", "time [s]", "ended by",
               "broken", "unbal. ratio");
   for (const auto& r : stages)
@@ -407,6 +414,7 @@ void print_summary(const core::CaseSpec& spec, const core::System& s,
               e.kinetic, e.elastic_contact + e.elastic_bond + e.elastic_wall, e.work_in(),
               e.dissipated());
   std::printf("bonds       %zu remaining, %zu broken\n", s.bonds.size(), s.bonds_broken);
+  for (const auto& [name, v] : results) std::printf("%-30s %.5g\n", name.c_str(), v);
   std::printf("run         %llu steps, %.4g s simulated, %s wall clock (%.0f steps/s)\n",
               static_cast<unsigned long long>(steps), s.time, duration_text(wall_seconds).c_str(),
               wall_seconds > 0 ? static_cast<double>(steps) / wall_seconds : 0.0);
@@ -427,7 +435,8 @@ io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c) {
           {"stage_length0", c.length0},
           {"stage_energy_budget0", c.energy_budget0},
           {"stage_low_before", static_cast<std::int64_t>(c.low_before)},
-          {"stage_ke_before", c.ke_before}};
+          {"stage_ke_before", c.ke_before},
+          {"stage_peak_stress", c.peak_stress}};
 }
 
 struct Resumed {
@@ -454,7 +463,26 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path) {
   r.cursor.energy_budget0 = f64("stage_energy_budget0");
   r.cursor.low_before = i64("stage_low_before") != 0;
   r.cursor.ke_before = f64("stage_ke_before");
+  // Checkpoints from before the peak_drop condition lack it; their stages did not use it.
+  for (const auto& [k, v] : extras)
+    if (k == "stage_peak_stress") r.cursor.peak_stress = std::get<double>(v);
   return r;
+}
+
+// The specimen figure (stress against axial and lateral strain, cracks on a second axis), drawn
+// by the plotting script after a specimen run; a missing matplotlib only costs the figure.
+void plot_specimen(const fs::path& out) {
+  const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/fracdem_plot.py";
+  std::fflush(stdout);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execl("/usr/bin/python3", "/usr/bin/python3", script.c_str(), "--specimen", out.c_str(),
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
+  if (pid < 0 || waitpid(pid, &status, 0) < 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    std::fprintf(stderr, "warning: the specimen plot was not written (apps/fracdem_plot.py)\n");
 }
 
 int command_run(const std::string& case_path, const std::string& out_opt, int threads,
@@ -467,6 +495,10 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, n_threads);
   core::System s;
   const core::BuildReport rep = core::build_system(spec, s);
+  // A specimen test records its curve from the built scene (a resumed run's too: the build is
+  // deterministic, so the reference is the same; its curve starts at the resume point).
+  std::optional<core::SpecimenMonitor> monitor;
+  if (const core::GenerateSpec* g = core::specimen_entry(spec)) monitor.emplace(g->specimen, s);
   // A resumed run rebuilds the scene from the case, applies the stages up to the saved one
   // (they set materials the checkpoint checks) and then takes the whole state from the file.
   std::size_t first_stage = 0;
@@ -513,24 +545,30 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   if (!spec.output.fields.empty()) result.set_frame_fields(spec.output.fields);
   std::size_t stage_now = 0;
   // The standard series of the result file plus the driver's own columns, same order every row.
-  auto result_row = [&]() {
+  auto result_row = [&](const core::NamedValues& extra) {
     s.update_energy();
     io::SeriesRow row = io::standard_series(s);
     row.emplace_back("stage", static_cast<double>(stage_now));
     row.emplace_back("dt", s.dt);
     row.emplace_back("unbalanced_ratio", core::unbalanced_force_ratio(s));
+    row.insert(row.end(), extra.begin(), extra.end());
     result.append_series(row);
   };
-  result_row();
+  Series series;
+  // Both series (result.h5 and series.csv) get the same rows, with the specimen curve's columns.
+  auto record_rows = [&](std::size_t stage) {
+    const core::NamedValues extra = monitor ? monitor->sample(s) : core::NamedValues{};
+    series.record(s, spec, stage, extra);
+    result_row(extra);
+  };
+  record_rows(0);
   result.write_frame(s);
 
   const bool terminal = isatty(STDOUT_FILENO) != 0;
   Progress progress(spec, terminal);
-  Series series;
   std::vector<core::StageResult> results;
   std::string status = "completed";
   int exit_code = 0;
-  series.record(s, spec, 0);
   try {
     for (std::size_t k = first_stage; k < spec.stages.size(); ++k) {
       progress.stage_started();
@@ -543,10 +581,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
                         static_cast<unsigned long long>(sys.step));
           io::write_checkpoint(out / name, sys, cursor_extras(k, p.cursor));
         }
-        if (sys.step % spec.output.series_interval == 0) {
-          series.record(s, spec, k);
-          result_row();
-        }
+        if (sys.step % spec.output.series_interval == 0) record_rows(k);
         if (spec.output.frame_interval > 0 && sys.step % spec.output.frame_interval == 0)
           result.write_frame(s);
       };
@@ -569,9 +604,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     io::write_checkpoint(out / "checkpoint_final.h5", s,
                          cursor_extras(stage_now, core::StageCursor{}));
   s.update_energy();
-  series.record(s, spec, stage_now);
-  result_row();
+  record_rows(stage_now);
   result.write_frame(s);
+  const core::NamedValues measured = monitor ? monitor->results(s) : core::NamedValues{};
   const double wall = progress.elapsed();
   io::AttributeList attrs{{"case", spec.simulation.name},
                           {"status", status},
@@ -584,13 +619,15 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
                           {"dt_critical_initial", rep.dt_critical},
                           {"wall_clock_seconds", wall}};
   for (const auto& w : s.walls) attrs.emplace_back("wall_" + w.name + "_stress", w.stress);
+  for (const auto& [name, v] : measured) attrs.emplace_back(name, v);
   for (std::size_t k = 0; k < results.size(); ++k)
     attrs.emplace_back("stage_" + std::to_string(k) + "_end_reason", results[k].end_reason);
   result.finish(s, attrs);
   write_atomically(out / "series.csv", series.csv());
-  write_atomically(out / "summary.json",
-                   summary_json(spec, rep, s, results, wall, progress.total_steps(), status));
-  print_summary(spec, s, results, wall, progress.total_steps(), out);
+  write_atomically(out / "summary.json", summary_json(spec, rep, s, results, wall,
+                                                      progress.total_steps(), status, measured));
+  print_summary(spec, s, results, wall, progress.total_steps(), out, measured);
+  if (monitor) plot_specimen(out);
   return exit_code;
 }
 

@@ -814,6 +814,12 @@ StageSpec read_stage(Reader& r, std::size_t index, const std::vector<std::string
   s.quasi_static_ratio = r.quantity_or("quasi_static_ratio", dim::dimensionless, 1e-3, k_positive);
   s.check_interval = static_cast<std::uint64_t>(r.integer("check_interval", 1).value_or(100));
   s.broken_bonds = static_cast<std::uint64_t>(r.integer("broken_bonds", 1).value_or(0));
+  s.peak_drop = r.quantity_or("peak_drop", dim::dimensionless, 0.0, {0.0, 1.0, true, true});
+  s.peak_drop_wall = wall_name(r, "peak_drop_wall", walls);
+  if (s.peak_drop > 0 && s.peak_drop_wall.empty())
+    r.fail_missing("peak_drop_wall", "the wall whose stress peak the stage watches");
+  if (s.peak_drop == 0 && !s.peak_drop_wall.empty())
+    r.fail_missing("peak_drop", "the fraction of the peak stress that ends the stage");
   if (s.steps == 0 && s.duration == 0)
     r.fail_missing("steps",
                    "steps or time: the upper bound that ends the stage if nothing else does");

@@ -121,6 +121,8 @@ struct StageSpec {
   double quasi_static_ratio = 1e-3;  // bound on unbalanced/contact force and kinetic/elastic energy
   std::uint64_t check_interval = 100;  // steps between quasi-static and guard checks
   std::uint64_t broken_bonds = 0;      // 0: not a condition
+  std::string peak_drop_wall;          // with peak_drop > 0
+  double peak_drop = 0.0;  // ends once the wall stress falls below this fraction of its peak
 };
 
 struct OutputSpec {

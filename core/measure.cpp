@@ -121,7 +121,8 @@ CompressionMeasures analyse_compression(const SpecimenCurve& c, double fit_lo, d
   // Three rows at least: two always make a line, and the fit should average some noise.
   if (m.fit_rows >= 3 && m.peak_stress > 0) {
     m.young_modulus = fit_line(ex, sq).slope;
-    m.poisson_ratio = el.size() == ex.size() ? -fit_line(ex, el).slope : nan;
+    // Lateral extension positive, axial compression positive: nu is the slope itself.
+    m.poisson_ratio = el.size() == ex.size() ? fit_line(ex, el).slope : nan;
   } else {
     m.young_modulus = m.poisson_ratio = nan;
   }

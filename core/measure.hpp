@@ -60,8 +60,9 @@ struct SpecimenCurve {
 // What the curve of a compression test (UCS or triaxial) gives. The fits use the rows before
 // the peak whose deviator stress lies in [fit_lo, fit_hi] x peak: E is the slope of deviator
 // stress against axial strain there (a tangent modulus on the near-linear part, above seating
-// and below the onset of cracking), nu minus the slope of lateral against axial strain on the
-// same rows. NaN where fewer than 3 rows qualify.
+// and below the onset of cracking), nu the slope of lateral (extension positive) against axial
+// (compression positive) strain on the same rows, i.e. -d(eps_lat)/d(eps_ax) in one sign
+// convention. NaN where fewer than 3 rows qualify.
 struct CompressionMeasures {
   double young_modulus = 0.0;              // [Pa]
   double poisson_ratio = 0.0;              // [-]

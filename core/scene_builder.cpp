@@ -273,6 +273,7 @@ std::vector<Placed> random_spheres(const CaseSpec& spec, const GenerateSpec& g,
 struct Packed {
   std::vector<Placed> spheres;
   double solid_fraction = 0, coordination = 0, mean_overlap = 0, max_overlap = 0;
+  double radius_scale = 1;  // common factor the radii were shrunk by to relax the stress
   std::uint64_t steps = 0;
 };
 
@@ -314,7 +315,14 @@ void set_radius(ParticleStore& p, std::size_t k, double r, double density) {
 // damped contacts relaxing the overlaps after each increment. The radii and their count fix the
 // solid fraction; what expansion must achieve is a non-overlapping assembly, so a target denser
 // than random packing allows is refused by the overlaps left.
-Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t mat) {
+//
+// With `relax_stress`, a packing that stays jammed (walls of a small region lower the density
+// random packing reaches) is then brought to a near-zero isotropic stress by shrinking every
+// radius by a common factor in small rounds, as PFC's specimen genesis lowers the locked-in
+// stress before bonding: a bonded specimen must not start with the confining walls' stress
+// locked into its contacts, or it bursts when they are taken away.
+Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t mat,
+                      bool relax_stress = false) {
   const Domain& d = spec.domain;
   const double rmax = g.radius_max;
   double vol = 1.0;
@@ -407,6 +415,21 @@ Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t
     relax(200);
     st = overlap_stats(t);
   }
+  // Overlap / min radius of a contact is ~ (R_i + R_j) / R_min ~ 2.5 times the relative radius
+  // change that removes it: shrinking by 0.4 x the mean overlap per round clears a typical
+  // contact without opening gaps across the pack, and the rounds repeat until the mean is a
+  // tenth of the packing's own tolerance.
+  double scale = 1.0;
+  for (int round = 0; relax_stress && round < 40 && st.mean > 1e-4; ++round) {
+    scale *= 1.0 - 0.4 * st.mean;
+    for (std::size_t k = 0; k < t.particles.size(); ++k)
+      set_radius(t.particles, k, scale * radii[t.particles.id[k]], m.density);
+    t.neighbors.invalidate();
+    relax(1);
+    t.dt = 0.2 * critical_time_step(t);  // lighter grains: a shorter step
+    relax(199);
+    st = overlap_stats(t);
+  }
   if (st.mean > 1e-2)
     fail_build(spec, g.line, generate_where(g),
                "solid fraction " + fmt(g.solid_fraction) + " (porosity " +
@@ -423,6 +446,7 @@ Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t
     solid += 4.0 / 3.0 * std::numbers::pi * std::pow(t.particles.radius[k], 3);
   }
   out.solid_fraction = solid / vol;
+  out.radius_scale = scale;
   out.coordination = 2.0 * static_cast<double>(st.contacts) / static_cast<double>(count);
   out.mean_overlap = st.mean;
   out.max_overlap = st.max;
@@ -664,7 +688,7 @@ void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::
       const SpecimenSpec& sp = g.specimen;
       GenerateSpec box = g;
       box.kind = GenerateKind::packing;
-      const Packed pk = packed_spheres(spec, box, mat);
+      const Packed pk = packed_spheres(spec, box, mat, true);
       OverlapGrid grid(spec.domain, 2.0 * std::max(g.radius_max, max_radius(s.particles)));
       for (std::size_t k = 0; k < s.particles.size(); ++k)
         grid.add({s.particles.x[k], s.particles.y[k], s.particles.z[k]},
@@ -689,13 +713,14 @@ void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::
       const char* shape = sp.shape == SpecimenShape::prism      ? "prism"
                           : sp.shape == SpecimenShape::cylinder ? "cylinder"
                                                                 : "disc";
-      notes.push_back(generate_where(g) + " specimen: " + shape + " " + fmt(sp.width) + " x " +
-                      fmt(sp.thickness) + " x " + fmt(sp.height) + " m, radii " +
-                      fmt(g.radius_min) + "-" + fmt(g.radius_max) + " m, " + std::to_string(kept) +
-                      " of " + std::to_string(pk.spheres.size()) +
-                      " packed grains kept; packing solid fraction " + fmt(pk.solid_fraction) +
-                      ", coordination " + fmt(pk.coordination) + ", overlap mean " +
-                      fmt(100.0 * pk.mean_overlap) + " % of the radius");
+      notes.push_back(
+          generate_where(g) + " specimen: " + shape + " " + fmt(sp.width) + " x " +
+          fmt(sp.thickness) + " x " + fmt(sp.height) + " m, radii " + fmt(g.radius_min) + "-" +
+          fmt(g.radius_max) + " m, " + std::to_string(kept) + " of " +
+          std::to_string(pk.spheres.size()) + " packed grains kept; packing solid fraction " +
+          fmt(pk.solid_fraction) + ", coordination " + fmt(pk.coordination) + ", overlap mean " +
+          fmt(100.0 * pk.mean_overlap) + " % of the radius after shrinking the radii by " +
+          fmt(100.0 * (1.0 - pk.radius_scale)) + " %");
       break;
     }
     case GenerateKind::file: {

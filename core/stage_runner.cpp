@@ -116,6 +116,7 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
   StageCursor cur;
   const Wall* strain_wall = st.strain > 0 ? &wall_named(s, st.strain_wall) : nullptr;
   const Wall* stress_wall = st.stress > 0 ? &wall_named(s, st.stress_wall) : nullptr;
+  const Wall* peak_wall = st.peak_drop > 0 ? &wall_named(s, st.peak_drop_wall) : nullptr;
   const bool adaptive_dt = spec.simulation.dt <= 0;
   if (resume) {
     cur = *resume;
@@ -193,6 +194,14 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
       const double b = static_cast<double>(s.bonds_broken - broken0);
       f = std::max(f, b / static_cast<double>(st.broken_bonds));
       if (reason.empty() && b >= static_cast<double>(st.broken_bonds)) reason = "broken bonds";
+    }
+    if (peak_wall && n % st.check_interval == 0) {
+      // Past the peak: checked on the check interval like quasi-static, so one noisy step of a
+      // few grains on the platen cannot end the stage.
+      cur.peak_stress = std::max(cur.peak_stress, peak_wall->stress);
+      if (reason.empty() && cur.peak_stress > 0 &&
+          peak_wall->stress < st.peak_drop * cur.peak_stress)
+        reason = "peak drop";
     }
     if (n % st.check_interval == 0) {
       guard_state(s, spec, st.name);

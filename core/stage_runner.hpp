@@ -35,6 +35,7 @@ struct StageCursor {
   double energy_budget0 = 0.0;    // for the kinetic-energy guard
   bool low_before = false;        // quasi-static: last check was below the threshold
   double ke_before = 0.0;         // quasi-static: kinetic energy at the last check
+  double peak_stress = 0.0;       // peak_drop: largest wall stress seen in the stage
 };
 
 struct StageProgress {
@@ -47,7 +48,8 @@ struct StageProgress {
 
 struct StageResult {
   std::string name;
-  std::string end_reason;  // "steps", "time", "strain", "stress", "quasi-static", "broken bonds"
+  std::string end_reason;  // "steps", "time", "strain", "stress", "quasi-static", "broken bonds",
+                           // "peak drop"
   std::uint64_t steps = 0;
   double start_time = 0.0, duration = 0.0;  // [s] simulated
   std::size_t bonds_broken = 0;             // during the stage

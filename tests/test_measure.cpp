@@ -36,7 +36,7 @@ void piece(SpecimenCurve& c, double e, double nu, double to, int n, double unbal
     const double s = s0 + (to - s0) * k / n;
     const double x = x0 + (s - s0) / e;
     c.axial_strain.push_back(x);
-    c.lateral_strain.push_back(l0 - nu * (x - x0));
+    c.lateral_strain.push_back(l0 + nu * (x - x0));  // extension positive
     c.deviator_stress.push_back(s);
     c.axial_stress.push_back(s);
     c.platen_force.push_back(s);
@@ -65,7 +65,7 @@ SpecimenCurve synthetic_curve() {
   const double x = c.axial_strain.back(), l = c.lateral_strain.back();
   for (int k = 1; k <= 30; ++k) {
     c.axial_strain.push_back(x + 1e-5 * k);
-    c.lateral_strain.push_back(l - 2e-5 * k);
+    c.lateral_strain.push_back(l + 2e-5 * k);
     const double s = k_peak * (1.0 - 0.01 * k);
     c.deviator_stress.push_back(s);
     c.axial_stress.push_back(s);
@@ -114,7 +114,7 @@ TEST(Measure, AWiderWindowReachesTheSofteningAndLowersE) {
 TEST(Measure, TooFewRowsInTheWindowGiveNaN) {
   SpecimenCurve c;
   c.axial_strain = {0.0, 1e-3, 2e-3};
-  c.lateral_strain = {0.0, -3e-4, -6e-4};
+  c.lateral_strain = {0.0, 3e-4, 6e-4};
   c.deviator_stress = {0.0, 1e7, 2e7};
   c.unbalanced = {1e-3, 1e-3, 1e-3};
   const core::CompressionMeasures m = core::analyse_compression(c);
