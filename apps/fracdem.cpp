@@ -436,7 +436,8 @@ io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c) {
           {"stage_energy_budget0", c.energy_budget0},
           {"stage_low_before", static_cast<std::int64_t>(c.low_before)},
           {"stage_ke_before", c.ke_before},
-          {"stage_peak_stress", c.peak_stress}};
+          {"stage_peak_stress", c.peak_stress},
+          {"stage_stress0", c.stress0}};
 }
 
 struct Resumed {
@@ -465,7 +466,10 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path) {
   r.cursor.ke_before = f64("stage_ke_before");
   // Checkpoints from before the peak_drop condition lack it; their stages did not use it.
   for (const auto& [k, v] : extras)
-    if (k == "stage_peak_stress") r.cursor.peak_stress = std::get<double>(v);
+    if (k == "stage_peak_stress")
+      r.cursor.peak_stress = std::get<double>(v);
+    else if (k == "stage_stress0")
+      r.cursor.stress0 = std::get<double>(v);
   return r;
 }
 

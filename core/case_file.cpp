@@ -582,6 +582,13 @@ void read_specimen(Reader& r, GenerateSpec& g, const Domain& d) {
   // Radius expansion relaxes its overlaps above ~0.36 porosity (DESIGN §4 packing).
   sp.porosity = r.quantity_or("porosity", dim::dimensionless, 0.40, {0.36, 0.9});
   sp.confining_stress = r.quantity_or("confining_stress", dim::stress, 0.0, k_non_negative);
+  if (!disc && r.has("flat_angle"))
+    r.fail("flat_angle", *r.node("flat_angle"), "flat_angle only for shape = \"disc\"");
+  // A flattened disc (Wang et al. 2004) spreads the platen load over several grains; 2 alpha =
+  // 20 deg makes the crack start at the centre.
+  sp.flat_angle = disc ? r.quantity_or("flat_angle", dim::angle, 20.0 * std::numbers::pi / 180.0,
+                                       {0.0, std::numbers::pi / 2, false, true})
+                       : 0.0;
   if (sp.confining_stress > 0 && sp.shape != SpecimenShape::prism)
     r.fail("confining_stress", *r.node("confining_stress"),
            "shape = \"prism\" for a confining stress (plane lateral walls confine a prism)");
@@ -596,6 +603,11 @@ void read_specimen(Reader& r, GenerateSpec& g, const Domain& d) {
       r.fail_table("the specimen's box reaches " + std::to_string(g.hi[a]) + " m along axis " +
                    std::to_string(a) + ", beyond the [domain] hi " + std::to_string(d.hi[a]) +
                    " m; enlarge the box or make the specimen smaller");
+  if (disc) {
+    const double c = sp.lo[2] + 0.5 * sp.width, h = 0.5 * sp.width * std::cos(0.5 * sp.flat_angle);
+    g.lo[2] = c - h;
+    g.hi[2] = c + h;
+  }
   g.radius_min = sp.radius_min();
   g.radius_max = sp.radius_max();
   g.radius = g.radius_max;

@@ -54,6 +54,7 @@ struct SpecimenSpec {
   double radius_ratio = 1.66;     // R_max / R_min
   double porosity = 0.40;         // of the packing before trimming
   double confining_stress = 0.0;  // [Pa] by four lateral servo walls (prism only)
+  double flat_angle = 0.0;        // [rad] disc: loading angle 2 alpha of the two flats
   Vec3d lo{};                     // [m] corner of the bounding box
 
   // Area normal to z the platens load [m^2]: the stress cross-section (the disc: D t).

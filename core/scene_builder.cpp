@@ -694,7 +694,9 @@ void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::
         grid.add({s.particles.x[k], s.particles.y[k], s.particles.z[k]},
                  0.99 * s.particles.radius[k]);
       // Trimmed by whole grains: a grain stays when it lies inside the shape, so the surface is
-      // the packing's own, as a core drilled from a block.
+      // the packing's own, as a core drilled from a block. The disc's flats are the packing
+      // box's walls (case_file.cpp), flat like the prism's ends, so that the platens meet a
+      // plane of grains rather than the one grain that sticks out of a trimmed surface.
       const double half = 0.5 * sp.width;
       const double cx = sp.lo[0] + half, cy = sp.lo[1] + half, cz = sp.lo[2] + half;
       std::size_t kept = 0;

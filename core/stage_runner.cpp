@@ -124,6 +124,7 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
     cur.start_time = s.time;
     cur.broken0 = s.bonds_broken;
     cur.ke_before = k_inf;
+    if (peak_wall) cur.stress0 = peak_wall->stress;
     if (strain_wall) {
       cur.disp0 = strain_wall->displacement;
       cur.length0 =
@@ -198,8 +199,10 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
     if (peak_wall && n % st.check_interval == 0) {
       // Past the peak: checked on the check interval like quasi-static, so one noisy step of a
       // few grains on the platen cannot end the stage.
+      // A peak counts once it is twice the stress the stage started from: the first steps of
+      // loading after a servo seating ring, and their dips must not pass for a failure.
       cur.peak_stress = std::max(cur.peak_stress, peak_wall->stress);
-      if (reason.empty() && cur.peak_stress > 0 &&
+      if (reason.empty() && cur.peak_stress > 0 && cur.peak_stress >= 2.0 * cur.stress0 &&
           peak_wall->stress < st.peak_drop * cur.peak_stress)
         reason = "peak drop";
     }

@@ -36,6 +36,7 @@ struct StageCursor {
   bool low_before = false;        // quasi-static: last check was below the threshold
   double ke_before = 0.0;         // quasi-static: kinetic energy at the last check
   double peak_stress = 0.0;       // peak_drop: largest wall stress seen in the stage
+  double stress0 = 0.0;           // peak_drop: the wall's stress at the stage start
 };
 
 struct StageProgress {
