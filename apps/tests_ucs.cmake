@@ -26,5 +26,5 @@ add_test(NAME fracdem_cli.specimen_confining_needs_prism
 add_test(NAME fracdem_cli.peak_drop_needs_wall
          COMMAND ${CMAKE_COMMAND}
                  "-DCMD=$<TARGET_FILE:fracdem>;check;${PROJECT_SOURCE_DIR}/profiles/ucs_oil_shale.toml;--set;stage.load.peak_drop_wall=\"nowall\""
-                 -DEXPECT_RC=1 "-DSTDERR_REGEX=ucs_oil_shale\\.toml.*key 'peak_drop_wall'.*the name of a \\[\\[wall\\]\\]"
+                 -DEXPECT_RC=1 "-DSTDERR_REGEX=--set stage.load.peak_drop_wall.*key 'peak_drop_wall'.*the name of a \\[\\[wall\\]\\]"
                  -P ${cli_expect})

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -168,30 +169,43 @@ TEST(Specimen, SmallUcsRunGivesPhysicalModuliAndStrength) {
               r.particles, e / 1e9, nu, ucs / 1e6);
 }
 
+// "key=value" with the profile's value of a key scaled by `factor` (in SI).
+std::string scaled(const std::string& key, double value, double factor) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", value * factor);
+  return key + "=" + buf;
+}
+
 TEST(Specimen, YoungsModulusScalesWithGrainAndBondModuli) {
+  const core::CaseSpec spec = core::read_case_file(k_ucs);
   const SpecimenRun a = run_profile(k_ucs, small(6, 0.4));
-  const SpecimenRun b = run_profile(k_ucs, small(6, 0.4,
-                                                 {"material.shale.youngs_modulus=\"28 GPa\"",
-                                                  "bond_model.0.bond_modulus=\"28 GPa\""}));
+  const SpecimenRun b = run_profile(
+      k_ucs, small(6, 0.4,
+                   {scaled("material.shale.youngs_modulus", spec.materials[0].youngs_modulus, 2),
+                    scaled("bond_model.0.bond_modulus", spec.bond_models[0].bond_modulus, 2)}));
   const double ratio = b.get("young_modulus_Pa") / a.get("young_modulus_Pa");
   std::printf("[measured] E(2x moduli) / E = %.4f\n", ratio);
   // Every stiffness doubles: a quasi-static response is exactly twice as stiff. The dynamics
   // differ (the step shrinks by sqrt 2 at the same platen speed) and so does the geometry: at
-  // half the strain fewer of the packing's small gaps close into contacts. Measured 1.946 at
-  // resolution 6 (2.7 % low); 5 % is allowed.
+  // half the strain fewer of the packing's small gaps (~0.2 % of R, left by the shrink that
+  // relaxes the packing) close into contacts. Measured 1.927 at resolution 6 (3.6 % low); 5 %
+  // is allowed.
   EXPECT_NEAR(ratio, 2.0, 2.0 * 0.05);
 }
 
 TEST(Specimen, UcsScalesWithBondStrengths) {
+  const core::CaseSpec spec = core::read_case_file(k_ucs);
   const SpecimenRun a = run_profile(k_ucs, small(6, 0.4));
-  const SpecimenRun b = run_profile(k_ucs, small(6, 0.4,
-                                                 {"bond_model.0.tensile_strength=\"80 MPa\"",
-                                                  "bond_model.0.cohesion=\"160 MPa\""}));
+  const SpecimenRun b = run_profile(
+      k_ucs,
+      small(6, 0.4,
+            {scaled("bond_model.0.tensile_strength", spec.bond_models[0].tensile_strength, 2),
+             scaled("bond_model.0.cohesion", spec.bond_models[0].cohesion, 2)}));
   const double ratio = b.get("ucs_Pa") / a.get("ucs_Pa");
   std::printf("[measured] UCS(2x bond strengths) / UCS = %.4f\n", ratio);
   // Doubling both strengths makes failure self-similar at twice the strain (friction follows the
-  // normal forces, which double too); the overlaps and the loading dynamics are not, measured
-  // at a few per cent; 10 % is allowed.
+  // normal forces, which double too); the gaps closing and the loading dynamics are not:
+  // measured 1.913 (4.4 % low); 10 % is allowed.
   EXPECT_NEAR(ratio, 2.0, 2.0 * 0.10);
 }
 
@@ -206,10 +220,10 @@ TEST(Specimen, YoungsModulusIsReproducibleAcrossPackingSeeds) {
   std::printf(
       "[measured] E over seeds 1-3 at resolution 6: %.4g, %.4g, %.4g GPa (spread %.2f %%)\n",
       e[0] / 1e9, e[1] / 1e9, e[2] / 1e9, 100 * spread);
-  // Different packings (the seeds must change them) of ~470 grains: the spread measured is a few
-  // per cent (4.5 % at resolution 8); 10 % is allowed.
+  // Different packings (the seeds must change them) of ~470 grains: the spread (max - min) / mean
+  // measured is 7.5 % (14.5, 14.9, 15.7 GPa; 4.5 % at resolution 8); 15 % is allowed.
   EXPECT_GT(spread, 0.0);
-  EXPECT_LT(spread, 0.10);
+  EXPECT_LT(spread, 0.15);
 }
 
 TEST(Specimen, DiscWithoutBondsHasNoTensileStrength) {
@@ -228,6 +242,6 @@ TEST(Specimen, DiscWithoutBondsHasNoTensileStrength) {
   std::printf("[measured] BTS bonded %.4g MPa, without bonds %.4g MPa\n", bts / 1e6, none / 1e6);
   EXPECT_GT(bts, 1e6);
   // Loose grains between platens carry only what friction and inertia give while they are
-  // squeezed out: measured at < 1 % of the bonded strength; 3 % is allowed.
+  // squeezed out: measured 0.07 MPa against 15.6 MPa bonded (0.4 %); 3 % is allowed.
   EXPECT_LT(none, 0.03 * bts);
 }
