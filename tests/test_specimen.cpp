@@ -42,6 +42,7 @@ std::vector<std::string> small(int resolution, double speed, std::vector<std::st
 struct SpecimenRun {
   core::NamedValues results;
   std::size_t particles = 0, bonds = 0;
+  std::string end_reason;  // of the last stage
 
   double get(const std::string& name) const {
     for (const auto& [k, v] : results)
@@ -61,9 +62,11 @@ SpecimenRun run_case(const core::CaseSpec& spec) {
   const auto observe = [&](const core::System& sys, const core::StageProgress&) {
     if (sys.step % 100 == 0) mon.sample(sys);
   };
-  for (std::size_t k = 0; k < spec.stages.size(); ++k) core::run_stage(s, spec, k, observe);
+  std::string end;
+  for (std::size_t k = 0; k < spec.stages.size(); ++k)
+    end = core::run_stage(s, spec, k, observe).end_reason;
   mon.sample(s);
-  return {mon.results(s), rep.particles, rep.bonds};
+  return {mon.results(s), rep.particles, rep.bonds, end};
 }
 
 SpecimenRun run_profile(const std::string& file, const std::vector<std::string>& overrides) {
@@ -164,7 +167,10 @@ TEST(Specimen, SmallUcsRunGivesPhysicalModuliAndStrength) {
   EXPECT_TRUE(nu > 0 && nu < 0.5) << nu;
   EXPECT_GT(ucs, 0.0);
   EXPECT_GT(r.get("broken_bonds"), 0.0);
-  EXPECT_LT(r.get("post_peak_stress_fraction"), 1.0);  // the run went past the peak
+  // The load stage ends past the peak, at 70 % of it (checked every 100 steps: a little below).
+  EXPECT_EQ(r.end_reason, "peak drop");
+  EXPECT_LT(r.get("post_peak_stress_fraction"), 0.7);
+  EXPECT_GT(r.get("post_peak_stress_fraction"), 0.3);
   std::printf("[measured] resolution 6, %zu grains: E = %.4g GPa, nu = %.3f, UCS = %.4g MPa\n",
               r.particles, e / 1e9, nu, ucs / 1e6);
 }
@@ -244,4 +250,18 @@ TEST(Specimen, DiscWithoutBondsHasNoTensileStrength) {
   // Loose grains between platens carry only what friction and inertia give while they are
   // squeezed out: measured 0.07 MPa against 15.6 MPa bonded (0.4 %); 3 % is allowed.
   EXPECT_LT(none, 0.03 * bts);
+}
+
+TEST(Specimen, ConfinementRaisesThePeakDeviatorStress) {
+  const SpecimenRun ucs = run_profile(k_ucs, small(6, 0.4));
+  const SpecimenRun tri =
+      run_profile(k_ucs, small(6, 0.4, {"generate.0.confining_stress=\"10 MPa\""}));
+  const double q0 = ucs.get("ucs_Pa"), q10 = tri.get("ucs_Pa");
+  std::printf("[measured] peak deviator stress: %.4g MPa unconfined, %.4g MPa at 10 MPa\n",
+              q0 / 1e6, q10 / 1e6);
+  EXPECT_EQ(tri.get("confining_stress_Pa"), 10e6);
+  // Mohr-Coulomb: q_peak = UCS + (tan^2(45 + phi/2) - 1) sigma_3, some 20-30 MPa more at 10 MPa
+  // for rock friction angles of 30-40 deg; a confinement that did nothing (walls not pressing)
+  // would leave it at the UCS to the few per cent of the run's noise. 5 MPa more is required.
+  EXPECT_GT(q10, q0 + 5e6);
 }
