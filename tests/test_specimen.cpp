@@ -73,6 +73,12 @@ SpecimenRun run_profile(const std::string& file, const std::vector<std::string>&
   return run_case(core::read_case_file(file, overrides));
 }
 
+// The baseline small UCS run, shared by the tests that compare against it (run once).
+const SpecimenRun& baseline() {
+  static const SpecimenRun run = run_profile(k_ucs, small(6, 0.4));
+  return run;
+}
+
 struct Built {
   core::System s;
   core::BuildReport rep;
@@ -92,22 +98,23 @@ double extent(const core::ParticleStore& p, int axis) {
 }  // namespace
 
 TEST(Specimen, PrismIsTwiceAsHighAsWideWithTheRadiusRatioAndBonded) {
-  const Built b = build(k_ucs, {"generate.0.resolution=8"});
+  const Built b = build(k_ucs, {"generate.0.resolution=6"});
   const auto& p = b.s.particles;
-  ASSERT_GT(p.size(), 500u);
+  ASSERT_GT(p.size(), 400u);
   // The packing fills its 50 x 50 x 100 mm box against walls, radii shrunk by < 1 %: the extents
   // are the box's to that shrink (0.5 mm of 50 mm).
   EXPECT_NEAR(extent(p, 0), 0.05, 0.5e-3);
   EXPECT_NEAR(extent(p, 1), 0.05, 0.5e-3);
   EXPECT_NEAR(extent(p, 2) / extent(p, 0), 2.0, 0.02);
   const auto [rmin, rmax] = std::minmax_element(p.radius.begin(), p.radius.begin() + p.size());
-  // Uniform radii in [R_min, 1.66 R_min]: a thousand draws come within 2 % of both bounds.
+  // Uniform radii in [R_min, 1.66 R_min]: of ~470 draws the extremes lie within 4 % of the
+  // bounds' ratio (each end misses its bound by ~1/470 of the range).
   EXPECT_LE(*rmax / *rmin, 1.66 * (1 + 1e-12));
   EXPECT_GT(*rmax / *rmin, 1.66 * 0.96);
   // Mean diameter = width / resolution (to the < 1 % shrink).
   double sum = 0.0;
   for (std::size_t k = 0; k < p.size(); ++k) sum += 2.0 * p.radius[k];
-  EXPECT_NEAR(sum / static_cast<double>(p.size()), 0.05 / 8, 0.05 / 8 * 0.02);
+  EXPECT_NEAR(sum / static_cast<double>(p.size()), 0.05 / 6, 0.05 / 6 * 0.03);
   // Bonds per particle of a dense random packing cemented within 10 % of the radius: 6.5-6.8
   // measured at resolutions 8-20 (contact coordination of random dense packs is ~6); fewer than
   // 5 or more than 8.5 means the packing is loose or overlapping.
@@ -161,7 +168,7 @@ TEST(Specimen, ConfiningStressNeedsAPrismAndAddsFourServoWalls) {
 }
 
 TEST(Specimen, SmallUcsRunGivesPhysicalModuliAndStrength) {
-  const SpecimenRun r = run_profile(k_ucs, small(6, 0.4));
+  const SpecimenRun& r = baseline();
   const double e = r.get("young_modulus_Pa"), nu = r.get("poisson_ratio"), ucs = r.get("ucs_Pa");
   EXPECT_TRUE(std::isfinite(e) && e > 0) << e;
   EXPECT_TRUE(nu > 0 && nu < 0.5) << nu;
@@ -184,7 +191,7 @@ std::string scaled(const std::string& key, double value, double factor) {
 
 TEST(Specimen, YoungsModulusScalesWithGrainAndBondModuli) {
   const core::CaseSpec spec = core::read_case_file(k_ucs);
-  const SpecimenRun a = run_profile(k_ucs, small(6, 0.4));
+  const SpecimenRun& a = baseline();
   const SpecimenRun b = run_profile(
       k_ucs, small(6, 0.4,
                    {scaled("material.shale.youngs_modulus", spec.materials[0].youngs_modulus, 2),
@@ -201,7 +208,7 @@ TEST(Specimen, YoungsModulusScalesWithGrainAndBondModuli) {
 
 TEST(Specimen, UcsScalesWithBondStrengths) {
   const core::CaseSpec spec = core::read_case_file(k_ucs);
-  const SpecimenRun a = run_profile(k_ucs, small(6, 0.4));
+  const SpecimenRun& a = baseline();
   const SpecimenRun b = run_profile(
       k_ucs,
       small(6, 0.4,
@@ -216,24 +223,27 @@ TEST(Specimen, UcsScalesWithBondStrengths) {
 }
 
 TEST(Specimen, YoungsModulusIsReproducibleAcrossPackingSeeds) {
+  // Resolution 8 (~1100 grains): at 6 (~470) one packing differs from the next by up to 14 %.
+  // The platen runs at twice the other tests' speed to keep this short: E moves by 0.1 % per
+  // halving of the rate (README), far below the spread.
   std::vector<double> e;
-  for (int seed : {1, 2, 3})
-    e.push_back(run_profile(k_ucs, small(6, 0.4, {"simulation.seed=" + std::to_string(seed)}))
+  for (int seed : {11, 12, 13})
+    e.push_back(run_profile(k_ucs, small(8, 0.8, {"simulation.seed=" + std::to_string(seed)}))
                     .get("young_modulus_Pa"));
   const double mean = (e[0] + e[1] + e[2]) / 3.0;
   const double spread =
       (*std::max_element(e.begin(), e.end()) - *std::min_element(e.begin(), e.end())) / mean;
   std::printf(
-      "[measured] E over seeds 1-3 at resolution 6: %.4g, %.4g, %.4g GPa (spread %.2f %%)\n",
+      "[measured] E over seeds 11-13 at resolution 8: %.4g, %.4g, %.4g GPa (spread %.2f %%)\n",
       e[0] / 1e9, e[1] / 1e9, e[2] / 1e9, 100 * spread);
-  // Different packings (the seeds must change them) of ~470 grains: the spread (max - min) / mean
-  // measured is 7.5 % (14.5, 14.9, 15.7 GPa; 4.5 % at resolution 8); 15 % is allowed.
+  // Different packings (the seeds must change them): the spread (max - min) / mean measured is
+  // 2.3 % (17.34, 17.74, 17.47 GPa); 10 % is allowed.
   EXPECT_GT(spread, 0.0);
-  EXPECT_LT(spread, 0.15);
+  EXPECT_LT(spread, 0.10);
 }
 
 TEST(Specimen, DiscWithoutBondsHasNoTensileStrength) {
-  const std::vector<std::string> o{"generate.0.resolution=10", "stage.seat.steps=2000",
+  const std::vector<std::string> o{"generate.0.resolution=8", "stage.seat.steps=2000",
                                    "stage.load.walls.top.velocity=[0, 0, -0.4]"};
   const core::CaseSpec bonded = core::read_case_file(k_bts, o);
   std::string text = bonded.text;
@@ -253,7 +263,7 @@ TEST(Specimen, DiscWithoutBondsHasNoTensileStrength) {
 }
 
 TEST(Specimen, ConfinementRaisesThePeakDeviatorStress) {
-  const SpecimenRun ucs = run_profile(k_ucs, small(6, 0.4));
+  const SpecimenRun& ucs = baseline();
   const SpecimenRun tri =
       run_profile(k_ucs, small(6, 0.4, {"generate.0.confining_stress=\"10 MPa\""}));
   const double q0 = ucs.get("ucs_Pa"), q10 = tri.get("ucs_Pa");
