@@ -40,17 +40,6 @@ auto& wall_named(S& s, const std::string& name) {
   throw std::logic_error("stage names wall '" + name + "', which the validated case lacks");
 }
 
-double kinetic_energy(const System& s) {
-  const ParticleStore& p = s.particles;
-  double ke = 0.0;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    if (p.flags[k] & k_fixed) continue;
-    ke += 0.5 / p.inv_mass[k] * (p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-    ke += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
-  }
-  return ke;
-}
-
 std::string hint(const CaseSpec& spec) {
   return spec.simulation.dt > 0
              ? "; the fixed dt = " + fmt(spec.simulation.dt) +
@@ -198,50 +187,6 @@ void apply_stage(System& s, const StageSpec& stage) {
   }
 }
 
-double unbalanced_force_ratio(const System& s) {
-  const ParticleStore& p = s.particles;
-  double unbalanced = 0.0;
-  std::size_t free = 0;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    if (p.flags[k] & (k_fixed | k_prescribed_velocity)) continue;
-    const double m = 1.0 / p.inv_mass[k];
-    // The force columns hold the damped force; the damping part is kept beside them.
-    const bool damped = s.dfx.size() > k;
-    const double fx = p.fx[k] - (damped ? s.dfx[k] : 0.0), fy = p.fy[k] - (damped ? s.dfy[k] : 0.0),
-                 fz = p.fz[k] - (damped ? s.dfz[k] : 0.0);
-    unbalanced += std::hypot(fx + m * s.gravity[0], fy + m * s.gravity[1], fz + m * s.gravity[2]);
-    ++free;
-  }
-  double contact = 0.0;
-  std::size_t n = 0;
-  for (std::size_t k = 0; k < s.pairs.size() && k < s.pair_out.fx.size(); ++k) {
-    if (!s.pairs.active[k]) continue;
-    // A dented pair (0 < U_n <= U_p) carries no force and is no contact (DESIGN §3.2): it must
-    // not dilute the mean contact force. Every loaded contact has F_n > 0, so |F| > 0.
-    const double f = std::hypot(s.pair_out.fx[k], s.pair_out.fy[k], s.pair_out.fz[k]);
-    if (!(f > 0.0)) continue;
-    contact += f;
-    ++n;
-  }
-  for (std::size_t k = 0; k < s.bonds.size() && k < s.bond_out.fx.size(); ++k) {
-    contact += std::hypot(s.bond_out.fx[k], s.bond_out.fy[k], s.bond_out.fz[k]);
-    ++n;
-  }
-  if (free == 0) return 0.0;
-  if (n == 0 || contact == 0.0) return k_inf;
-  return (unbalanced / static_cast<double>(free)) / (contact / static_cast<double>(n));
-}
-
-double extent_along(const ParticleStore& p, const std::array<double, 3>& n) {
-  double lo = k_inf, hi = -k_inf;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    const double c = p.x[k] * n[0] + p.y[k] * n[1] + p.z[k] * n[2];
-    lo = std::min(lo, c - p.radius[k]);
-    hi = std::max(hi, c + p.radius[k]);
-  }
-  return hi > lo ? hi - lo : 0.0;
-}
-
 StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
                       const StepObserver& observe, const StageCursor* resume) {
   const StageSpec& st = spec.stages[index];
@@ -251,6 +196,7 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
   StageCursor cur;
   const Wall* strain_wall = st.strain > 0 ? &wall_named(s, st.strain_wall) : nullptr;
   const Wall* stress_wall = st.stress > 0 ? &wall_named(s, st.stress_wall) : nullptr;
+  const Wall* peak_wall = st.peak_drop > 0 ? &wall_named(s, st.peak_drop_wall) : nullptr;
   const bool adaptive_dt = spec.simulation.dt <= 0;
   if (resume) {
     cur = *resume;
@@ -258,6 +204,7 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
     cur.start_time = s.time;
     cur.broken0 = s.bonds_broken;
     cur.ke_before = k_inf;
+    if (peak_wall) cur.stress0 = peak_wall->stress;
     if (strain_wall) {
       cur.disp0 = strain_wall->displacement;
       cur.length0 =
@@ -330,6 +277,16 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
       const double b = static_cast<double>(s.bonds_broken - broken0);
       f = std::max(f, b / static_cast<double>(st.broken_bonds));
       if (reason.empty() && b >= static_cast<double>(st.broken_bonds)) reason = "broken bonds";
+    }
+    if (peak_wall && n % st.check_interval == 0) {
+      // Past the peak: checked on the check interval like quasi-static, so one noisy step of a
+      // few grains on the platen cannot end the stage.
+      // A peak counts once it is twice the stress the stage started from: the first steps of
+      // loading after a servo seating ring, and their dips must not pass for a failure.
+      cur.peak_stress = std::max(cur.peak_stress, peak_wall->stress);
+      if (reason.empty() && cur.peak_stress > 0 && cur.peak_stress >= 2.0 * cur.stress0 &&
+          peak_wall->stress < st.peak_drop * cur.peak_stress)
+        reason = "peak drop";
     }
     if (n % st.check_interval == 0) {
       guard_state(s, spec, st.name);

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "core/case_file.hpp"
+#include "core/measure.hpp"  // kinetic energy, unbalanced-force ratio, extents
 #include "core/system.hpp"
 
 namespace fracdem::core {
@@ -35,6 +36,8 @@ struct StageCursor {
   double energy_budget0 = 0.0;    // for the kinetic-energy guard
   bool low_before = false;        // quasi-static: last check was below the threshold
   double ke_before = 0.0;         // quasi-static: kinetic energy at the last check
+  double peak_stress = 0.0;       // peak_drop: largest wall stress seen in the stage
+  double stress0 = 0.0;           // peak_drop: the wall's stress at the stage start
 };
 
 // A run stopped at a step boundary because a signal asked for it (SIGINT, SIGTERM, SIGHUP). It
@@ -83,7 +86,8 @@ struct StageProgress {
 
 struct StageResult {
   std::string name;
-  std::string end_reason;  // "steps", "time", "strain", "stress", "quasi-static", "broken bonds"
+  std::string end_reason;  // "steps", "time", "strain", "stress", "quasi-static", "broken bonds",
+                           // "peak drop"
   std::uint64_t steps = 0;
   double start_time = 0.0, duration = 0.0;  // [s] simulated
   std::size_t bonds_broken = 0;             // during the stage
@@ -96,13 +100,6 @@ using StepObserver = std::function<void(const System&, const StageProgress&)>;
 
 // Sets the stage's walls, gravity and damping on the system.
 void apply_stage(System& s, const StageSpec& stage);
-
-// Mean |sum of forces incl. gravity| over free particles divided by the mean contact and bond
-// force magnitude (DESIGN §4); infinity when nothing touches.
-double unbalanced_force_ratio(const System& s);
-
-// Extent of the particles along a unit direction: max(x.n + R) - min(x.n - R).
-double extent_along(const ParticleStore& p, const std::array<double, 3>& n);
 
 // Runs stage `index` to its end. With `resume`, the System is a restored checkpoint taken
 // inside this stage: the stage is not applied again and continues from the cursor.

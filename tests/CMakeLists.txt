@@ -15,6 +15,8 @@ add_executable(fracdem_tests
   test_run_folder.cpp
   test_guards.cpp
   test_energy_ledger.cpp
+  test_measure.cpp
+  test_specimen.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 target_compile_definitions(fracdem_tests PRIVATE FRACDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -409,7 +409,7 @@ TEST(Output, IoErrorsAreExceptionsThatNameTheFile) {
 TEST(Output, PlotScriptDrawsEverySeries) {
   if (std::system("/usr/bin/python3 -c 'import h5py, matplotlib' >/dev/null 2>&1") != 0)
     GTEST_SKIP() << "system Python lacks h5py or matplotlib (python3-h5py, python3-matplotlib)";
-  const fs::path script = fs::path(__FILE__).parent_path().parent_path() / "apps/fracdem_plot.py";
+  const fs::path script = fs::path(FRACDEM_SOURCE_DIR) / "apps/fracdem_plot.py";
   ASSERT_TRUE(fs::exists(script)) << script;
   ScratchDir dir("output_plot");
   core::System s = small_scene();
