@@ -434,26 +434,86 @@ struct Resumed {
   core::StageCursor cursor;
 };
 
-Resumed cursor_from(const io::AttributeList& extras, const std::string& path) {
+// The cursor is untrusted input like the rest of the checkpoint: every value is checked
+// against the case's stages before a stage runs from it.
+Resumed cursor_from(const io::AttributeList& extras, const std::string& path,
+                    const core::CaseSpec& spec) {
+  auto refuse = [&](const std::string& key, const std::string& why) {
+    return core::InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
+  };
   auto get = [&](const std::string& key) -> const io::AttributeValue& {
     for (const auto& [k, v] : extras)
       if (k == key) return v;
     throw core::InputError("checkpoint '" + path + "' lacks '" + key +
                            "': it was not written by 'fracdem run'");
   };
-  auto i64 = [&](const std::string& key) { return std::get<std::int64_t>(get(key)); };
-  auto f64 = [&](const std::string& key) { return std::get<double>(get(key)); };
+  auto i64 = [&](const std::string& key, std::int64_t lo, std::int64_t hi) {
+    const auto* v = std::get_if<std::int64_t>(&get(key));
+    if (!v) throw refuse(key, "is not an integer");
+    if (*v < lo || *v > hi)
+      throw refuse(key, "= " + std::to_string(*v) + " is out of range [" + std::to_string(lo) +
+                            ", " + std::to_string(hi) + "]");
+    return *v;
+  };
+  // Finite, or also +infinity where that means "none yet".
+  auto f64 = [&](const std::string& key, bool allow_inf = false) {
+    const auto* v = std::get_if<double>(&get(key));
+    if (!v) throw refuse(key, "is not a number");
+    if (!(std::isfinite(*v) || (allow_inf && *v == core::k_inf)))
+      throw refuse(key, "= " + fmt(*v, 17) + " is not finite");
+    return *v;
+  };
+  auto at_least = [&](const std::string& key, double v, double lo, bool strict) {
+    if (strict ? !(v > lo) : !(v >= lo))
+      throw refuse(key, "= " + fmt(v, 17) + (strict ? " is not > " : " is below ") + fmt(lo, 17));
+    return v;
+  };
   Resumed r;
-  r.stage = static_cast<std::size_t>(i64("stage"));
-  r.cursor.steps = static_cast<std::uint64_t>(i64("stage_steps"));
-  r.cursor.start_time = f64("stage_start_time");
-  r.cursor.broken0 = static_cast<std::size_t>(i64("stage_broken0"));
+  r.stage = static_cast<std::size_t>(
+      i64("stage", 0, static_cast<std::int64_t>(spec.stages.size()) - 1));
+  const core::StageSpec& st = spec.stages[r.stage];
+  // A stage with a step bound ends on reaching it; one bounded by time alone cannot have
+  // taken more steps than a double counts exactly (the driver's progress is a double).
+  const std::int64_t max_steps =
+      st.steps > 0 ? static_cast<std::int64_t>(st.steps) : std::int64_t{1} << 53;
+  r.cursor.steps = static_cast<std::uint64_t>(i64("stage_steps", 0, max_steps));
+  r.cursor.start_time = at_least("stage_start_time", f64("stage_start_time"), 0.0, false);
+  r.cursor.broken0 = static_cast<std::size_t>(
+      i64("stage_broken0", 0, INT64_MAX));
   r.cursor.disp0 = {f64("stage_disp0_x"), f64("stage_disp0_y"), f64("stage_disp0_z")};
-  r.cursor.length0 = f64("stage_length0");
+  // The strain of a strain-ended stage is a displacement over this length.
+  r.cursor.length0 = at_least("stage_length0", f64("stage_length0"), 0.0, st.strain > 0);
   r.cursor.energy_budget0 = f64("stage_energy_budget0");
-  r.cursor.low_before = i64("stage_low_before") != 0;
-  r.cursor.ke_before = f64("stage_ke_before");
+  r.cursor.low_before = i64("stage_low_before", 0, 1) != 0;
+  r.cursor.ke_before = at_least("stage_ke_before", f64("stage_ke_before", true), 0.0, false);
   return r;
+}
+
+// The cursor against the restored system: a stage cannot have taken more steps, started later
+// or seen more bonds break than the whole run, nor run past its duration (it ends at the first
+// step with elapsed >= duration - dt/2, so elapsed < duration + dt/2 at its last step; one dt
+// of slack covers an adaptive step changed since).
+void check_cursor_fits(const Resumed& r, const core::System& s, const core::CaseSpec& spec,
+                       const std::string& path) {
+  auto refuse = [&](const std::string& key, const std::string& why) {
+    return core::InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
+  };
+  const core::StageSpec& st = spec.stages[r.stage];
+  if (r.cursor.steps > s.step)
+    throw refuse("stage_steps", "= " + std::to_string(r.cursor.steps) + " exceeds the " +
+                                    std::to_string(s.step) + " steps of the whole run");
+  if (r.cursor.start_time > s.time)
+    throw refuse("stage_start_time", "= " + fmt(r.cursor.start_time, 17) +
+                                         " s is after the checkpoint's time " + fmt(s.time, 17) +
+                                         " s");
+  if (st.duration > 0 && s.time - r.cursor.start_time > st.duration + s.dt)
+    throw refuse("stage_start_time", "= " + fmt(r.cursor.start_time, 17) + " s: stage '" +
+                                         st.name + "' would have run " +
+                                         fmt(s.time - r.cursor.start_time, 17) +
+                                         " s, beyond its duration " + fmt(st.duration, 17) + " s");
+  if (r.cursor.broken0 > s.bonds_broken)
+    throw refuse("stage_broken0", "= " + std::to_string(r.cursor.broken0) + " exceeds the " +
+                                      std::to_string(s.bonds_broken) + " bonds broken in the run");
 }
 
 int command_run(const std::string& case_path, const std::string& out_opt, int threads,
@@ -471,18 +531,11 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   std::size_t first_stage = 0;
   std::optional<core::StageCursor> resume_cursor;
   if (!resume_path.empty()) {
-    io::AttributeList extras;
-    {
-      core::System probe = s;  // read the stage index without touching s
-      extras = io::read_checkpoint(resume_path, probe);
-    }
-    const Resumed r = cursor_from(extras, resume_path);
-    if (r.stage >= spec.stages.size())
-      throw core::InputError("checkpoint '" + resume_path + "' is in stage " +
-                             std::to_string(r.stage + 1) + ", but the case has " +
-                             std::to_string(spec.stages.size()) + " stages");
+    // Every refusal below is an InputError naming the file, the dataset and the reason.
+    const Resumed r = cursor_from(io::read_checkpoint_extras(resume_path), resume_path, spec);
     for (std::size_t k = 0; k <= r.stage; ++k) core::apply_stage(s, spec.stages[k]);
     io::read_checkpoint(resume_path, s);
+    check_cursor_fits(r, s, spec, resume_path);
     first_stage = r.stage;
     resume_cursor = r.cursor;
   }

@@ -275,6 +275,64 @@ std::vector<std::string> attr_names(hid_t obj) {
   return names;
 }
 
+hsize_t file_size(hid_t obj) {
+  Handle f(H5Iget_file_id(obj), H5Fclose, "finding the file of an object");
+  hsize_t size = 0;
+  check(H5Fget_filesize(f, &size), "reading the file size");
+  return size;
+}
+
+DatasetInfo dataset_info(hid_t loc, const std::string& name, hid_t mem_type) {
+  Handle d = open_dataset(loc, name);
+  Handle space(H5Dget_space(d), H5Sclose, "reading the shape of '" + name + "'");
+  const int rank = H5Sget_simple_extent_ndims(space);
+  if (rank < 0) fail("reading the rank of '" + name + "'");
+  DatasetInfo info;
+  info.dims.resize(static_cast<std::size_t>(rank));
+  if (rank > 0) check(H5Sget_simple_extent_dims(space, info.dims.data(), nullptr), "reading dims");
+  Handle type(H5Dget_type(d), H5Tclose, "reading the type of '" + name + "'");
+  const htri_t eq = H5Tequal(type, mem_type);
+  if (eq < 0) fail("comparing the type of '" + name + "'");
+  info.type_equal = eq > 0;
+  info.storage_bytes = H5Dget_storage_size(d);
+  return info;
+}
+
+std::vector<std::string> attr_names_by_name(hid_t obj) {
+  H5O_info_t info;
+  check(H5Oget_info2(obj, &info, H5O_INFO_NUM_ATTRS), "counting attributes");
+  std::vector<std::string> names;
+  for (hsize_t k = 0; k < info.num_attrs; ++k) {
+    const ssize_t n =
+        H5Aget_name_by_idx(obj, ".", H5_INDEX_NAME, H5_ITER_INC, k, nullptr, 0, H5P_DEFAULT);
+    if (n < 0) fail("reading an attribute name");
+    std::string s(static_cast<std::size_t>(n) + 1, '\0');
+    if (H5Aget_name_by_idx(obj, ".", H5_INDEX_NAME, H5_ITER_INC, k, s.data(), s.size(),
+                           H5P_DEFAULT) < 0)
+      fail("reading an attribute name");
+    s.resize(static_cast<std::size_t>(n));
+    names.push_back(std::move(s));
+  }
+  return names;
+}
+
+std::vector<unsigned char> read_attr_bytes(hid_t obj, const std::string& name, hsize_t max_bytes) {
+  Handle a = open_attr(obj, name);
+  Handle type(H5Aget_type(a), H5Tclose, "reading the type of attribute '" + name + "'");
+  if (H5Tdetect_class(type, H5T_VLEN) != 0 || H5Tis_variable_str(type) != 0)
+    throw std::runtime_error("attribute '" + name + "' holds variable-length data");
+  const hssize_t n = attr_elements(a, name);
+  const std::size_t size = H5Tget_size(type);
+  if (n < 0 || size == 0) fail("reading the size of attribute '" + name + "'");
+  const auto count = static_cast<hsize_t>(n);
+  if (count > max_bytes / size)
+    throw std::runtime_error("attribute '" + name + "' claims " + std::to_string(count) + " x " +
+                             std::to_string(size) + " bytes, more than the file holds");
+  std::vector<unsigned char> bytes(count * size);
+  if (!bytes.empty()) check(H5Aread(a, type, bytes.data()), "reading attribute '" + name + "'");
+  return bytes;
+}
+
 void write_attribute_list(hid_t obj, const AttributeList& list) {
   for (const auto& [key, value] : list) {
     if (key.empty()) throw std::invalid_argument("an attribute needs a non-empty name");

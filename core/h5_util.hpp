@@ -137,6 +137,27 @@ bool attr_exists(hid_t obj, const std::string& name);
 H5T_class_t attr_class(hid_t obj, const std::string& name);
 std::vector<std::string> attr_names(hid_t obj);
 
+// Reading helpers for untrusted files (checkpoints): every size they report can be checked
+// against the file before anything is allocated for it.
+
+// Size in bytes of the file holding `obj`.
+hsize_t file_size(hid_t obj);
+
+struct DatasetInfo {
+  std::vector<hsize_t> dims;
+  bool type_equal = false;    // stored exactly as the memory type asked about (no conversion)
+  hsize_t storage_bytes = 0;  // bytes of data the file holds for it (0 when never written)
+};
+DatasetInfo dataset_info(hid_t loc, const std::string& name, hid_t mem_type);
+
+// Attribute names of `obj` in alphabetical order (whatever the group's creation-order index).
+std::vector<std::string> attr_names_by_name(hid_t obj);
+
+// The stored bytes of an attribute of a fixed-size type (for strings: the fixed-length text
+// with its padding). Throws when the type is variable-length or the value would exceed
+// max_bytes, before allocating.
+std::vector<unsigned char> read_attr_bytes(hid_t obj, const std::string& name, hsize_t max_bytes);
+
 // Writes `list` as attributes of `obj` (create `obj` with track_attribute_order to keep the
 // order); names must be unique.
 void write_attribute_list(hid_t obj, const AttributeList& list);
