@@ -13,6 +13,7 @@ if(BUILD_TESTING)
   set(cli_expect ${PROJECT_SOURCE_DIR}/tests/cli_expect.cmake)
   set(bad_case ${PROJECT_SOURCE_DIR}/tests/data/bad_unit.toml)
   set(cli_runs ${CMAKE_CURRENT_BINARY_DIR}/cli_runs)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/tests_ckpt.cmake)
   # Bad input: status 1, the message names file:line and the key, on stderr.
   # Resume bitwise: from a checkpoint in the compression stage and one in the hold stage.
   add_test(NAME fracdem_cli.resume_is_bitwise
