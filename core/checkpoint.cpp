@@ -525,8 +525,9 @@ core::ParticleStore read_particles(const Reader& r, const Node& file, const core
   std::vector<std::uint8_t> seen(n, 0);
   const auto at = [](std::size_t k) { return "entry " + std::to_string(k) + " = "; };
   const core::Domain& d = s.domain;
-  // No run reaches a state beyond the domain widened by twice its size: the stability guard
-  // stops a particle one box length out, and periodic coordinates are wrapped at rebuilds.
+  // Where a run can take a particle: the stability guard stops one beyond a box length along
+  // a bounded axis at every neighbour rebuild, and between rebuilds it moves less than
+  // skin / 2; periodic coordinates are wrapped into the box at rebuilds.
   const double skin = s.neighbors.settings().skin;
   for (std::size_t k = 0; k < n; ++k) {
     if (!(p.radius[k] > 0)) r.refuse(ds(g, "radius"), at(k) + num(p.radius[k]) + " is not > 0");
@@ -546,7 +547,7 @@ core::ParticleStore read_particles(const Reader& r, const Node& file, const core
     if (seen[p.id[k]]++) r.refuse(ds(g, "id"), at(k) + num(p.id[k]) + " is given twice");
     const double c[3] = {p.x[k], p.y[k], p.z[k]};
     for (int a = 0; a < 3; ++a) {
-      const double slack = 2.0 * d.length(a) + skin;
+      const double slack = d.length(a) + (d.periodic(a) ? 0.0 : skin);
       if (c[a] < d.lo[a] - slack || c[a] > d.hi[a] + slack)
         r.refuse(ds(g, a == 0   ? "x"
                        : a == 1 ? "y"
@@ -563,14 +564,31 @@ core::ParticleStore read_particles(const Reader& r, const Node& file, const core
                                       " is not inert (flags, radius, inverse mass and inertia, "
                                       "id, material)");
   }
-  // The case built the same particles: each id keeps its material.
+  // The case built the same particles, and nothing in a run changes a particle's radius, mass,
+  // material or flags: each id must have the case's, bit for bit.
   if (s.particles.size() == n && s.particles.next_id() == n) {
-    std::vector<std::uint32_t> material_of(n);
-    for (std::size_t k = 0; k < n; ++k) material_of[s.particles.id[k]] = s.particles.material[k];
-    for (std::size_t k = 0; k < n; ++k)
-      if (material_of[p.id[k]] != p.material[k])
-        r.mismatch("particle id " + std::to_string(p.id[k]) + " is of material " +
-                   num(p.material[k]) + " there, " + num(material_of[p.id[k]]) + " in the case");
+    const core::ParticleStore& c = s.particles;
+    std::vector<std::uint32_t> index_of(n);
+    for (std::size_t k = 0; k < n; ++k) index_of[c.id[k]] = static_cast<std::uint32_t>(k);
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::size_t q = index_of[p.id[k]];
+      const char* what = nullptr;
+      if (std::bit_cast<std::uint64_t>(p.radius[k]) != std::bit_cast<std::uint64_t>(c.radius[q]))
+        what = "radius";
+      else if (std::bit_cast<std::uint64_t>(p.inv_mass[k]) !=
+               std::bit_cast<std::uint64_t>(c.inv_mass[q]))
+        what = "inv_mass";
+      else if (std::bit_cast<std::uint64_t>(p.inv_inertia[k]) !=
+               std::bit_cast<std::uint64_t>(c.inv_inertia[q]))
+        what = "inv_inertia";
+      else if (p.material[k] != c.material[q])
+        what = "material";
+      else if (p.flags[k] != c.flags[q])
+        what = "flags";
+      if (what)
+        r.mismatch("particle id " + std::to_string(p.id[k]) + " (dataset " + child(g.path, what) +
+                   ", entry " + std::to_string(k) + ") has another " + what + " than in the case");
+    }
   }
   return p;
 }
@@ -1030,18 +1048,35 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   }
   const AttributeList extras = r.attributes(r.group(file, "extras"));
 
+  // What prepare() below would stop on, found before `s` is touched: a particle the stability
+  // guard refuses at the positions of the rebuild, a periodic axis too short for the largest
+  // particle's neighbour cells (both only from values no run produces).
+  core::ParticleStore at_build = particles;
+  const bool at_saved_build = build.x0.size() == n;
+  if (at_saved_build) {
+    std::copy(build.x0.begin(), build.x0.end(), at_build.x.begin());
+    std::copy(build.y0.begin(), build.y0.end(), at_build.y.begin());
+    std::copy(build.z0.begin(), build.z0.end(), at_build.z.begin());
+  }
+  try {
+    core::check_stability(at_build, s.domain, step);
+  } catch (const core::InstabilityError& e) {
+    r.refuse(at_saved_build ? "dataset /neighbors/x0" : "dataset /particles/x", e.what());
+  }
+  {
+    const double cell = 2.0 * core::max_radius(particles) + s.neighbors.settings().skin;
+    for (int a = 0; a < 2; ++a)
+      if (s.domain.periodic(a) && !(3.0 * cell <= s.domain.length(a)))
+        r.mismatch("its largest radius needs neighbour cells of " + num(cell) +
+                   " m, and the periodic axis " + "xy"[a] + " is shorter than three of them");
+  }
+
   // prepare() derives the kernel tables and marks the system ready, but it also rebuilds the
   // neighbours, and the System's private id -> index map (for external loads) is made at that
   // rebuild. Run it on the positions of the saved build, with a build count that skips an
   // every_kth reorder: its Morton order (ties broken by id) is then exactly the saved order,
   // so that map is the one the saved run had. Everything prepare() computes is replaced below.
   {
-    core::ParticleStore at_build = particles;
-    if (build.x0.size() == n && build.y0.size() == n && build.z0.size() == n) {
-      std::copy(build.x0.begin(), build.x0.end(), at_build.x.begin());
-      std::copy(build.y0.begin(), build.y0.end(), at_build.y.begin());
-      std::copy(build.z0.begin(), build.z0.end(), at_build.z.begin());
-    }
     s.particles = std::move(at_build);
     s.pairs.clear();
     s.bonds = core::BondList{};
