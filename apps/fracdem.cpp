@@ -469,8 +469,8 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path,
     return v;
   };
   Resumed r;
-  r.stage = static_cast<std::size_t>(
-      i64("stage", 0, static_cast<std::int64_t>(spec.stages.size()) - 1));
+  r.stage =
+      static_cast<std::size_t>(i64("stage", 0, static_cast<std::int64_t>(spec.stages.size()) - 1));
   const core::StageSpec& st = spec.stages[r.stage];
   // A stage with a step bound ends on reaching it; one bounded by time alone cannot have
   // taken more steps than a double counts exactly (the driver's progress is a double).
@@ -478,8 +478,7 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path,
       st.steps > 0 ? static_cast<std::int64_t>(st.steps) : std::int64_t{1} << 53;
   r.cursor.steps = static_cast<std::uint64_t>(i64("stage_steps", 0, max_steps));
   r.cursor.start_time = at_least("stage_start_time", f64("stage_start_time"), 0.0, false);
-  r.cursor.broken0 = static_cast<std::size_t>(
-      i64("stage_broken0", 0, INT64_MAX));
+  r.cursor.broken0 = static_cast<std::size_t>(i64("stage_broken0", 0, INT64_MAX));
   r.cursor.disp0 = {f64("stage_disp0_x"), f64("stage_disp0_y"), f64("stage_disp0_z")};
   // The strain of a strain-ended stage is a displacement over this length.
   r.cursor.length0 = at_least("stage_length0", f64("stage_length0"), 0.0, st.strain > 0);
@@ -507,8 +506,8 @@ void check_cursor_fits(const Resumed& r, const core::System& s, const core::Case
                                          " s is after the checkpoint's time " + fmt(s.time, 17) +
                                          " s");
   if (st.duration > 0 && s.time - r.cursor.start_time > st.duration + s.dt)
-    throw refuse("stage_start_time", "= " + fmt(r.cursor.start_time, 17) + " s: stage '" +
-                                         st.name + "' would have run " +
+    throw refuse("stage_start_time", "= " + fmt(r.cursor.start_time, 17) + " s: stage '" + st.name +
+                                         "' would have run " +
                                          fmt(s.time - r.cursor.start_time, 17) +
                                          " s, beyond its duration " + fmt(st.duration, 17) + " s");
   if (r.cursor.broken0 > s.bonds_broken)

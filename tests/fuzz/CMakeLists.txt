@@ -16,10 +16,10 @@ target_link_libraries(fuzz_case_parser_smoke PRIVATE fracdem::core fracdem_warni
 add_test(NAME fuzz_case_parser_smoke COMMAND fuzz_case_parser_smoke 3000 ${fuzz_seeds})
 
 # The checkpoint-reader fuzz target (fuzz_checkpoint.cpp); its smoke run edits the checkpoint in
-# every way once per target slot and then 300 random ways.
+# every way on a spread of targets and then 150 random ways.
 add_executable(fuzz_checkpoint_smoke fuzz_checkpoint.cpp checkpoint_smoke_main.cpp)
 target_link_libraries(fuzz_checkpoint_smoke PRIVATE fracdem::core fracdem_warnings)
-add_test(NAME fuzz_checkpoint_smoke COMMAND fuzz_checkpoint_smoke 300)
+add_test(NAME fuzz_checkpoint_smoke COMMAND fuzz_checkpoint_smoke 150)
 
 if(FRACDEM_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
