@@ -173,7 +173,9 @@ void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step
     for (double q : v) finite = finite && std::isfinite(q);
     const char* what = finite ? nullptr : "a non-finite position or velocity";
     for (int a = 0; a < 3 && !what; ++a)
-      if (!d.periodic(a) && (c[a] < d.lo[a] - d.length(a) || c[a] > d.hi[a] + d.length(a)))
+      // Along a periodic axis too: coordinates are wrapped at every rebuild, so one a box
+      // length out has jumped that far in a few steps (and would overflow the wrap's count).
+      if (c[a] < d.lo[a] - d.length(a) || c[a] > d.hi[a] + d.length(a))
         what = "left the domain";
     if (!what) continue;
     throw InstabilityError("step " + std::to_string(step) + ": particle id " +

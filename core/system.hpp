@@ -26,7 +26,7 @@ struct InstabilityError : std::runtime_error {
 };
 
 // Throws InstabilityError when a particle has a non-finite position or velocity, or has left
-// the domain along a bounded axis by more than one box length.
+// the domain along any axis by more than one box length.
 void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step);
 
 enum class CrackMode : std::uint8_t { tensile = 1, shear = 2, ductile = 3 };

@@ -348,6 +348,22 @@ TEST_F(DamagedCheckpoint, MissingDatasetOrWrongType) {
   EXPECT_HAS(msg, "dataset /particles/radius: is not stored as float64");
 }
 
+// Found by the fuzz target: a finite but huge velocity is a valid-looking state; the next drift
+// takes the particle 1e293 m along the periodic x axis, and the rebuild's wrap counted the box
+// lengths in an int (undefined behaviour). The stability guard now stops a particle a box
+// length out along periodic axes too, before the wrap.
+TEST_F(DamagedCheckpoint, AHugeVelocityAlongAPeriodicAxisIsStoppedByTheGuard) {
+  const fs::path p = damaged([](hid_t f) { ck::set<double>(f, "/particles/vx", 4, 1e300); });
+  core::System s = ck::scene();
+  io::read_checkpoint(p, s);
+  try {
+    for (int k = 0; k < 3; ++k) s.advance();
+    ADD_FAILURE() << "a particle 1e293 m out of the periodic box went on";
+  } catch (const core::InstabilityError& e) {
+    EXPECT_HAS(std::string(e.what()), "has left the domain");
+  }
+}
+
 TEST(Checkpoint, NotACheckpointFileIsBadInput) {
   ScratchDir dir("checkpoint_notafile");
   core::System s = ck::scene();
