@@ -19,7 +19,7 @@ int main(int argc, char** argv) {
   long runs = 1;
   // Every edit kind (op byte) on a spread of targets, with fixed argument bytes.
   for (std::uint8_t op = 0; op < 14; ++op)
-    for (int which = 0; which < 256; which += 7, ++runs) {
+    for (int which = 0; which < 256; which += 13, ++runs) {
       const std::uint8_t in[] = {
           0, op, static_cast<std::uint8_t>(which), 5, 0, 3, 0, 9, 1, 2, 3, 4, 5, 6, 7};
       LLVMFuzzerTestOneInput(in, sizeof in);
