@@ -36,8 +36,8 @@ void write_checkpoint(const std::filesystem::path& path, const core::System& s,
 // was saved. Particles, pairs and bonds already in `s` are replaced. Calls s.prepare() (so
 // advance() may follow directly) and then overwrites everything prepare() computed. Throws
 // core::InputError naming the file, the dataset or attribute and the reason when the file
-// cannot be read, is damaged, fails validation or does not fit the case; `s` is untouched
-// then. Returns the extras given to write_checkpoint.
+// cannot be read, is damaged, fails validation or does not fit the case; every check runs
+// before `s` is touched. Returns the extras given to write_checkpoint.
 AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s);
 
 // Only the extras of a checkpoint (format and checksums verified), for a driver that needs its
