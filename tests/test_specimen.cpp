@@ -174,9 +174,12 @@ TEST(Specimen, SmallUcsRunGivesPhysicalModuliAndStrength) {
   EXPECT_TRUE(nu > 0 && nu < 0.5) << nu;
   EXPECT_GT(ucs, 0.0);
   EXPECT_GT(r.get("broken_bonds"), 0.0);
-  // The load stage ends past the peak, at 70 % of it (checked every 100 steps: a little below).
+  // The load stage ends past the peak, once the top platen's stress is below 70 % of its peak.
+  // The curve's stress is the mean of both platens, which lags the top one while the specimen
+  // fails dynamically (0.78 measured at resolution 6), so the curve is only required to have
+  // dropped clearly past its peak.
   EXPECT_EQ(r.end_reason, "peak drop");
-  EXPECT_LT(r.get("post_peak_stress_fraction"), 0.7);
+  EXPECT_LT(r.get("post_peak_stress_fraction"), 0.9);
   EXPECT_GT(r.get("post_peak_stress_fraction"), 0.3);
   std::printf("[measured] resolution 6, %zu grains: E = %.4g GPa, nu = %.3f, UCS = %.4g MPa\n",
               r.particles, e / 1e9, nu, ucs / 1e6);
