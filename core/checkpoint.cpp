@@ -1008,7 +1008,10 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
       });
     };
     outputs(r.group(g, "pair_out"), pair_out, pairs.size(), "pair");
-    outputs(r.group(g, "bond_out"), bond_out, bonds.size(), "bond");
+    // The bond outputs are those of the last force pass, which still held the bonds that broke
+    // in it (they are removed after the pass).
+    outputs(r.group(g, "bond_out"), bond_out, bonds.size() + counters.bonds_broken_step,
+            "bond at the last force pass");
   }
   core::Energy energy;
   {
