@@ -7,6 +7,7 @@
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/version.h>
 #include <toml++/toml.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -34,6 +35,7 @@
 #include "core/output_h5.hpp"
 #include "core/run_folder.hpp"
 #include "core/stage_runner.hpp"
+#include "core/sweep.hpp"
 #include "kernels/dispatch.hpp"
 
 namespace fs = std::filesystem;
@@ -798,6 +800,108 @@ int command_plot(const std::string& run_dir) {
   throw std::runtime_error("cannot start /usr/bin/python3: " + std::string(std::strerror(errno)));
 }
 
+// ---------------------------------------------------------------- sweep
+
+std::string self_exe() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) throw core::EnvironmentError("cannot find this program (/proc/self/exe): " + ec.message());
+  return p.string();
+}
+
+// sweep.csv, sweep.md, then the trend plots (the script beside the sources; a missing
+// matplotlib costs the plots, not the tables).
+void write_sweep_tables(const core::SweepSpec& spec, const fs::path& dir,
+                        const std::vector<core::SweepCaseResult>& results) {
+  write_atomically(dir / "sweep.csv", core::sweep_csv(spec, results));
+  write_atomically(dir / "sweep.md", core::sweep_markdown(spec, results));
+  const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/fracdem_sweep_plot.py";
+  std::fflush(stdout);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const std::string d = dir.string();
+    execl("/usr/bin/python3", "python3", script.c_str(), d.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
+  if (pid < 0 || waitpid(pid, &status, 0) < 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    std::fprintf(stderr, "fracdem: warning: the trend plots were not written (%s, see above)\n",
+                 script.c_str());
+}
+
+int command_sweep(const std::string& sweep_path, const std::string& out_opt, std::size_t jobs,
+                  std::size_t threads, const std::string& emit, bool collect) {
+  // Every case is read with its overrides before anything is written.
+  core::SweepSpec spec = core::read_sweep_file(sweep_path);
+  const fs::path dir = out_opt.empty() ? fs::path("runs") / spec.name : fs::path(out_opt);
+  core::check_sweep_manifest(dir, spec, collect);
+  core::RunFolder folder(dir);  // one sweep per folder at a time
+  if (!folder.note().empty()) std::printf("note        %s\n", folder.note().c_str());
+  write_atomically(dir / "sweep.json", core::sweep_manifest(spec));
+  std::printf("sweep       %s: %zu cases, %zu rows in %zu studies, base case %s\n",
+              spec.name.c_str(), spec.cases.size(), spec.rows.size(), spec.studies.size(),
+              spec.case_path.string().c_str());
+  std::printf("folder      %s\n", dir.string().c_str());
+  if (!emit.empty()) {
+    write_atomically(dir / "cases.txt", core::sweep_case_list(spec));
+    fs::create_directories(dir / "cases");
+    for (const auto& c : spec.cases)
+      write_atomically(dir / "cases" / (c.name + ".toml"),
+                       "# fracdem sweep '" + spec.name + "', case " + c.name +
+                           ": the base case with the overrides below applied (for reading;\n"
+                           "# the task runs the base case with them as --set options).\n" +
+                           [&] {
+                             std::string s;
+                             for (const auto& o : c.overrides) s += "#   --set " + o + "\n";
+                             return s;
+                           }() +
+                           "\n" + c.resolved_text + "\n");
+    write_atomically(dir / "sweep.slurm", core::sweep_slurm_script(spec, dir, self_exe()));
+    fs::permissions(dir / "sweep.slurm", fs::perms::owner_exec | fs::perms::group_exec,
+                    fs::perm_options::add);
+    std::printf("emitted     %s (array 0-%zu), %s; nothing was run\n",
+                (dir / "sweep.slurm").string().c_str(), spec.cases.size() - 1,
+                (dir / "cases.txt").string().c_str());
+    return 0;
+  }
+  std::vector<core::SweepCaseResult> results;
+  int exit_code = 0;
+  if (collect) {
+    for (const auto& c : spec.cases) results.push_back(core::read_sweep_case(dir / "cases" / c.name, c));
+  } else {
+    core::SweepRunOptions opt;
+    opt.dir = dir;
+    opt.jobs = jobs;
+    opt.threads = threads;
+    opt.fracdem_exe = self_exe();
+    core::SweepRunReport rep = core::run_sweep(spec, opt);
+    results = std::move(rep.results);
+    std::printf("sweep       %zu cases: %zu run, %zu skipped (completed earlier), %zu failed\n",
+                spec.cases.size(), rep.ran, rep.skipped, rep.failed);
+    if (rep.signal) exit_code = 128 + rep.signal;
+  }
+  write_sweep_tables(spec, dir, results);
+  std::vector<std::string> open;
+  for (std::size_t k = 0; k < spec.cases.size(); ++k)
+    if (!results[k].completed)
+      open.push_back(spec.cases[k].name + ": " + results[k].status + " (" +
+                     (dir / "cases" / spec.cases[k].name).string() + ")");
+  std::printf("tables      %s, %s\n", (dir / "sweep.csv").string().c_str(),
+              (dir / "sweep.md").string().c_str());
+  if (!open.empty()) {
+    std::fprintf(stderr, "fracdem: %zu of %zu cases not completed:\n", open.size(),
+                 spec.cases.size());
+    for (const auto& o : open) std::fprintf(stderr, "  %s\n", o.c_str());
+    if (exit_code == 0) exit_code = k_exit_run;
+  } else {
+    std::printf("completed   all %zu cases\n", spec.cases.size());
+  }
+  if (exit_code > 128)
+    std::fprintf(stderr, "fracdem: sweep interrupted by %s; run the same command again to resume\n",
+                 signal_name(exit_code - 128));
+  return exit_code;
+}
+
 int command_info() {
   std::printf("fracdem     %s\n", k_version);
   const bool avx2 = kernels::isa_supported(kernels::Isa::avx2);
@@ -855,6 +959,22 @@ int main(int argc, char** argv) {
   CLI::App* plot = app.add_subcommand("plot", "PNG plots of a run's series (runs/<case>)");
   plot->add_option("run", run_dir, "run folder holding result.h5")->required();
 
+  std::string sweep_path, emit;
+  std::size_t jobs = 1, sweep_threads = 0;
+  bool collect = false;
+  CLI::App* sweep = app.add_subcommand(
+      "sweep", "run a sweep of a case over a grid of keys (resumable), or emit/collect SLURM");
+  sweep->add_option("sweep", sweep_path, "sweep file (TOML with a [sweep] table)")->required();
+  sweep->add_option("--out,-o", out_dir, "sweep folder (default runs/<sweep name>/)");
+  sweep->add_option("--jobs,-j", jobs, "cases run side by side")->check(CLI::PositiveNumber);
+  sweep->add_option("--threads,-t", sweep_threads,
+                    "threads per case (default: hardware threads / jobs)")
+      ->check(CLI::PositiveNumber);
+  auto* emit_opt = sweep->add_option("--emit", emit, "write a job-array script instead of running")
+                       ->check(CLI::IsMember({"slurm"}));
+  sweep->add_flag("--collect", collect, "merge the finished cases into the tables, run nothing")
+      ->excludes(emit_opt);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -869,6 +989,8 @@ int main(int argc, char** argv) {
     if (run->parsed()) return command_run(case_path, out_dir, threads, sets, resume_path);
     if (check->parsed()) return command_check(case_path, sets);
     if (plot->parsed()) return command_plot(run_dir);
+    if (sweep->parsed())
+      return command_sweep(sweep_path, out_dir, jobs, sweep_threads, emit, collect);
     return command_info();
   } catch (const core::InputError& e) {
     std::fprintf(stderr, "fracdem: error: %s\n", e.what());

@@ -13,6 +13,7 @@ add_library(fracdem_core
   particles.cpp
   scene_builder.cpp
   stage_runner.cpp
+  sweep.cpp
   system.cpp
   units.cpp
   walls.cpp

@@ -1,0 +1,119 @@
+#!/usr/bin/python3
+"""Trend plots of a fracdem sweep: each headline result against each swept key.
+
+Usage: fracdem_sweep_plot.py SWEEP_DIR   (run by `fracdem sweep` and `fracdem sweep --collect`)
+
+Reads SWEEP_DIR/sweep.json (the studies and their keys) and SWEEP_DIR/sweep.csv, and writes one
+figure per study and swept key, trend_<study>_<key>.png: one panel per headline result (a
+number of summary.json outside its arrays: aperture_mean_m, energy.kinetic) that varies within
+the study. In a
+study of several keys, each combination of the other keys is its own line. Only completed cases
+are drawn. Each PNG is written under a temporary name and renamed.
+"""
+import csv
+import json
+import math
+import os
+import re
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+MAX_PANELS = 16
+
+
+def axis_values(texts):
+    """Numbers and their common unit when every value is '<number> [unit]', else None."""
+    nums, units = [], set()
+    for t in texts:
+        m = NUMBER.match(t)
+        if not m:
+            return None, None
+        nums.append(float(m.group(1)))
+        units.add(m.group(2))
+    return (nums, units.pop()) if len(units) == 1 else (None, None)
+
+
+def number(text):
+    try:
+        v = float(text)
+    except ValueError:
+        return math.nan
+    return v
+
+
+def safe(name):
+    return re.sub(r"[^A-Za-z0-9.+-]+", "-", name).strip("-") or "x"
+
+
+def main(folder):
+    with open(os.path.join(folder, "sweep.json")) as f:
+        manifest = json.load(f)
+    with open(os.path.join(folder, "sweep.csv"), newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = [dict(zip(header, r)) for r in reader]
+    results = header[header.index("status") + 1:]
+    headline = [c for c in results if "[" not in c]
+    written = 0
+    for study in manifest["studies"]:
+        keys = [a["key"] for a in study["axes"]]
+        done = [r for r in rows if r["study"] == study["name"] and r["status"] == "completed"]
+        if not done:
+            continue
+        for key in keys:
+            order = [v for a in study["axes"] if a["key"] == key for v in a["values"]]
+            order = [v[1:-1] if v.startswith('"') and v.endswith('"') else v for v in order]
+            nums, unit = axis_values(order)
+            position = dict(zip(order, nums if nums else range(len(order))))
+            others = [k for k in keys if k != key]
+            groups = {}
+            for r in done:
+                groups.setdefault(tuple(r[k] for k in others), []).append(r)
+            panels = []
+            for c in headline:
+                vals = [number(r.get(c, "")) for r in done]
+                finite = [v for v in vals if math.isfinite(v)]
+                if len(set(finite)) > 1:
+                    panels.append(c)
+            panels = panels[:MAX_PANELS]
+            if not panels:
+                continue
+            ncol = min(4, len(panels))
+            nrow = (len(panels) + ncol - 1) // ncol
+            fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 2.9 * nrow), squeeze=False)
+            for ax, c in zip(axes.flat, panels):
+                for group, members in groups.items():
+                    pts = sorted((position[r[key]], number(r.get(c, ""))) for r in members
+                                 if r[key] in position)
+                    label = ", ".join(f"{k}={v}" for k, v in zip(others, group)) or None
+                    ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=label)
+                ax.set_title(c, fontsize=9)
+                ax.grid(True, alpha=0.3)
+                if not nums:
+                    ax.set_xticks(range(len(order)))
+                    ax.set_xticklabels(order, fontsize=8, rotation=30)
+                if others and len(groups) > 1:
+                    ax.legend(fontsize=6)
+            for ax in list(axes.flat)[len(panels):]:
+                ax.set_visible(False)
+            for ax in axes[-1]:
+                ax.set_xlabel(key + (f" [{unit}]" if unit else ""), fontsize=8)
+            fig.suptitle(f"sweep {manifest['name']}, study {study['name']}: results against {key}")
+            fig.tight_layout()
+            path = os.path.join(folder, f"trend_{safe(study['name'])}_{safe(key)}.png")
+            fig.savefig(path + ".tmp", format="png", dpi=90)
+            plt.close(fig)
+            os.replace(path + ".tmp", path)
+            written += 1
+    print(f"plots       {written} trend figure{'s' if written != 1 else ''} in {folder}")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        sys.exit(__doc__)
+    main(sys.argv[1])
