@@ -244,7 +244,8 @@ SweepSpec read_sweep_text(std::string_view text, const std::string& file) {
                      ": [sweep]: key 'case': expected the base case file, relative to the sweep "
                      "file, e.g. case = \"impact.toml\"");
   spec.case_path = fs::path(c->as_string()->get());
-  if (spec.case_path.is_relative()) spec.case_path = fs::path(file).parent_path() / spec.case_path;
+  if (spec.case_path.is_relative())
+    spec.case_path = (fs::path(file).parent_path() / spec.case_path).lexically_normal();
   if (const toml::node* s = sw.get("set")) {
     if (!s->is_table())
       throw InputError(where(file, s->source()) +
