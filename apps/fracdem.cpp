@@ -6,8 +6,8 @@
 // escape.
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/version.h>
-#include <toml++/toml.h>
 #include <sys/wait.h>
+#include <toml++/toml.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -805,7 +805,8 @@ int command_plot(const std::string& run_dir) {
 std::string self_exe() {
   std::error_code ec;
   const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  if (ec) throw core::EnvironmentError("cannot find this program (/proc/self/exe): " + ec.message());
+  if (ec)
+    throw core::EnvironmentError("cannot find this program (/proc/self/exe): " + ec.message());
   return p.string();
 }
 
@@ -845,17 +846,13 @@ int command_sweep(const std::string& sweep_path, const std::string& out_opt, std
   if (!emit.empty()) {
     write_atomically(dir / "cases.txt", core::sweep_case_list(spec));
     fs::create_directories(dir / "cases");
-    for (const auto& c : spec.cases)
-      write_atomically(dir / "cases" / (c.name + ".toml"),
-                       "# fracdem sweep '" + spec.name + "', case " + c.name +
-                           ": the base case with the overrides below applied (for reading;\n"
-                           "# the task runs the base case with them as --set options).\n" +
-                           [&] {
-                             std::string s;
-                             for (const auto& o : c.overrides) s += "#   --set " + o + "\n";
-                             return s;
-                           }() +
-                           "\n" + c.resolved_text + "\n");
+    for (const auto& c : spec.cases) {
+      std::string text = "# fracdem sweep '" + spec.name + "', case " + c.name +
+                         ": the base case with these overrides applied (to read; the\n# task "
+                         "runs the base case with them as --set options):\n";
+      for (const auto& o : c.overrides) text += "#   --set " + o + "\n";
+      write_atomically(dir / "cases" / (c.name + ".toml"), text + "\n" + c.resolved_text + "\n");
+    }
     write_atomically(dir / "sweep.slurm", core::sweep_slurm_script(spec, dir, self_exe()));
     fs::permissions(dir / "sweep.slurm", fs::perms::owner_exec | fs::perms::group_exec,
                     fs::perm_options::add);
@@ -867,7 +864,8 @@ int command_sweep(const std::string& sweep_path, const std::string& out_opt, std
   std::vector<core::SweepCaseResult> results;
   int exit_code = 0;
   if (collect) {
-    for (const auto& c : spec.cases) results.push_back(core::read_sweep_case(dir / "cases" / c.name, c));
+    for (const auto& c : spec.cases)
+      results.push_back(core::read_sweep_case(dir / "cases" / c.name, c));
   } else {
     core::SweepRunOptions opt;
     opt.dir = dir;
@@ -967,8 +965,9 @@ int main(int argc, char** argv) {
   sweep->add_option("sweep", sweep_path, "sweep file (TOML with a [sweep] table)")->required();
   sweep->add_option("--out,-o", out_dir, "sweep folder (default runs/<sweep name>/)");
   sweep->add_option("--jobs,-j", jobs, "cases run side by side")->check(CLI::PositiveNumber);
-  sweep->add_option("--threads,-t", sweep_threads,
-                    "threads per case (default: hardware threads / jobs)")
+  sweep
+      ->add_option("--threads,-t", sweep_threads,
+                   "threads per case (default: hardware threads / jobs)")
       ->check(CLI::PositiveNumber);
   auto* emit_opt = sweep->add_option("--emit", emit, "write a job-array script instead of running")
                        ->check(CLI::IsMember({"slurm"}));

@@ -61,11 +61,10 @@ void known_keys(const toml::table& t, const std::string& file, const std::string
       list += (list.empty() ? "" : ", ") + c;
       if (const std::size_t d = edit_distance(key, c); d < best_d) best_d = d, best = c;
     }
-    const std::string hint = best_d <= std::max<std::size_t>(2, key.size() / 3)
-                                 ? " (did you mean '" + best + "'?)"
-                                 : "";
-    throw InputError(where(file, k.source()) + ": " + table + ": unknown key '" + key + "'" +
-                     hint + "; known keys: " + list);
+    const std::string hint =
+        best_d <= std::max<std::size_t>(2, key.size() / 3) ? " (did you mean '" + best + "'?)" : "";
+    throw InputError(where(file, k.source()) + ": " + table + ": unknown key '" + key + "'" + hint +
+                     "; known keys: " + list);
   }
 }
 
@@ -84,7 +83,8 @@ std::string toml_text(const toml::node& n) {
 bool valid_name(std::string_view s) {
   if (s.empty() || s.size() > 64 || s.front() == ' ' || s.back() == ' ') return false;
   for (const char c : s)
-    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-' && c != '.' && c != ' ')
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-' && c != '.' &&
+        c != ' ')
       return false;
   return true;
 }
@@ -132,8 +132,8 @@ SweepAxis read_axis(const toml::table& t, const std::string& file, const std::st
     throw InputError(where(file, values->source()) + ": " + table +
                      ": key 'values': expected an array of the values of '" + a.key + "'");
   if (arr->empty())
-    throw InputError(where(file, values->source()) + ": " + table + ": key 'values' of '" +
-                     a.key + "' is empty: expected at least one value");
+    throw InputError(where(file, values->source()) + ": " + table + ": key 'values' of '" + a.key +
+                     "' is empty: expected at least one value");
   for (const auto& v : *arr) {
     if (v.is_table())
       throw InputError(where(file, v.source()) + ": " + table + ": a value of '" + a.key +
@@ -191,7 +191,8 @@ std::vector<const toml::table*> tables_of(const toml::table& t, const std::strin
 void flatten_set(const toml::table& t, const std::string& prefix, const std::string& file,
                  SweepSpec& spec) {
   for (auto&& [k, v] : t) {
-    const std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    const std::string key =
+        prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
     if (v.is_table()) {
       flatten_set(*v.as_table(), key, file, spec);
       continue;
@@ -513,8 +514,10 @@ class JsonParser {
       if (c == '\\') {
         if (p_ >= t_.size()) break;
         c = t_[p_++];
-        if (c == 'n') c = '\n';
-        else if (c == 't') c = '\t';
+        if (c == 'n')
+          c = '\n';
+        else if (c == 't')
+          c = '\t';
         else if (c == 'u') {
           if (p_ + 4 > t_.size()) fail("a short \\u escape");
           c = static_cast<char>(std::stoi(std::string(t_.substr(p_, 4)), nullptr, 16));
@@ -797,9 +800,7 @@ std::string table(const SweepSpec& spec, const std::vector<SweepCaseResult>& res
 
 }  // namespace
 
-bool is_headline_column(std::string_view name) {
-  return name.find('[') == std::string_view::npos;
-}
+bool is_headline_column(std::string_view name) { return name.find('[') == std::string_view::npos; }
 
 std::string sweep_csv(const SweepSpec& spec, const std::vector<SweepCaseResult>& results) {
   return table(spec, results, false, csv_cell, ",", "", "", false);
@@ -830,9 +831,9 @@ std::string shell_quote(std::string_view s) {
 }
 
 std::string sweep_case_list(const SweepSpec& spec) {
-  std::string out =
-      "# fracdem sweep '" + spec.name + "': task index, case folder (under cases/), then the " +
-      "--set options of `fracdem run " + spec.case_path.string() + "`\n";
+  std::string out = "# fracdem sweep '" + spec.name +
+                    "': task index, case folder (under cases/), then the " +
+                    "--set options of `fracdem run " + spec.case_path.string() + "`\n";
   for (std::size_t k = 0; k < spec.cases.size(); ++k) {
     out += std::to_string(k) + "\t" + spec.cases[k].name;
     for (const auto& o : spec.cases[k].overrides) out += "\t--set " + shell_quote(o);
@@ -989,12 +990,10 @@ SweepRunReport run_sweep(const SweepSpec& spec, const SweepRunOptions& opt) {
     std::error_code ec;
     fs::create_directories(dir, ec);
     if (ec)
-      throw EnvironmentError("cannot create the case folder " + dir.string() + ": " +
-                             ec.message());
+      throw EnvironmentError("cannot create the case folder " + dir.string() + ": " + ec.message());
     const auto ckpt = allow_resume ? latest_checkpoint(dir) : std::nullopt;
-    std::vector<std::string> args{opt.fracdem_exe, "run",           spec.case_path.string(),
-                                  "--out",         dir.string(),    "--threads",
-                                  std::to_string(threads)};
+    std::vector<std::string> args{opt.fracdem_exe, "run",       spec.case_path.string(), "--out",
+                                  dir.string(),    "--threads", std::to_string(threads)};
     for (const auto& o : c.overrides) {
       args.push_back("--set");
       args.push_back(o);
@@ -1004,9 +1003,9 @@ SweepRunReport run_sweep(const SweepSpec& spec, const SweepRunOptions& opt) {
       args.push_back(ckpt->string());
     }
     const fs::path log = dir / "sweep.log";
-    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | O_NOFOLLOW, 0644);
-    if (fd < 0)
-      throw EnvironmentError("cannot open " + log.string() + ": " + std::strerror(errno));
+    const int fd =
+        ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | O_NOFOLLOW, 0644);
+    if (fd < 0) throw EnvironmentError("cannot open " + log.string() + ": " + std::strerror(errno));
     std::string head = "=== fracdem sweep " + now_text() + ":";
     for (const auto& a : args) head += " " + shell_quote(a);
     head += "\n";
@@ -1073,9 +1072,12 @@ SweepRunReport run_sweep(const SweepSpec& spec, const SweepRunOptions& opt) {
       if (code != 128 + SIGINT && code != 128 + SIGTERM && code != 128 + SIGHUP) ++rep.failed;
     }
     ++rep.ran;
-    std::printf("case %zu/%zu %s: %s after %.1f s%s\n", r.index + 1, n, c.name.c_str(),
-                res.status.c_str(), secs,
-                res.completed ? "" : (" (log " + (opt.dir / "cases" / c.name / "sweep.log").string() + ")").c_str());
+    std::printf(
+        "case %zu/%zu %s: %s after %.1f s%s\n", r.index + 1, n, c.name.c_str(), res.status.c_str(),
+        secs,
+        res.completed
+            ? ""
+            : (" (log " + (opt.dir / "cases" / c.name / "sweep.log").string() + ")").c_str());
     std::fflush(stdout);
     rep.results[r.index] = std::move(res);
   };
@@ -1089,9 +1091,10 @@ SweepRunReport run_sweep(const SweepSpec& spec, const SweepRunOptions& opt) {
       const int sig = sigtimedwait(&wait_set, &info, &timeout);
       if (sig > 0 && sig != SIGCHLD) {
         if (!rep.signal)
-          std::printf("sweep: %s: stopping the %zu running case%s (they write checkpoints); "
-                      "no further case starts\n",
-                      signal_text(sig), running.size(), running.size() == 1 ? "" : "s");
+          std::printf(
+              "sweep: %s: stopping the %zu running case%s (they write checkpoints); "
+              "no further case starts\n",
+              signal_text(sig), running.size(), running.size() == 1 ? "" : "s");
         std::fflush(stdout);
         rep.signal = rep.signal ? rep.signal : sig;
         for (const auto& r : running) kill(r.pid, sig);

@@ -50,16 +50,16 @@ struct SweepRow {
 };
 
 struct SweepSpec {
-  std::string file;                      // the sweep file as given
-  std::string name;                      // [sweep] name, default the file's stem
-  std::filesystem::path case_path;       // the base case (relative paths: to the sweep file)
-  std::vector<std::string> sets;         // [sweep.set] as key=value, applied to every case
-  std::vector<std::string> set_where;    // their locations
+  std::string file;                    // the sweep file as given
+  std::string name;                    // [sweep] name, default the file's stem
+  std::filesystem::path case_path;     // the base case (relative paths: to the sweep file)
+  std::vector<std::string> sets;       // [sweep.set] as key=value, applied to every case
+  std::vector<std::string> set_where;  // their locations
   std::vector<SweepStudy> studies;
-  std::vector<SweepCase> cases;          // unique, in first-row order
-  std::vector<SweepRow> rows;            // study by study
-  std::string case_fingerprint;          // 16 hex digits of the base case as resolved
-  std::string grid_fingerprint;          // of the studies, axes and values
+  std::vector<SweepCase> cases;  // unique, in first-row order
+  std::vector<SweepRow> rows;    // study by study
+  std::string case_fingerprint;  // 16 hex digits of the base case as resolved
+  std::string grid_fingerprint;  // of the studies, axes and values
   std::string fingerprint() const { return case_fingerprint + grid_fingerprint; }
 };
 
@@ -99,8 +99,8 @@ struct SweepCaseResult {
 
 // Every number of a summary.json: top-level keys as they are, objects joined with '.', array
 // entries in brackets by their "name" when they have one, else by index (energy.kinetic,
-// walls[top].stress, stages[load].steps, levels[2].aperture_mean_m). Non-finite values were written as null and come
-// back as NaN. Throws InputError naming `file` when the text is no JSON.
+// walls[top].stress, stages[load].steps, levels[2].aperture_mean_m). Non-finite values were written
+// as null and come back as NaN. Throws InputError naming `file` when the text is no JSON.
 struct SummaryFields {
   std::string status;
   std::vector<std::string> overrides;

@@ -24,8 +24,7 @@ namespace {
 const std::string k_file = std::string(FRACDEM_SOURCE_DIR) + "/profiles/test_sweep.toml";
 
 core::SweepSpec sweep(const std::string& body, bool resolve = true) {
-  core::SweepSpec s =
-      core::read_sweep_text("[sweep]\ncase = \"impact.toml\"\n" + body, k_file);
+  core::SweepSpec s = core::read_sweep_text("[sweep]\ncase = \"impact.toml\"\n" + body, k_file);
   if (resolve) core::resolve_sweep_cases(s);
   return s;
 }
@@ -139,8 +138,8 @@ values = ["0.3 ms", "0.4 ms", "0.6 ms"]
 }
 
 TEST(Sweep, SetAppliesToEveryCaseFirst) {
-  const auto s = sweep("[sweep.set]\n\"output.series_interval\" = 50\nstage.0.check_interval = 10\n" +
-                       k_grid);
+  const auto s =
+      sweep("[sweep.set]\n\"output.series_interval\" = 50\nstage.0.check_interval = 10\n" + k_grid);
   for (const auto& c : s.cases) {
     ASSERT_GE(c.overrides.size(), 4u);
     EXPECT_EQ(c.overrides[0], "output.series_interval=50");
@@ -152,7 +151,8 @@ TEST(Sweep, SetAppliesToEveryCaseFirst) {
 }
 
 TEST(Sweep, FolderNamesAreStableSanitisedAndUnique) {
-  EXPECT_EQ(core::sweep_case_name({{"generate.1.sieve", "\"20/40\""}}, 0x1234), "sieve-20-40-00001234");
+  EXPECT_EQ(core::sweep_case_name({{"generate.1.sieve", "\"20/40\""}}, 0x1234),
+            "sieve-20-40-00001234");
   EXPECT_EQ(core::sweep_case_name({{"material.0.youngs_modulus", "\"25 GPa\""},
                                    {"stage.1.target_stress", "\"30 MPa\""}},
                                   0xabcdef0123456789ull),
@@ -186,8 +186,10 @@ TEST(Sweep, ManifestOfAnotherSweepIsRefused) {
       refusal([&] { core::check_sweep_manifest(dir.path, sweep(other_grid), false); });
   EXPECT_NE(why.find("sweep.json: the folder holds another sweep"), std::string::npos) << why;
   EXPECT_NE(why.find("the studies, keys or values differ"), std::string::npos) << why;
-  const std::string base =
-      refusal([&] { core::check_sweep_manifest(dir.path, sweep("[sweep.set]\n\"simulation.seed\" = 7\n" + k_grid), false); });
+  const std::string base = refusal([&] {
+    core::check_sweep_manifest(dir.path, sweep("[sweep.set]\n\"simulation.seed\" = 7\n" + k_grid),
+                               false);
+  });
   EXPECT_NE(base.find("the base case (as resolved with [sweep.set]) differ"), std::string::npos)
       << base;
 }
@@ -205,8 +207,8 @@ TEST(Sweep, EveryCaseIsValidatedByTheCaseReader) {
   EXPECT_NE(unknown.find("unknown key 'youngs_modulos' (did you mean 'youngs_modulus'?)"),
             std::string::npos)
       << unknown;
-  const std::string index = refusal(
-      [] { sweep("[[sweep.axis]]\nkey = \"generate.5.radius\"\nvalues = [\"1 mm\"]\n"); });
+  const std::string index =
+      refusal([] { sweep("[[sweep.axis]]\nkey = \"generate.5.radius\"\nvalues = [\"1 mm\"]\n"); });
   EXPECT_NE(index.find("index 5 but [[generate]] has 2 entries"), std::string::npos) << index;
   // The second value is the bad one: the message points at it, not at the first.
   const std::string unit = refusal([] {
@@ -214,7 +216,8 @@ TEST(Sweep, EveryCaseIsValidatedByTheCaseReader) {
   });
   EXPECT_NE(unit.find("test_sweep.toml:5:22:"), std::string::npos) << unit;
   EXPECT_NE(unit.find("key 'kn' = '2 mm': expected a stiffness"), std::string::npos) << unit;
-  const std::string set = refusal([] { sweep("[sweep.set]\n\"simulation.sefety\" = 0.1\n" + k_grid); });
+  const std::string set =
+      refusal([] { sweep("[sweep.set]\n\"simulation.sefety\" = 0.1\n" + k_grid); });
   EXPECT_NE(set.find("test_sweep.toml:4:"), std::string::npos) << set;
   EXPECT_NE(set.find("unknown key 'sefety'"), std::string::npos) << set;
 }
@@ -241,8 +244,9 @@ TEST(Sweep, BadSweepFilesAreRefusedWithLineAndKey) {
                 "[1]\n")
                 .find("not both"),
             std::string::npos);
-  EXPECT_NE(refusal([] { core::read_sweep_text("[case]\n", k_file); }).find("needs a [sweep] table"),
-            std::string::npos);
+  EXPECT_NE(
+      refusal([] { core::read_sweep_text("[case]\n", k_file); }).find("needs a [sweep] table"),
+      std::string::npos);
   // 101 x 100 cases exceed the bound before any case is read.
   std::string big = "[[sweep.axis]]\nkey = \"simulation.seed\"\nvalues = [";
   for (int k = 0; k < 101; ++k) big += std::to_string(k) + ",";
@@ -295,7 +299,8 @@ values = ["1e6 N/m"]
   const std::string want_head =
       "study,case,generate.0.velocity,material.grain.kn,status,aperture_mean_m,walls[top].stress\n";
   EXPECT_EQ(csv.substr(0, want_head.size()), want_head);
-  EXPECT_NE(csv.find("speed," + s.cases[0].name + ",\"[ \"\"0.1 m/s\"\", 0, 0 ]\",,completed,0.0001,2.5\n"),
+  EXPECT_NE(csv.find("speed," + s.cases[0].name +
+                     ",\"[ \"\"0.1 m/s\"\", 0, 0 ]\",,completed,0.0001,2.5\n"),
             std::string::npos)
       << csv;
   EXPECT_NE(csv.find("stiffness," + s.cases[1].name + ",,1e6 N/m,missing,,\n"), std::string::npos)
@@ -335,7 +340,8 @@ TEST(Sweep, SlurmScriptHasOneTaskPerCase) {
   const auto s = sweep(k_grid);
   const std::string script = core::sweep_slurm_script(s, "/tmp/x", "/opt/fracdem");
   EXPECT_NE(script.find("#SBATCH --array=0-5\n"), std::string::npos);
-  EXPECT_NE(script.find("  5) name=" + s.cases[5].name + "; sets=(--set "
+  EXPECT_NE(script.find("  5) name=" + s.cases[5].name +
+                        "; sets=(--set "
                         "'material.grain.kn=\"2e6 N/m\"' --set 'stage.0.time=\"0.5 ms\"') ;;\n"),
             std::string::npos)
       << script;
