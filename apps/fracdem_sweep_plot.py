@@ -46,6 +46,20 @@ def number(text):
     return v
 
 
+def save(fig, path):
+    """Into a new file of this process (a link planted at the temporary name is removed, never
+    followed), then renamed: a reader sees the earlier figure or the whole new one."""
+    tmp = path + ".tmp"
+    try:
+        os.unlink(tmp)
+    except FileNotFoundError:
+        pass
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+    with os.fdopen(fd, "wb") as f:
+        fig.savefig(f, format="png", dpi=90)
+    os.replace(tmp, path)
+
+
 def safe(name):
     return re.sub(r"[^A-Za-z0-9.+-]+", "-", name).strip("-") or "x"
 
@@ -106,9 +120,8 @@ def main(folder):
             fig.suptitle(f"sweep {manifest['name']}, study {study['name']}: results against {key}")
             fig.tight_layout()
             path = os.path.join(folder, f"trend_{safe(study['name'])}_{safe(key)}.png")
-            fig.savefig(path + ".tmp", format="png", dpi=90)
+            save(fig, path)
             plt.close(fig)
-            os.replace(path + ".tmp", path)
             written += 1
     print(f"plots       {written} trend figure{'s' if written != 1 else ''} in {folder}")
 

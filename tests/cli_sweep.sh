@@ -10,7 +10,8 @@
 #   slurm  --emit slurm runs nothing; two tasks run by bash with SLURM_ARRAY_TASK_ID; --collect
 #          names the two missing cases (exit 3); the other tasks, then --collect (exit 0) give
 #          the table of a local sweep (wall-clock columns aside)
-#   other  a folder of another sweep is refused (exit 1) and left as it was
+#   other  a folder of another sweep is refused (exit 1) and left as it was; a second sweep into
+#          a folder a running sweep holds is refused (exit 5, naming its PID)
 set -euo pipefail
 fracdem=$1 data=$2 dir=$3 mode=$4
 rm -rf "$dir"
@@ -142,6 +143,15 @@ case $mode in
         fail "message: $(cat "$dir/o.err")"
     done
     [ "$(ls -lR --time-style=full-iso "$out" | md5sum)" = "$before" ] || fail "the refused call changed the folder"
+    "$fracdem" sweep "$data/sweep_slow.toml" --out "$dir/busy" >"$dir/b1.out" 2>&1 &
+    pid=$!
+    for i in $(seq 300); do grep -q ': started' "$dir/b1.out" && break; sleep 0.1; done
+    rc=0
+    "$fracdem" sweep "$data/sweep_slow.toml" --out "$dir/busy" >"$dir/b2.out" 2>"$dir/b2.err" || rc=$?
+    kill -TERM "$pid"
+    wait "$pid" || true
+    [ "$rc" -eq 5 ] || fail "a second sweep into a busy folder: exit $rc"
+    grep -q "PID $pid" "$dir/b2.err" || fail "the holder is not named: $(cat "$dir/b2.err")"
     ;;
   *) fail "unknown mode $mode" ;;
 esac
