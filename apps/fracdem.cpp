@@ -813,9 +813,10 @@ std::string self_exe() {
 // sweep.csv, sweep.md, then the trend plots (the script beside the sources; a missing
 // matplotlib costs the plots, not the tables).
 void write_sweep_tables(const core::SweepSpec& spec, const fs::path& dir,
-                        const std::vector<core::SweepCaseResult>& results) {
+                        const std::vector<core::SweepCaseResult>& results, bool plots) {
   write_atomically(dir / "sweep.csv", core::sweep_csv(spec, results));
   write_atomically(dir / "sweep.md", core::sweep_markdown(spec, results));
+  if (!plots) return;
   const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/fracdem_sweep_plot.py";
   std::fflush(stdout);
   const pid_t pid = fork();
@@ -831,7 +832,7 @@ void write_sweep_tables(const core::SweepSpec& spec, const fs::path& dir,
 }
 
 int command_sweep(const std::string& sweep_path, const std::string& out_opt, std::size_t jobs,
-                  std::size_t threads, const std::string& emit, bool collect) {
+                  std::size_t threads, const std::string& emit, bool collect, bool plots) {
   // Every case is read with its overrides before anything is written.
   core::SweepSpec spec = core::read_sweep_file(sweep_path);
   const fs::path dir = out_opt.empty() ? fs::path("runs") / spec.name : fs::path(out_opt);
@@ -878,7 +879,7 @@ int command_sweep(const std::string& sweep_path, const std::string& out_opt, std
                 spec.cases.size(), rep.ran, rep.skipped, rep.failed);
     if (rep.signal) exit_code = 128 + rep.signal;
   }
-  write_sweep_tables(spec, dir, results);
+  write_sweep_tables(spec, dir, results, plots);
   std::vector<std::string> open;
   for (std::size_t k = 0; k < spec.cases.size(); ++k)
     if (!results[k].completed)
@@ -959,7 +960,7 @@ int main(int argc, char** argv) {
 
   std::string sweep_path, emit;
   std::size_t jobs = 1, sweep_threads = 0;
-  bool collect = false;
+  bool collect = false, no_plots = false;
   CLI::App* sweep = app.add_subcommand(
       "sweep", "run a sweep of a case over a grid of keys (resumable), or emit/collect SLURM");
   sweep->add_option("sweep", sweep_path, "sweep file (TOML with a [sweep] table)")->required();
@@ -973,6 +974,7 @@ int main(int argc, char** argv) {
                        ->check(CLI::IsMember({"slurm"}));
   sweep->add_flag("--collect", collect, "merge the finished cases into the tables, run nothing")
       ->excludes(emit_opt);
+  sweep->add_flag("--no-plots", no_plots, "tables only (no trend plots: the tables only)");
 
   try {
     app.parse(argc, argv);
@@ -989,7 +991,7 @@ int main(int argc, char** argv) {
     if (check->parsed()) return command_check(case_path, sets);
     if (plot->parsed()) return command_plot(run_dir);
     if (sweep->parsed())
-      return command_sweep(sweep_path, out_dir, jobs, sweep_threads, emit, collect);
+      return command_sweep(sweep_path, out_dir, jobs, sweep_threads, emit, collect, !no_plots);
     return command_info();
   } catch (const core::InputError& e) {
     std::fprintf(stderr, "fracdem: error: %s\n", e.what());

@@ -32,8 +32,7 @@ add_test(NAME fracdem_cli.sweep_unknown_key
                  "-DCMD=$<TARGET_FILE:fracdem>;sweep;${sweep_data}/sweep_unknown.toml;--out;${cli_runs}/sweep_bad"
                  -DEXPECT_RC=1 "-DSTDERR_REGEX=sweep_unknown\\.toml:3:1: \\[sweep\\]: unknown key 'jobs'"
                  -DABSENT_FILE=${cli_runs}/sweep_bad -P ${cli_expect})
+# The shipped example stays a valid sweep (emit validates every case and runs nothing).
 add_test(NAME fracdem_cli.check_sweep_example
-         COMMAND ${CMAKE_COMMAND}
-                 "-DCMD=$<TARGET_FILE:fracdem>;sweep;${PROJECT_SOURCE_DIR}/profiles/sweep_example.toml;--out;${cli_runs}/sweep_example;--emit;slurm"
-                 -DEXPECT_RC=0 -DPRESENT_FILE=${cli_runs}/sweep_example/sweep.slurm
-                 "-DFILE_REGEX=#SBATCH --array=0-4" -P ${cli_expect})
+         COMMAND bash -c "rm -rf \"$1\" && \"$0\" sweep \"$2\" --out \"$1\" --emit slurm && grep -q '^#SBATCH --array=0-4$' \"$1/sweep.slurm\""
+                 $<TARGET_FILE:fracdem> ${cli_runs}/sweep_example ${PROJECT_SOURCE_DIR}/profiles/sweep_example.toml)

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -68,8 +69,24 @@ void known_keys(const toml::table& t, const std::string& file, const std::string
   }
 }
 
-// The value as TOML text, as a --set option takes it.
+// The value as TOML text, as a --set option takes it; a float in its shortest form that reads
+// back the same (0.05, not toml++'s 0.050000000000000003), since values become folder names.
 std::string toml_text(const toml::node& n) {
+  if (const auto* f = n.as_floating_point()) {
+    const double v = f->get();
+    if (std::isnan(v)) return "nan";
+    if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+    char buf[64];
+    const auto r = std::to_chars(buf, buf + sizeof buf, v);
+    std::string out(buf, r.ptr);
+    if (out.find_first_of(".e") == std::string::npos) out += ".0";
+    return out;
+  }
+  if (const auto* a = n.as_array()) {
+    std::string out = "[";
+    for (std::size_t k = 0; k < a->size(); ++k) out += (k ? ", " : "") + toml_text(*a->get(k));
+    return out + "]";
+  }
   toml::table t;
   t.insert("v", n);
   std::ostringstream os;

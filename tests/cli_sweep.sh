@@ -49,7 +49,7 @@ case $mode in
     [ "$s2" -lt "$c1" ] || fail "not 2 jobs: $(cat "$dir/1.out")"
     touch -d '2000-01-01' "$out"/cases/*/summary.json
     stamps=$(stat -c %Y "$out"/cases/*/summary.json | md5sum)
-    "$fracdem" sweep "$data/sweep_grid.toml" --out "$out" --jobs 2 >"$dir/2.out" 2>"$dir/2.err" ||
+    "$fracdem" sweep --no-plots "$data/sweep_grid.toml" --out "$out" --jobs 2 >"$dir/2.out" 2>"$dir/2.err" ||
       fail "second call failed: $(cat "$dir/2.err")"
     grep -q "4 cases: 0 run, 4 skipped" "$dir/2.out" || fail "second call: $(cat "$dir/2.out")"
     [ "$(stat -c %Y "$out"/cases/*/summary.json | md5sum)" = "$stamps" ] || fail "a finished case was rewritten"
@@ -59,7 +59,7 @@ case $mode in
     want=$([ "$sig" = TERM ] && echo 143 || echo 130)
     out=$dir/slow
     set -m  # the sweep in its own process group, as from a terminal
-    "$fracdem" sweep "$data/sweep_slow.toml" --out "$out" --jobs 2 --threads 1 >"$dir/1.out" 2>"$dir/1.err" &
+    "$fracdem" sweep --no-plots "$data/sweep_slow.toml" --out "$out" --jobs 2 --threads 1 >"$dir/1.out" 2>"$dir/1.err" &
     pid=$!
     # Both cases are stepping (a progress line in each log) before the signal.
     for i in $(seq 600); do
@@ -75,18 +75,18 @@ case $mode in
     [ "$(ls "$out"/cases/*/checkpoint_final.h5 | wc -l)" -eq 2 ] || fail "not every case wrote a checkpoint"
     [ "$(grep -c "interrupted: SIG$sig" "$out/sweep.csv")" -eq 2 ] || fail "sweep.csv: $(cat "$out/sweep.csv")"
     grep -q "run the same command again to resume" "$dir/1.err" || fail "stderr: $(cat "$dir/1.err")"
-    "$fracdem" sweep "$data/sweep_slow.toml" --out "$out" --jobs 2 --threads 1 >"$dir/2.out" 2>"$dir/2.err" ||
+    "$fracdem" sweep --no-plots "$data/sweep_slow.toml" --out "$out" --jobs 2 --threads 1 >"$dir/2.out" 2>"$dir/2.err" ||
       fail "resumed sweep failed: $(cat "$dir/2.out" "$dir/2.err")"
     [ "$(grep -c 'resumes from checkpoint_final.h5' "$dir/2.out")" -eq 2 ] || fail "not resumed: $(cat "$dir/2.out")"
     grep -q "2 cases: 2 run, 0 skipped" "$dir/2.out" || fail "$(cat "$dir/2.out")"
     [ "$(grep -c ',completed,' "$out/sweep.csv")" -eq 2 ] || fail "sweep.csv: $(cat "$out/sweep.csv")"
-    # The resumed case ran its whole 20 ms (400 000 steps at 50 ns).
-    grep -q '"simulated_time": 0.0200000' "$out"/cases/kn-5e5*/summary.json || fail "$(cat "$out"/cases/kn-5e5*/summary.json)"
+    # The resumed case ran its whole 100 ms (2 million steps at 50 ns).
+    grep -q '"simulated_time": 0.100000' "$out"/cases/kn-5e5*/summary.json || fail "$(cat "$out"/cases/kn-5e5*/summary.json)"
     ;;
   failed)
     out=$dir/unstable
     rc=0
-    "$fracdem" sweep "$data/sweep_unstable.toml" --out "$out" --jobs 1 >"$dir/1.out" 2>"$dir/1.err" || rc=$?
+    "$fracdem" sweep --no-plots "$data/sweep_unstable.toml" --out "$out" --jobs 1 >"$dir/1.out" 2>"$dir/1.err" || rc=$?
     [ "$rc" -eq 3 ] || fail "exit $rc, expected 3: $(cat "$dir/1.err")"
     grep -q "2 cases: 2 run, 0 skipped (completed earlier), 1 failed" "$dir/1.out" || fail "$(cat "$dir/1.out")"
     grep -q "1 of 2 cases not completed" "$dir/1.err" || fail "$(cat "$dir/1.err")"
@@ -95,13 +95,13 @@ case $mode in
     [ "$(grep -c ',completed,' "$out/sweep.csv")" -eq 1 ] || fail "sweep.csv: $(cat "$out/sweep.csv")"
     grep -q "run stopped: stage 'impact'" "$out"/cases/dt-1e-4s-*/sweep.log || fail "the case's log lacks the reason"
     rc=0
-    "$fracdem" sweep "$data/sweep_unstable.toml" --out "$out" >"$dir/2.out" 2>"$dir/2.err" || rc=$?
+    "$fracdem" sweep --no-plots "$data/sweep_unstable.toml" --out "$out" >"$dir/2.out" 2>"$dir/2.err" || rc=$?
     [ "$rc" -eq 3 ] || fail "second call: exit $rc"
     grep -q "2 cases: 1 run, 1 skipped" "$dir/2.out" || fail "$(cat "$dir/2.out")"
     ;;
   slurm)
     out=$dir/array
-    "$fracdem" sweep "$data/sweep_grid.toml" --out "$out" --emit slurm >"$dir/emit.out" 2>&1 || fail "emit: $(cat "$dir/emit.out")"
+    "$fracdem" sweep --no-plots "$data/sweep_grid.toml" --out "$out" --emit slurm >"$dir/emit.out" 2>&1 || fail "emit: $(cat "$dir/emit.out")"
     grep -q '^#SBATCH --array=0-3$' "$out/sweep.slurm" || fail "no array line"
     [ "$(wc -l <"$out/cases.txt")" -eq 5 ] || fail "cases.txt: $(cat "$out/cases.txt")"
     [ "$(find "$out/cases" -name summary.json | wc -l)" -eq 0 ] || fail "--emit ran a case"
@@ -109,7 +109,7 @@ case $mode in
       SLURM_ARRAY_TASK_ID=$t bash "$out/sweep.slurm" >"$dir/task$t.out" 2>&1 || fail "task $t: $(cat "$dir/task$t.out")"
     done
     rc=0
-    "$fracdem" sweep "$data/sweep_grid.toml" --out "$out" --collect >"$dir/c1.out" 2>"$dir/c1.err" || rc=$?
+    "$fracdem" sweep --no-plots "$data/sweep_grid.toml" --out "$out" --collect >"$dir/c1.out" 2>"$dir/c1.err" || rc=$?
     [ "$rc" -eq 3 ] || fail "collect on a partial sweep: exit $rc"
     grep -q "2 of 4 cases not completed" "$dir/c1.err" || fail "$(cat "$dir/c1.err")"
     for t in 1 3; do
@@ -127,27 +127,28 @@ case $mode in
     "$fracdem" sweep "$data/sweep_grid.toml" --out "$out" --collect >"$dir/c2.out" 2>"$dir/c2.err" ||
       fail "collect: $(cat "$dir/c2.err")"
     grep -q "completed   all 4 cases" "$dir/c2.out" || fail "$(cat "$dir/c2.out")"
-    "$fracdem" sweep "$data/sweep_grid.toml" --out "$dir/local" --jobs 2 >/dev/null 2>&1 || fail "local sweep"
+    [ -s "$out/trend_grid_material.grain.kn.png" ] || fail "--collect drew no plots"
+    "$fracdem" sweep --no-plots "$data/sweep_grid.toml" --out "$dir/local" --jobs 2 >/dev/null 2>&1 || fail "local sweep"
     diff <(table "$out/sweep.csv") <(table "$dir/local/sweep.csv") || fail "the collected table differs from the local one"
     ;;
   other)
     out=$dir/taken
-    "$fracdem" sweep "$data/sweep_grid.toml" --out "$out" --emit slurm >/dev/null 2>&1 || fail "emit"
+    "$fracdem" sweep --no-plots "$data/sweep_grid.toml" --out "$out" --emit slurm >/dev/null 2>&1 || fail "emit"
     before=$(ls -lR --time-style=full-iso "$out" | md5sum)
     for args in "--emit slurm" "" "--collect"; do
       rc=0
       # shellcheck disable=SC2086
-      "$fracdem" sweep "$data/sweep_slow.toml" --out "$out" $args >"$dir/o.out" 2>"$dir/o.err" || rc=$?
+      "$fracdem" sweep --no-plots "$data/sweep_slow.toml" --out "$out" $args >"$dir/o.out" 2>"$dir/o.err" || rc=$?
       [ "$rc" -eq 1 ] || fail "another sweep's folder ($args): exit $rc"
       grep -q "sweep.json: the folder holds another sweep ('grid' from .*sweep_grid.toml): the base case .* and the studies, keys or values differ" "$dir/o.err" ||
         fail "message: $(cat "$dir/o.err")"
     done
     [ "$(ls -lR --time-style=full-iso "$out" | md5sum)" = "$before" ] || fail "the refused call changed the folder"
-    "$fracdem" sweep "$data/sweep_slow.toml" --out "$dir/busy" >"$dir/b1.out" 2>&1 &
+    "$fracdem" sweep --no-plots "$data/sweep_slow.toml" --out "$dir/busy" >"$dir/b1.out" 2>&1 &
     pid=$!
     for i in $(seq 300); do grep -q ': started' "$dir/b1.out" && break; sleep 0.1; done
     rc=0
-    "$fracdem" sweep "$data/sweep_slow.toml" --out "$dir/busy" >"$dir/b2.out" 2>"$dir/b2.err" || rc=$?
+    "$fracdem" sweep --no-plots "$data/sweep_slow.toml" --out "$dir/busy" >"$dir/b2.out" 2>"$dir/b2.err" || rc=$?
     kill -TERM "$pid"
     wait "$pid" || true
     [ "$rc" -eq 5 ] || fail "a second sweep into a busy folder: exit $rc"

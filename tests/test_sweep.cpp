@@ -150,6 +150,23 @@ TEST(Sweep, SetAppliesToEveryCaseFirst) {
   EXPECT_EQ(s.grid_fingerprint, sweep(k_grid).grid_fingerprint);
 }
 
+// Floats are written in their shortest form that reads back the same: they become --set values
+// and folder names (toml++ itself writes 0.05 as 0.050000000000000003).
+TEST(Sweep, ValuesKeepTheirShortestForm) {
+  const auto s = sweep(R"(
+[[sweep.axis]]
+key = "simulation.safety"
+values = [0.05, 1e-3, 1.0, 1]
+)",
+                       false);
+  EXPECT_EQ(s.studies[0].axes[0].values, (std::vector<std::string>{"0.05", "0.001", "1.0", "1"}));
+  const auto r = sweep(
+      "[[sweep.axis]]\nkey = \"generate.0.velocity\"\nvalues = [[0.5, 0, \"1 m/s\"]]\n", false);
+  EXPECT_EQ(r.studies[0].axes[0].values[0], "[0.5, 0, \"1 m/s\"]");
+  EXPECT_EQ(core::sweep_case_name({{"simulation.safety", "0.05"}}, 0).substr(0, 12),
+            "safety-0.05-");
+}
+
 TEST(Sweep, FolderNamesAreStableSanitisedAndUnique) {
   EXPECT_EQ(core::sweep_case_name({{"generate.1.sieve", "\"20/40\""}}, 0x1234),
             "sieve-20-40-00001234");
@@ -299,9 +316,9 @@ values = ["1e6 N/m"]
   const std::string want_head =
       "study,case,generate.0.velocity,material.grain.kn,status,aperture_mean_m,walls[top].stress\n";
   EXPECT_EQ(csv.substr(0, want_head.size()), want_head);
-  EXPECT_NE(csv.find("speed," + s.cases[0].name +
-                     ",\"[ \"\"0.1 m/s\"\", 0, 0 ]\",,completed,0.0001,2.5\n"),
-            std::string::npos)
+  EXPECT_NE(
+      csv.find("speed," + s.cases[0].name + ",\"[\"\"0.1 m/s\"\", 0, 0]\",,completed,0.0001,2.5\n"),
+      std::string::npos)
       << csv;
   EXPECT_NE(csv.find("stiffness," + s.cases[1].name + ",,1e6 N/m,missing,,\n"), std::string::npos)
       << csv;
