@@ -2,8 +2,9 @@
 # `fracdem sweep` end to end (issue 11 item 5). Usage: cli_sweep.sh FRACDEM DATA_DIR DIR MODE
 #   grid   a 2x2 sweep with --jobs 2 completes and writes sweep.json/csv/md and the trend plots;
 #          a second call runs nothing ("4 skipped", the case files untouched)
-#   term   SIGTERM to a running sweep: forwarded to its cases, which write checkpoints; exit 143;
-#          the next call resumes them from their checkpoints and completes
+#   term   SIGTERM to a running sweep of 3 cases, 2 at a time: forwarded to the 2 running ones,
+#          which write checkpoints, the third does not start; exit 143; the next call resumes
+#          the 2 from their checkpoints, runs the third and completes
 #   int    the same with SIGINT (Ctrl-C), exit 130
 #   failed a case stopped by a runtime guard does not stop the others; the sweep names it and
 #          exits 3; a second call reruns only that case
@@ -74,12 +75,14 @@ case $mode in
     grep -q "SIG$sig: stopping the 2 running cases" "$dir/1.out" || fail "no stop message: $(cat "$dir/1.out")"
     [ "$(ls "$out"/cases/*/checkpoint_final.h5 | wc -l)" -eq 2 ] || fail "not every case wrote a checkpoint"
     [ "$(grep -c "interrupted: SIG$sig" "$out/sweep.csv")" -eq 2 ] || fail "sweep.csv: $(cat "$out/sweep.csv")"
+    [ "$(grep -c ",missing" "$out/sweep.csv")" -eq 1 ] || fail "the third case started: $(cat "$out/sweep.csv")"
     grep -q "run the same command again to resume" "$dir/1.err" || fail "stderr: $(cat "$dir/1.err")"
     "$fracdem" sweep --no-plots "$data/sweep_slow.toml" --out "$out" --jobs 2 --threads 1 >"$dir/2.out" 2>"$dir/2.err" ||
       fail "resumed sweep failed: $(cat "$dir/2.out" "$dir/2.err")"
     [ "$(grep -c 'resumes from checkpoint_final.h5' "$dir/2.out")" -eq 2 ] || fail "not resumed: $(cat "$dir/2.out")"
-    grep -q "2 cases: 2 run, 0 skipped" "$dir/2.out" || fail "$(cat "$dir/2.out")"
-    [ "$(grep -c ',completed,' "$out/sweep.csv")" -eq 2 ] || fail "sweep.csv: $(cat "$out/sweep.csv")"
+    grep -q "case 3/3 kn-4e6N-m-[0-9a-f]*: started" "$dir/2.out" || fail "$(cat "$dir/2.out")"
+    grep -q "3 cases: 3 run, 0 skipped" "$dir/2.out" || fail "$(cat "$dir/2.out")"
+    [ "$(grep -c ',completed,' "$out/sweep.csv")" -eq 3 ] || fail "sweep.csv: $(cat "$out/sweep.csv")"
     # The resumed case ran its whole 100 ms (2 million steps at 50 ns).
     grep -q '"simulated_time": 0.100000' "$out"/cases/kn-5e5*/summary.json || fail "$(cat "$out"/cases/kn-5e5*/summary.json)"
     ;;
