@@ -512,7 +512,7 @@ class JsonParser {
   std::size_t p_ = 0;
 
   [[noreturn]] void fail(const std::string& what) {
-    throw InputError(file_ + ": not a summary.json fracdem wrote (" + what + " at byte " +
+    throw InputError(file_ + ": not the JSON fracdem writes (" + what + " at byte " +
                      std::to_string(p_) + ")");
   }
   void space() {
