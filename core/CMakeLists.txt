@@ -16,6 +16,7 @@ add_library(fracdem_core
   system.cpp
   units.cpp
   walls.cpp
+  yield_flag.cpp
 )
 add_library(fracdem::core ALIAS fracdem_core)
 target_include_directories(fracdem_core PUBLIC ${PROJECT_SOURCE_DIR})

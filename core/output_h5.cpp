@@ -10,6 +10,7 @@
 #include <system_error>
 
 #include "core/h5_util.hpp"
+#include "core/yield_flag.hpp"
 
 namespace fracdem::io {
 
@@ -85,12 +86,8 @@ SeriesRow standard_series(const core::System& s) {
 
 std::vector<std::uint8_t> plastic_flags(const core::System& s) {
   std::vector<std::uint8_t> flag(s.particles.size(), 0);
-  const core::PairList& c = s.pairs;
-  for (std::size_t k = 0; k < c.size(); ++k)
-    if (c.u_p[k] > 0) flag[c.i[k]] = flag[c.j[k]] = 1;
-  const core::BondList& b = s.bonds;
-  for (std::size_t k = 0; k < b.size(); ++k)
-    if (b.up_n[k] != 0 || b.up_s[k] != 0) flag[b.i[k]] = flag[b.j[k]] = 1;
+  for (std::size_t k = 0; k < flag.size(); ++k)
+    flag[k] = (s.particles.flags[k] & core::k_yielded) != 0 ? 1 : 0;
   return flag;
 }
 

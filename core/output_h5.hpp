@@ -44,8 +44,9 @@ using SeriesRow = std::vector<std::pair<std::string, double>>;
 // contacts and sliding contacts of the last step.
 SeriesRow standard_series(const core::System& s);
 
-// Per-particle flag: the particle takes part in a contact with plastic overlap (u_p > 0) or in
-// a bond that has yielded (up_n != 0 or up_s != 0). Indexed like the particle store.
+// Per-particle flag: the sticky yielded bit of the plastic zone (core/yield_flag.hpp): a shale
+// particle that has ever had a yielded contact or bond or lost a bond; proppant never. Indexed
+// like the particle store.
 std::vector<std::uint8_t> plastic_flags(const core::System& s);
 
 // Number of broken bonds (cracks) each particle took part in. Indexed like the particle store.

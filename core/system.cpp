@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "core/parallel.hpp"
+#include "core/yield_flag.hpp"
 #include "kernels/forces_scalar.hpp"
 #include "kernels/integrate_scalar.hpp"
 
@@ -99,6 +100,8 @@ void ItemForces::resize(std::size_t n) {
 
 void System::prepare() {
   materials.finalize();
+  shale_ = shale_materials(materials);
+  any_shale_ = std::any_of(shale_.begin(), shale_.end(), [](std::uint8_t v) { return v != 0; });
   const std::size_t nm = materials.n;
   kn_const.assign(nm, 0);
   kn_per_r.assign(nm, 0);
@@ -230,6 +233,8 @@ void System::compute_forces() {
   counters.sliding = cs.sliding;
   energy.friction += cs.slip_work;
   energy.plastic += cs.plastic_work;
+  const bool mark = track_plastic_zone && any_shale_;
+  if (mark && kernel_set.features.contact_plasticity) mark_yielded_contacts(p, pairs, shale_);
   // The contact gather assigns each particle's total (no separate zeroing pass); bonds, walls
   // and loads then add to it.
   // Frictionless contacts exert no moments: their kernel writes no torques, none are gathered.
@@ -257,6 +262,10 @@ void System::compute_forces() {
     }
     energy.plastic += bs.plastic_work;
     gather(bonds.csr_start, bonds.csr_entry, bond_items, true);
+    if (mark && (kernel_set.features.bond_plasticity || bs.broken > 0))
+      mark_yielded_bonds(p, bonds, bs.broken > 0 ? std::span<const std::uint8_t>(bond_broken)
+                                                 : std::span<const std::uint8_t>(),
+                         shale_);
     if (bs.broken > 0) {
       AlignedVector<std::uint8_t> keep(bonds.size());
       for (std::size_t k = 0; k < bonds.size(); ++k) {

@@ -83,6 +83,10 @@ struct System {
   double time = 0.0;
   std::uint64_t step = 0;
   bool track_energy = true;
+  // Keep the sticky yielded flag of shale particles (core/yield_flag.hpp). Costs one scan of
+  // the contact plastic overlaps per step when contacts can yield, of the bond plastic
+  // displacements when bonds can yield or break; nothing in a scene without shale.
+  bool track_plastic_zone = true;
   Energy energy;
   std::vector<Crack> cracks;
   std::size_t bonds_broken = 0;
@@ -132,6 +136,8 @@ struct System {
   std::vector<std::uint32_t> index_of_id_;
   bool prepared_ = false;
   bool has_prescribed_ = false;  // any prescribed-velocity particle (set by prepare())
+  std::vector<std::uint8_t> shale_;  // per material: takes part in a bond model
+  bool any_shale_ = false;
 };
 
 // Read-only kernel view of the real particles' columns.

@@ -18,6 +18,7 @@
 #include "core/checkpoint.hpp"
 #include "core/h5_util.hpp"
 #include "core/output_h5.hpp"
+#include "core/yield_flag.hpp"
 #include "physics_util.hpp"
 
 using namespace fracdem;
@@ -217,10 +218,17 @@ TEST(Output, RoundTripIsExact) {
       if (out != 1) {
         // Plastic marks: a contact with plastic overlap, a yielded bond (set here because the
         // contact law clears the history of pairs that are not touching).
+        // The frame shows the sticky flag, which only shale (material 1, the bonding one)
+        // gets: the contact's particles are marked only where they are material 1.
         s.pairs.u_p[0] = 1e-7;
         s.bonds.up_s[0] = 2e-9;
-        plastic_ids.push_back({s.particles.id[s.pairs.i[0]], s.particles.id[s.pairs.j[0]],
-                               s.particles.id[s.bonds.i[0]], s.particles.id[s.bonds.j[0]]});
+        const auto shale = core::shale_materials(s.materials);
+        core::mark_yielded_contacts(s.particles, s.pairs, shale);
+        core::mark_yielded_bonds(s.particles, s.bonds, {}, shale);
+        std::vector<core::ParticleId> marked;
+        for (std::uint32_t k : {s.pairs.i[0], s.pairs.j[0], s.bonds.i[0], s.bonds.j[0]})
+          if (s.particles.material[k] == 1) marked.push_back(s.particles.id[k]);
+        plastic_ids.push_back(marked);
         w.write_frame(s);
         frames.push_back(expected_frame(s));
         frame_times.push_back(s.time);
