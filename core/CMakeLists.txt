@@ -7,6 +7,7 @@ add_library(fracdem_core
   h5_util.cpp
   materials.cpp
   measure.cpp
+  measure_fracture.cpp
   neighbor_search.cpp
   output_h5.cpp
   pairs.cpp

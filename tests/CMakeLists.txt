@@ -15,6 +15,7 @@ add_executable(fracdem_tests
   test_measure.cpp
   test_specimen.cpp
   test_yield_flag.cpp
+  test_measure_fracture.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 target_compile_definitions(fracdem_tests PRIVATE FRACDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

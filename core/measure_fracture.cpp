@@ -1,0 +1,168 @@
+#include "core/measure_fracture.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace fracdem::core {
+
+namespace {
+constexpr double k_nan = std::numeric_limits<double>::quiet_NaN();
+
+double wrap(double v, double lo, double hi) {
+  const double len = hi - lo;
+  double t = std::fmod(v - lo, len);
+  if (t < 0) t += len;
+  return t;
+}
+
+double sphere_volume(double r) { return 4.0 / 3.0 * std::numbers::pi * r * r * r; }
+}  // namespace
+
+int BinGrid::bin_of(double x, double y) const {
+  const int ix = std::min(nx - 1, static_cast<int>(wrap(x, x0, x1) / (x1 - x0) * nx));
+  const int iy = std::min(ny - 1, static_cast<int>(wrap(y, y0, y1) / (y1 - y0) * ny));
+  return iy * nx + ix;
+}
+
+Stats stats_of(std::span<const double> v) {
+  Stats s;
+  double sum = 0, sum2 = 0;
+  s.min = std::numeric_limits<double>::infinity();
+  s.max = -s.min;
+  for (double a : v) {
+    if (!std::isfinite(a)) continue;
+    ++s.n;
+    sum += a;
+    s.min = std::min(s.min, a);
+    s.max = std::max(s.max, a);
+  }
+  if (s.n == 0) return Stats{};
+  s.mean = sum / static_cast<double>(s.n);
+  for (double a : v)
+    if (std::isfinite(a)) sum2 += (a - s.mean) * (a - s.mean);
+  s.std = std::sqrt(sum2 / static_cast<double>(s.n));
+  return s;
+}
+
+ApertureMap aperture_map(const GrainView& g, const BinGrid& grid) {
+  ApertureMap m;
+  m.grid = grid;
+  const std::size_t nb = static_cast<std::size_t>(grid.nx * grid.ny);
+  m.lower.assign(nb, -std::numeric_limits<double>::infinity());
+  m.upper.assign(nb, std::numeric_limits<double>::infinity());
+  for (std::size_t k = 0; k < g.x.size(); ++k) {
+    const std::size_t b = static_cast<std::size_t>(grid.bin_of(g.x[k], g.y[k]));
+    if (g.role[k] == CellRole::lower) m.lower[b] = std::max(m.lower[b], g.z[k] + g.radius[k]);
+    if (g.role[k] == CellRole::upper) m.upper[b] = std::min(m.upper[b], g.z[k] - g.radius[k]);
+  }
+  m.width.resize(nb);
+  for (std::size_t b = 0; b < nb; ++b) {
+    if (!std::isfinite(m.lower[b])) m.lower[b] = k_nan;
+    if (!std::isfinite(m.upper[b])) m.upper[b] = k_nan;
+    m.width[b] = m.upper[b] - m.lower[b];  // NaN when either is
+  }
+  m.stats = stats_of(m.width);
+  return m;
+}
+
+EmbedmentStats embedment(const GrainView& g, const ApertureMap& preload) {
+  std::vector<double> lo, up, both;
+  for (std::size_t k = 0; k < g.x.size(); ++k) {
+    if (g.role[k] != CellRole::proppant || g.touch.empty() || g.touch[k] == 0) continue;
+    const std::size_t b = static_cast<std::size_t>(preload.grid.bin_of(g.x[k], g.y[k]));
+    if ((g.touch[k] & k_touch_lower) && std::isfinite(preload.lower[b])) {
+      lo.push_back(std::max(0.0, preload.lower[b] - (g.z[k] - g.radius[k])));
+      both.push_back(lo.back());
+    }
+    if ((g.touch[k] & k_touch_upper) && std::isfinite(preload.upper[b])) {
+      up.push_back(std::max(0.0, g.z[k] + g.radius[k] - preload.upper[b]));
+      both.push_back(up.back());
+    }
+  }
+  return {stats_of(lo), stats_of(up), stats_of(both)};
+}
+
+PlasticZone plastic_zone(const GrainView& g, const ApertureMap& preload) {
+  PlasticZone z;
+  std::vector<double> lo, up, both;
+  for (std::size_t k = 0; k < g.x.size(); ++k) {
+    const bool lower = g.role[k] == CellRole::lower, upper = g.role[k] == CellRole::upper;
+    if (!lower && !upper) continue;
+    ++z.shale;
+    if ((g.flags[k] & k_yielded) == 0) continue;
+    ++z.count;
+    z.volume += sphere_volume(g.radius[k]);
+    const std::size_t b = static_cast<std::size_t>(preload.grid.bin_of(g.x[k], g.y[k]));
+    const double level = lower ? preload.lower[b] : preload.upper[b];
+    if (!std::isfinite(level)) continue;
+    const double d = std::max(0.0, lower ? level - g.z[k] : g.z[k] - level);
+    (lower ? lo : up).push_back(d);
+    both.push_back(d);
+  }
+  z.fraction = z.shale > 0 ? static_cast<double>(z.count) / static_cast<double>(z.shale) : 0.0;
+  z.depth_lower = stats_of(lo);
+  z.depth_upper = stats_of(up);
+  z.depth = stats_of(both);
+  return z;
+}
+
+double kozeny_carman(double d50, double porosity) {
+  if (!(porosity > 0)) return 0.0;
+  if (porosity >= 1) return std::numeric_limits<double>::infinity();
+  return d50 * d50 * porosity * porosity * porosity / (180.0 * (1 - porosity) * (1 - porosity));
+}
+
+PackProperties pack_properties(const GrainView& g, const ApertureMap& now) {
+  PackProperties p;
+  for (double w : now.width)
+    if (std::isfinite(w)) p.gap_volume += now.grid.bin_area() * std::max(0.0, w);
+  std::vector<std::pair<double, double>> d_mass;  // diameter, volume (mass at one density)
+  double total = 0;
+  for (std::size_t k = 0; k < g.x.size(); ++k) {
+    if (g.role[k] != CellRole::proppant) continue;
+    const double v = sphere_volume(g.radius[k]);
+    p.solid_volume += v;
+    d_mass.emplace_back(2 * g.radius[k], v);
+    total += v;
+  }
+  std::sort(d_mass.begin(), d_mass.end());
+  double acc = 0;
+  for (const auto& [d, v] : d_mass) {
+    acc += v;
+    if (acc >= 0.5 * total) {
+      p.d50 = d;
+      break;
+    }
+  }
+  p.porosity = p.gap_volume > 0 ? std::clamp(1.0 - p.solid_volume / p.gap_volume, 0.0, 1.0) : 0.0;
+  p.permeability = kozeny_carman(p.d50, p.porosity);
+  p.conductivity = p.permeability * now.stats.mean;
+  return p;
+}
+
+FractureView fracture_grains(const System& s, std::span<const CellRole> role_by_id) {
+  const ParticleStore& p = s.particles;
+  FractureView f;
+  f.role.resize(p.size());
+  for (std::size_t k = 0; k < p.size(); ++k)
+    f.role[k] = p.id[k] < role_by_id.size() ? role_by_id[p.id[k]] : CellRole::other;
+  f.touch.assign(p.size(), 0);
+  const PairList& c = s.pairs;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    if (!c.active[k]) continue;
+    const std::uint32_t a = c.i[k], b = c.j[k];
+    for (auto [q, o] : {std::pair{a, b}, std::pair{b, a}}) {
+      if (f.role[q] != CellRole::proppant) continue;
+      if (f.role[o] == CellRole::lower) f.touch[q] |= k_touch_lower;
+      if (f.role[o] == CellRole::upper) f.touch[q] |= k_touch_upper;
+    }
+  }
+  const std::size_t n = p.size();
+  f.view = GrainView{{p.x.data(), n}, {p.y.data(), n},     {p.z.data(), n}, {p.radius.data(), n},
+                     f.role,          {p.flags.data(), n}, f.touch};
+  return f;
+}
+
+}  // namespace fracdem::core
