@@ -658,19 +658,30 @@ GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, con
       // fraction it cannot relax its overlaps, which the builder reports.
       const auto phi = r.quantity("solid_fraction", dim::dimensionless, {0.0, 0.74, true, false});
       const auto porosity = r.quantity("porosity", dim::dimensionless, {0.26, 1.0, false, true});
+      const auto conc = r.quantity("concentration", dim::mass_per_area, k_positive);
       if (phi && porosity)
         r.fail("porosity", *r.node("porosity"), "either porosity or solid_fraction, not both");
-      if (!phi && !porosity)
-        r.fail_missing("porosity", "the target porosity, or give solid_fraction");
-      g.solid_fraction = phi ? *phi : 1.0 - *porosity;
+      if (conc && (phi || porosity))
+        r.fail("concentration", *r.node("concentration"),
+               "either concentration or porosity / solid_fraction, not both");
+      if (!phi && !porosity && !conc)
+        r.fail_missing("porosity", "the target porosity, or give solid_fraction or concentration");
+      g.solid_fraction = phi ? *phi : porosity ? 1.0 - *porosity : 0.0;
+      g.concentration = conc.value_or(0.0);
     } else {
       const auto count = r.integer("count", 1, 100'000'000);
       const auto phi = r.quantity("solid_fraction", dim::dimensionless, {0.0, 0.5, true, false});
+      const auto conc = r.quantity("concentration", dim::mass_per_area, k_positive);
       if (count && phi)
         r.fail("count", *r.node("count"), "either count or solid_fraction, not both");
-      if (!count && !phi) r.fail_missing("count", "the number of spheres, or give solid_fraction");
+      if (conc && (count || phi))
+        r.fail("concentration", *r.node("concentration"),
+               "either concentration or count / solid_fraction, not both");
+      if (!count && !phi && !conc)
+        r.fail_missing("count", "the number of spheres, or give solid_fraction or concentration");
       g.count = count ? static_cast<std::size_t>(*count) : 0;
       g.solid_fraction = phi.value_or(0.0);
+      g.concentration = conc.value_or(0.0);
     }
   } else if (kind == "specimen") {
     read_specimen(r, g, d);

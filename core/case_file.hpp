@@ -78,9 +78,12 @@ struct GenerateSpec {
   double spacing = 0.0;                     // [m] lattice centre distance; 0: 2 * radius
   std::size_t count = 0;                    // random: number of spheres
   double solid_fraction = 0.0;              // random: alternative to count; packing: target
-  Vec3d position{};                         // [m] sphere
-  Vec3d velocity{};                         // [m/s] initial, every generated particle
-  Vec3d angular_velocity{};                 // [rad/s]
+  // random, packing: proppant mass per lateral (x-y) area of the region [kg/m^2], an
+  // alternative to count / solid_fraction; the builder turns it into the solid fraction.
+  double concentration = 0.0;
+  Vec3d position{};          // [m] sphere
+  Vec3d velocity{};          // [m/s] initial, every generated particle
+  Vec3d angular_velocity{};  // [rad/s]
   bool fixed = false;
   std::string
       path;  // file: CSV or HDF5 (.h5) of x, y, z, radius [, vx, vy, vz], relative to the case

@@ -629,9 +629,32 @@ std::vector<Imported> h5_spheres(const CaseSpec& spec, const GenerateSpec& g) {
   return out;
 }
 
-void add_generated(const CaseSpec& spec, const GenerateSpec& g, System& s, std::uint32_t mat,
+// A proppant concentration (mass per lateral area of the region) as the solid fraction of the
+// region that holds that mass; refused when the region cannot hold it (above the loosest
+// insertion limit of random, or random close packing for packing).
+GenerateSpec with_concentration(const CaseSpec& spec, const GenerateSpec& g, double density) {
+  if (!(g.concentration > 0)) return g;
+  GenerateSpec out = g;
+  const double area = (g.hi[0] - g.lo[0]) * (g.hi[1] - g.lo[1]);
+  const double height = g.hi[2] - g.lo[2];
+  out.solid_fraction = g.concentration / (density * height);
+  const double limit = g.kind == GenerateKind::random ? 0.5 : 0.64;
+  if (out.solid_fraction > limit)
+    fail_build(spec, g.line, generate_where(g),
+               "concentration " + fmt(g.concentration) + " kg/m^2 needs " +
+                   fmt(g.concentration * area / density) + " m^3 of grains, a solid fraction " +
+                   fmt(out.solid_fraction) + " of the " + fmt(height) +
+                   " m high region (gap); expected at most " + fmt(limit) + " (" +
+                   (g.kind == GenerateKind::random ? "the most random insertion is asked for"
+                                                   : "random close packing") +
+                   "): lower the concentration or widen the region along z");
+  return out;
+}
+
+void add_generated(const CaseSpec& spec, const GenerateSpec& g_in, System& s, std::uint32_t mat,
                    std::size_t& added, std::vector<std::string>& notes) {
   const double density = spec.materials[mat].density;
+  const GenerateSpec g = with_concentration(spec, g_in, density);
   const std::uint32_t flags = g.fixed ? k_fixed : 0u;
   auto add = [&](const Vec3d& x, double r) {
     const std::size_t k = s.particles.add(x[0], x[1], x[2], r, density, mat, flags);

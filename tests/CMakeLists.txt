@@ -16,6 +16,7 @@ add_executable(fracdem_tests
   test_specimen.cpp
   test_yield_flag.cpp
   test_measure_fracture.cpp
+  test_fracture_cell.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 target_compile_definitions(fracdem_tests PRIVATE FRACDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
