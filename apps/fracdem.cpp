@@ -31,6 +31,7 @@
 #include "core/checkpoint.hpp"
 #include "core/input_error.hpp"
 #include "core/measure.hpp"
+#include "core/measure_fracture.hpp"
 #include "core/output_h5.hpp"
 #include "core/stage_runner.hpp"
 #include "kernels/dispatch.hpp"
@@ -338,7 +339,8 @@ int command_check(const std::string& case_path, const std::vector<std::string>& 
 std::string summary_json(const core::CaseSpec& spec, const core::BuildReport& rep,
                          const core::System& s, const std::vector<core::StageResult>& stages,
                          double wall_seconds, std::uint64_t steps, const std::string& status,
-                         const core::NamedValues& results) {
+                         const core::NamedValues& results,
+                         const std::vector<core::NamedValues>& levels = {}) {
   std::size_t tensile = 0, shear = 0, ductile = 0;
   for (const auto& c : s.cracks) {
     tensile += c.mode == core::CrackMode::tensile;
@@ -382,6 +384,18 @@ std::string summary_json(const core::CaseSpec& spec, const core::BuildReport& re
       << json_number(w.displacement[2]) << "]}";
   }
   j << "],\n";
+  if (!levels.empty()) {
+    // Fracture cell: the measurement set at the end of every loading stage (DESIGN §5).
+    j << "  \"levels\": [";
+    for (std::size_t k = 0; k < levels.size(); ++k) {
+      j << (k ? "," : "") << "\n    {";
+      for (std::size_t m = 0; m < levels[k].size(); ++m)
+        j << (m ? ", " : "") << json_string(levels[k][m].first) << ": "
+          << json_number(levels[k][m].second);
+      j << "}";
+    }
+    j << "\n  ],\n";
+  }
   j << "  \"stages\": [";
   for (std::size_t k = 0; k < stages.size(); ++k) {
     const auto& r = stages[k];
@@ -503,6 +517,12 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   // deterministic, so the reference is the same; its curve starts at the resume point).
   std::optional<core::SpecimenMonitor> monitor;
   if (const core::GenerateSpec* g = core::specimen_entry(spec)) monitor.emplace(g->specimen, s);
+  // A fracture cell measures its faces, pack and plastic zone; the first stage's end is the
+  // pre-load reference, every later stage's end a loading level.
+  std::optional<core::FractureMonitor> fracture;
+  std::vector<core::NamedValues> levels;
+  if (spec.measure.fracture)
+    fracture.emplace(s, spec.measure.fracture_bins, spec.measure.fracture_platen);
   // A resumed run rebuilds the scene from the case, applies the stages up to the saved one
   // (they set materials the checkpoint checks) and then takes the whole state from the file.
   std::size_t first_stage = 0;
@@ -561,7 +581,11 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   Series series;
   // Both series (result.h5 and series.csv) get the same rows, with the specimen curve's columns.
   auto record_rows = [&](std::size_t stage) {
-    const core::NamedValues extra = monitor ? monitor->sample(s) : core::NamedValues{};
+    core::NamedValues extra = monitor ? monitor->sample(s) : core::NamedValues{};
+    if (fracture) {
+      const core::NamedValues f = fracture->measure(s);
+      extra.insert(extra.end(), f.begin(), f.end());
+    }
     series.record(s, spec, stage, extra);
     result_row(extra);
   };
@@ -593,6 +617,13 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
           k == first_stage && resume_cursor ? &*resume_cursor : nullptr;
       results.push_back(core::run_stage(s, spec, k, observe, resume));
       progress.end_line();
+      if (fracture && k == 0) {
+        fracture->set_reference(s);
+      } else if (fracture) {
+        levels.push_back(fracture->measure(s));
+        levels.back().emplace_back("stage", static_cast<double>(k));
+        levels.back().emplace_back("quasi_static", results.back().end_reason == "quasi-static");
+      }
       if (!terminal)
         std::printf("stage %zu '%s' ended by %s after %llu steps\n", k + 1,
                     results.back().name.c_str(), results.back().end_reason.c_str(),
@@ -610,7 +641,8 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   s.update_energy();
   record_rows(stage_now);
   result.write_frame(s);
-  const core::NamedValues measured = monitor ? monitor->results(s) : core::NamedValues{};
+  core::NamedValues measured = monitor ? monitor->results(s) : core::NamedValues{};
+  if (!levels.empty()) measured.insert(measured.end(), levels.back().begin(), levels.back().end());
   const double wall = progress.elapsed();
   io::AttributeList attrs{{"case", spec.simulation.name},
                           {"status", status},
@@ -628,8 +660,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     attrs.emplace_back("stage_" + std::to_string(k) + "_end_reason", results[k].end_reason);
   result.finish(s, attrs);
   write_atomically(out / "series.csv", series.csv());
-  write_atomically(out / "summary.json", summary_json(spec, rep, s, results, wall,
-                                                      progress.total_steps(), status, measured));
+  write_atomically(
+      out / "summary.json",
+      summary_json(spec, rep, s, results, wall, progress.total_steps(), status, measured, levels));
   print_summary(spec, s, results, wall, progress.total_steps(), out, measured);
   if (monitor) plot_specimen(out);
   return exit_code;

@@ -668,6 +668,10 @@ GenerateSpec read_generate(Reader& r, const std::vector<std::string>& names, con
         r.fail_missing("porosity", "the target porosity, or give solid_fraction or concentration");
       g.solid_fraction = phi ? *phi : porosity ? 1.0 - *porosity : 0.0;
       g.concentration = conc.value_or(0.0);
+      g.relax_stress = r.boolean("relax_stress").value_or(false);
+      if (g.relax_stress && conc)
+        r.fail("relax_stress", *r.node("relax_stress"),
+               "no relax_stress with a concentration (shrinking the radii would change the mass)");
     } else {
       const auto count = r.integer("count", 1, 100'000'000);
       const auto phi = r.quantity("solid_fraction", dim::dimensionless, {0.0, 0.5, true, false});
@@ -896,6 +900,17 @@ MeasureSpec read_measure(Reader& r, const std::vector<std::string>& walls) {
   }
   m.energy = r.boolean("energy").value_or(true);
   m.unbalanced_force = r.boolean("unbalanced_force").value_or(true);
+  m.fracture = r.boolean("fracture").value_or(false);
+  m.fracture_bins = static_cast<int>(r.integer("fracture_bins", 1, 256).value_or(8));
+  if (const auto w = r.string("fracture_platen")) {
+    if (std::find(walls.begin(), walls.end(), *w) == walls.end())
+      r.fail("fracture_platen", *r.node("fracture_platen"),
+             "the name of a [[wall]] entry (" + (walls.empty() ? "none" : join(walls)) + ")" +
+                 did_you_mean(*w, walls));
+    m.fracture_platen = *w;
+  } else if (m.fracture) {
+    r.fail_missing("fracture_platen", "the servo-loaded wall whose stress is the closure stress");
+  }
   r.finish();
   return m;
 }

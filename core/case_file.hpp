@@ -81,9 +81,10 @@ struct GenerateSpec {
   // random, packing: proppant mass per lateral (x-y) area of the region [kg/m^2], an
   // alternative to count / solid_fraction; the builder turns it into the solid fraction.
   double concentration = 0.0;
-  Vec3d position{};          // [m] sphere
-  Vec3d velocity{};          // [m/s] initial, every generated particle
-  Vec3d angular_velocity{};  // [rad/s]
+  bool relax_stress = false;  // packing: shrink radii to relieve the locked-in contact stress
+  Vec3d position{};           // [m] sphere
+  Vec3d velocity{};           // [m/s] initial, every generated particle
+  Vec3d angular_velocity{};   // [rad/s]
   bool fixed = false;
   std::string
       path;  // file: CSV or HDF5 (.h5) of x, y, z, radius [, vx, vy, vz], relative to the case
@@ -145,6 +146,11 @@ struct MeasureSpec {
   std::vector<std::string> walls;  // walls recorded in the series; empty: all
   bool energy = true;
   bool unbalanced_force = true;
+  // Fracture-cell measures (DESIGN §5): aperture, embedment, plastic zone, conductivity, after
+  // the first stage (the pre-load reference) and at the end of every later stage.
+  bool fracture = false;
+  int fracture_bins = 8;        // bins per lateral axis of the aperture map
+  std::string fracture_platen;  // wall whose stress is the closure stress
 };
 
 struct CaseSpec {

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <stdexcept>
+#include <string>
 
 namespace fracdem::core {
 
@@ -163,6 +165,73 @@ FractureView fracture_grains(const System& s, std::span<const CellRole> role_by_
   f.view = GrainView{{p.x.data(), n}, {p.y.data(), n},     {p.z.data(), n}, {p.radius.data(), n},
                      f.role,          {p.flags.data(), n}, f.touch};
   return f;
+}
+
+FractureMonitor::FractureMonitor(const System& s, int bins, const std::string& platen) {
+  const ParticleStore& p = s.particles;
+  const std::vector<std::uint8_t> shale = shale_materials(s.materials);
+  double zsum = 0;
+  std::size_t np = 0;
+  for (std::size_t k = 0; k < p.size(); ++k)
+    if (!shale[p.material[k]]) zsum += p.z[k], ++np;
+  const double mid =
+      np > 0 ? zsum / static_cast<double>(np) : 0.5 * (s.domain.lo[2] + s.domain.hi[2]);
+  role_by_id_.assign(p.next_id(), CellRole::other);
+  for (std::size_t k = 0; k < p.size(); ++k)
+    role_by_id_[p.id[k]] = !shale[p.material[k]] ? CellRole::proppant
+                           : p.z[k] < mid        ? CellRole::lower
+                                                 : CellRole::upper;
+  grid_.x0 = s.domain.lo[0], grid_.x1 = s.domain.hi[0];
+  grid_.y0 = s.domain.lo[1], grid_.y1 = s.domain.hi[1];
+  grid_.nx = grid_.ny = bins;
+  platen_ = s.walls.size();
+  for (std::size_t w = 0; w < s.walls.size(); ++w)
+    if (s.walls[w].name == platen) platen_ = w;
+  if (platen_ == s.walls.size())
+    throw std::invalid_argument("fracture measures: no wall named '" + platen + "'");
+}
+
+void FractureMonitor::set_reference(const System& s) {
+  const FractureView f = fracture_grains(s, role_by_id_);
+  ref_ = aperture_map(f.view, grid_);
+  has_ref_ = true;
+}
+
+NamedValues FractureMonitor::measure(const System& s) const {
+  const FractureView f = fracture_grains(s, role_by_id_);
+  const ApertureMap now = aperture_map(f.view, grid_);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  NamedValues v;
+  v.emplace_back("closure_stress_Pa", s.walls[platen_].stress);
+  v.emplace_back("aperture_initial_m", has_ref_ ? ref_.stats.mean : nan);
+  v.emplace_back("aperture_mean_m", now.stats.mean);
+  v.emplace_back("aperture_min_m", now.stats.min);
+  v.emplace_back("aperture_max_m", now.stats.max);
+  v.emplace_back("aperture_std_m", now.stats.std);
+  const ApertureMap& base = has_ref_ ? ref_ : now;
+  const EmbedmentStats e = embedment(f.view, base);
+  v.emplace_back("embedment_mean_m", has_ref_ ? e.both.mean : nan);
+  v.emplace_back("embedment_max_m", has_ref_ ? e.both.max : nan);
+  v.emplace_back("embedment_lower_mean_m", has_ref_ ? e.lower.mean : nan);
+  v.emplace_back("embedment_upper_mean_m", has_ref_ ? e.upper.mean : nan);
+  v.emplace_back("embedment_grains", static_cast<double>(e.both.n));
+  const PlasticZone z = plastic_zone(f.view, base);
+  v.emplace_back("plastic_zone_count", static_cast<double>(z.count));
+  v.emplace_back("plastic_zone_fraction", z.fraction);
+  v.emplace_back("plastic_zone_volume_m3", z.volume);
+  v.emplace_back("plastic_zone_depth_mean_m", has_ref_ ? z.depth.mean : nan);
+  v.emplace_back("plastic_zone_depth_max_m", has_ref_ ? z.depth.max : nan);
+  v.emplace_back("plastic_zone_lower_count", static_cast<double>(z.depth_lower.n));
+  v.emplace_back("plastic_zone_upper_count", static_cast<double>(z.depth_upper.n));
+  const PackProperties pk = pack_properties(f.view, now);
+  v.emplace_back("pack_porosity", pk.porosity);
+  v.emplace_back("d50_m", pk.d50);
+  v.emplace_back("permeability_m2", pk.permeability);
+  v.emplace_back("conductivity_m3", pk.conductivity);
+  const CrackCounts c = crack_counts(s);
+  v.emplace_back("cracks_tensile", static_cast<double>(c.tensile));
+  v.emplace_back("cracks_shear", static_cast<double>(c.shear));
+  return v;
 }
 
 }  // namespace fracdem::core

@@ -8,6 +8,7 @@
 #include <span>
 #include <vector>
 
+#include "core/measure.hpp"  // NamedValues
 #include "core/system.hpp"
 #include "core/yield_flag.hpp"
 
@@ -89,5 +90,28 @@ struct FractureView {
   GrainView view;
 };
 FractureView fracture_grains(const System& s, std::span<const CellRole> role_by_id);
+
+// The fracture cell's measurement set over a run. Roles are fixed by id at construction
+// (after the build): shale (a material in some bond model) below the proppant's mean height is
+// the lower block, above it the upper; the rest is proppant. The pre-load faces are taken by
+// set_reference() (the driver: at the end of the first stage, once the pack is at rest).
+class FractureMonitor {
+ public:
+  FractureMonitor(const System& s, int bins, const std::string& platen);
+  void set_reference(const System& s);
+  bool has_reference() const { return has_ref_; }
+  // closure_stress_Pa, aperture_*_m, embedment_*_m, plastic_zone_*, pack_porosity, d50_m,
+  // permeability_m2, conductivity_m3 (DESIGN §5); NaN before the reference for what needs it.
+  NamedValues measure(const System& s) const;
+  const ApertureMap& reference() const { return ref_; }
+  std::span<const CellRole> roles() const { return role_by_id_; }
+
+ private:
+  std::vector<CellRole> role_by_id_;
+  BinGrid grid_;
+  ApertureMap ref_;
+  bool has_ref_ = false;
+  std::size_t platen_ = 0;
+};
 
 }  // namespace fracdem::core

@@ -690,7 +690,7 @@ void add_generated(const CaseSpec& spec, const GenerateSpec& g_in, System& s, st
       break;
     }
     case GenerateKind::packing: {
-      const Packed pk = packed_spheres(spec, g, mat);
+      const Packed pk = packed_spheres(spec, g, mat, g.relax_stress);
       OverlapGrid grid(spec.domain, 2.0 * std::max(g.radius_max, max_radius(s.particles)));
       for (std::size_t k = 0; k < s.particles.size(); ++k)
         grid.add({s.particles.x[k], s.particles.y[k], s.particles.z[k]},

@@ -228,8 +228,17 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
         const Energy& e = s.energy;
         const double ke = e.kinetic;
         const double stored = e.elastic_contact + e.elastic_bond + e.elastic_wall;
+        // A servo wall still on its way to its target is not at rest either, however slowly
+        // the particles follow it: it must hold its target to the same ratio (a fracture
+        // cell's level is the closure stress reached, not the one asked for).
+        bool servo_held = true;
+        for (const Wall& w : s.walls)
+          if (w.motion == WallMotion::servo &&
+              std::abs(w.stress - w.target_stress) >
+                  10 * st.quasi_static_ratio * std::abs(w.target_stress))
+            servo_held = false;
         const bool low = unbalanced_force_ratio(s) <= st.quasi_static_ratio &&
-                         ke <= st.quasi_static_ratio * stored;
+                         ke <= st.quasi_static_ratio * stored && servo_held;
         if (reason.empty() && low && low_before && ke <= ke_before) reason = "quasi-static";
         low_before = low;
         ke_before = ke;

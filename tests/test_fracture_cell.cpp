@@ -11,6 +11,7 @@
 
 #include "core/case_file.hpp"
 #include "core/input_error.hpp"
+#include "core/measure_fracture.hpp"
 #include "core/stage_runner.hpp"
 
 using namespace fracdem;
@@ -111,6 +112,85 @@ TEST(FractureCell, PackingProfileComesToRest) {
       "unbalanced ratio %.3g\n",
       s.particles.size(), r.back().end_reason.c_str(),
       static_cast<unsigned long long>(r.back().steps), r.back().unbalanced_ratio);
+}
+
+}  // namespace
+
+namespace {
+
+const std::string k_embedment = std::string(FRACDEM_SOURCE_DIR) + "/profiles/embedment.toml";
+
+// profiles/embedment.toml shrunk to a 1.6 mm cell of 40/70 proppant (R_max 0.21 mm: the
+// neighbour grid needs 3 (2 R_max + skin) < 1.6 mm) between 0.6 mm blocks: ~300 grains, the
+// same stages.
+std::vector<std::string> small_cell() {
+  return {"generate.0.hi=[\"1.6 mm\", \"1.6 mm\", \"0.6 mm\"]",
+          "generate.1.sieve=\"40/70\"",
+          "generate.1.lo=[0, 0, \"0.6 mm\"]",
+          "generate.1.hi=[\"1.6 mm\", \"1.6 mm\", \"3.8 mm\"]",
+          "generate.2.lo=[0, 0, \"3.8 mm\"]",
+          "generate.2.hi=[\"1.6 mm\", \"1.6 mm\", \"4.4 mm\"]",
+          "domain.hi=[\"1.6 mm\", \"1.6 mm\", \"4.6 mm\"]",
+          "wall.bottom.area=\"2.56 mm^2\"",
+          "wall.top.area=\"2.56 mm^2\"",
+          "wall.top.point=[0, 0, \"4.4 mm\"]"};
+}
+
+double value(const core::NamedValues& v, const std::string& name) {
+  for (const auto& [k, x] : v)
+    if (k == name) return x;
+  ADD_FAILURE() << "no measure '" << name << "'";
+  return NAN;
+}
+
+TEST(FractureCell, SmallCellUnderRisingClosureStress) {
+  const core::CaseSpec spec = core::read_case_file(k_embedment, small_cell());
+  core::System s;
+  const core::BuildReport rep = core::build_system(spec, s);
+  ASSERT_GT(rep.bonds, 0u);
+  core::FractureMonitor mon(s, spec.measure.fracture_bins, spec.measure.fracture_platen);
+  // Zero closure stress: the built cell, run 5000 steps with both platens fixed, must neither
+  // break a bond nor yield anything.
+  {
+    core::System z = s;
+    core::StageSpec rest = spec.stages[0];
+    rest.walls.clear();
+    rest.name = "rest";
+    rest.steps = 5000;  // the cell is unloaded: no stored energy to be quasi-static against
+    rest.quasi_static = false;
+    core::CaseSpec zs = spec;
+    zs.stages = {rest};
+    const core::StageResult r = core::run_stage(z, zs, 0, {});
+    EXPECT_EQ(z.bonds_broken, 0u) << "ended by " << r.end_reason;
+    std::size_t yielded = 0;
+    for (std::size_t k = 0; k < z.particles.size(); ++k)
+      yielded += (z.particles.flags[k] & core::k_yielded) != 0;
+    EXPECT_EQ(yielded, 0u);
+  }
+  std::vector<core::NamedValues> levels;
+  for (std::size_t k = 0; k < spec.stages.size(); ++k) {
+    const core::StageResult r = core::run_stage(s, spec, k, {});
+    EXPECT_EQ(r.end_reason, "quasi-static") << r.name;
+    if (k == 0)
+      mon.set_reference(s);
+    else
+      levels.push_back(mon.measure(s));
+  }
+  ASSERT_EQ(levels.size(), 3u);
+  for (std::size_t k = 0; k < levels.size(); ++k) {
+    std::printf(
+        "[measured] small cell level %zu: closure %.3g MPa, aperture %.5g mm, "
+        "embedment mean %.3g um max %.3g um, plastic zone %g, conductivity %.3g m^3\n",
+        k, value(levels[k], "closure_stress_Pa") / 1e6, value(levels[k], "aperture_mean_m") * 1e3,
+        value(levels[k], "embedment_mean_m") * 1e6, value(levels[k], "embedment_max_m") * 1e6,
+        value(levels[k], "plastic_zone_count"), value(levels[k], "conductivity_m3"));
+    if (k == 0) continue;
+    EXPECT_GT(value(levels[k], "closure_stress_Pa"), value(levels[k - 1], "closure_stress_Pa"));
+    EXPECT_LT(value(levels[k], "aperture_mean_m"), value(levels[k - 1], "aperture_mean_m"));
+    EXPECT_GE(value(levels[k], "plastic_zone_count"), value(levels[k - 1], "plastic_zone_count"));
+  }
+  EXPECT_GT(value(levels.back(), "plastic_zone_count"),
+            value(levels.front(), "plastic_zone_count"));
 }
 
 }  // namespace
