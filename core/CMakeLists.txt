@@ -7,6 +7,7 @@ add_library(fracdem_core
   h5_util.cpp
   materials.cpp
   measure.cpp
+  measure_fracture.cpp
   neighbor_search.cpp
   output_h5.cpp
   run_folder.cpp
@@ -18,6 +19,7 @@ add_library(fracdem_core
   system.cpp
   units.cpp
   walls.cpp
+  yield_flag.cpp
 )
 add_library(fracdem::core ALIAS fracdem_core)
 target_include_directories(fracdem_core PUBLIC ${PROJECT_SOURCE_DIR})
