@@ -903,8 +903,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   // A run that did not complete says so at the end of its table ('#' starts a comment line, as
   // in the particle files fracdem reads).
   write_atomically(out / "series.csv",
-                   series.csv() + (status == "completed" ? "" : "# status: " + status + "
-"));
+                   series.csv() + (status == "completed" ? "" : "# status: " + status + "\n"));
   write_atomically(
       out / "summary.json",
       summary_json(spec, rep, s, results, wall, progress.total_steps(), status, measured, levels));
