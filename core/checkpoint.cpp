@@ -20,6 +20,7 @@
 
 #include "core/gather_index.hpp"
 #include "core/h5_util.hpp"
+#include "core/yield_flag.hpp"
 #include "core/input_error.hpp"
 
 namespace fracdem::io {
@@ -521,8 +522,13 @@ core::ParticleStore read_particles(const Reader& r, const Node& file, const core
     if constexpr (std::is_same_v<typename std::decay_t<decltype(col)>::value_type, double>)
       check_finite(r, ds(g, name), col);
   });
-  constexpr std::uint32_t known =
-      core::k_fixed | core::k_prescribed_velocity | core::k_wall_owned | core::k_padding;
+  constexpr std::uint32_t known = core::k_fixed | core::k_prescribed_velocity |
+                                   core::k_wall_owned | core::k_padding | core::k_yielded;
+  // Only shale (a material in some bond model) can be in the plastic zone (DESIGN §5); the
+  // roles are known once the case's material table is finalized.
+  const std::vector<std::uint8_t> shale =
+      s.materials.n == s.materials.materials.size() ? core::shale_materials(s.materials)
+                                                     : std::vector<std::uint8_t>{};
   std::vector<std::uint8_t> seen(n, 0);
   const auto at = [](std::size_t k) { return "entry " + std::to_string(k) + " = "; };
   const core::Domain& d = s.domain;
@@ -542,6 +548,11 @@ core::ParticleStore read_particles(const Reader& r, const Node& file, const core
     if ((p.flags[k] & ~known) != 0 || (p.flags[k] & core::k_padding) != 0)
       r.refuse(ds(g, "flags"),
                at(k) + num(p.flags[k]) + " has unknown bits or the padding bit on a particle");
+    if ((p.flags[k] & core::k_yielded) != 0 && p.material[k] < shale.size() &&
+        !shale[p.material[k]])
+      r.refuse(ds(g, "flags"), at(k) + num(p.flags[k]) +
+                                   " marks a particle of a material that bonds with nothing "
+                                   "(proppant) as yielded");
     if (p.id[k] >= n)
       r.refuse(ds(g, "id"),
                at(k) + num(p.id[k]) + " is out of range [0, " + std::to_string(n) + ")");
@@ -584,7 +595,8 @@ core::ParticleStore read_particles(const Reader& r, const Node& file, const core
         what = "inv_inertia";
       else if (p.material[k] != c.material[q])
         what = "material";
-      else if (p.flags[k] != c.flags[q])
+      // The yielded bit is state the run adds (the plastic zone), not a property of the case.
+      else if ((p.flags[k] & ~core::k_yielded) != (c.flags[q] & ~core::k_yielded))
         what = "flags";
       if (what)
         r.mismatch("particle id " + std::to_string(p.id[k]) + " (dataset " + child(g.path, what) +

@@ -16,6 +16,8 @@ inline constexpr std::uint32_t k_fixed = 1u << 0;                // never moves
 inline constexpr std::uint32_t k_prescribed_velocity = 1u << 1;  // moves with its given v, w
 inline constexpr std::uint32_t k_wall_owned = 1u << 2;           // belongs to a rigid wall body
 inline constexpr std::uint32_t k_padding = 1u << 3;              // storage padding, not a particle
+// Shale particle in the plastic zone: set once, never cleared (core/yield_flag.hpp).
+inline constexpr std::uint32_t k_yielded = 1u << 4;
 
 using ParticleId = std::uint32_t;
 

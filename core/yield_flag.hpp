@@ -17,8 +17,6 @@
 
 namespace fracdem::core {
 
-inline constexpr std::uint32_t k_yielded = 1u << 4;  // shale particle in the plastic zone
-
 // 1 for each material that takes part in a bond model (the shale role), else 0. Needs a
 // finalized table.
 std::vector<std::uint8_t> shale_materials(const MaterialTable& m);

@@ -246,6 +246,15 @@ TEST_F(DamagedCheckpoint, BadParticleProperties) {
   EXPECT_HAS(msg, "group /particles: padding entry 62 is not inert");
 }
 
+// The plastic zone is shale only (DESIGN §5): material 0 of the scene bonds with nothing.
+TEST_F(DamagedCheckpoint, YieldedProppantIsRefused) {
+  const std::string msg = refusal(damaged([](hid_t f) {
+    ck::set<std::uint32_t>(f, "/particles/material", 1, 0);
+    ck::set<std::uint32_t>(f, "/particles/flags", 1, core::k_yielded);
+  }));
+  EXPECT_HAS(msg, "dataset /particles/flags: entry 1 = 16 marks a particle of a material that");
+}
+
 TEST_F(DamagedCheckpoint, NaNWallPoint) {
   const std::string msg = refusal(damaged([](hid_t f) {
     ck::set_attr(f, "/walls/000", "point", std::vector<double>{k_nan, 0.0, 0.0});
