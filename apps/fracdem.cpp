@@ -38,10 +38,13 @@
 #include "core/run_folder.hpp"
 #include "core/stage_runner.hpp"
 #include "core/sweep.hpp"
+#include "core/text.hpp"
 #include "kernels/dispatch.hpp"
 
 namespace fs = std::filesystem;
 using namespace fracdem;
+using core::json_number;
+using core::json_string;
 
 namespace {
 
@@ -86,43 +89,6 @@ std::string bytes_text(std::size_t b) {
 }
 
 // ---------------------------------------------------------------- JSON and files
-
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out += buf;
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out + "\"";
-}
-
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";  // JSON has no inf/nan
-  std::ostringstream os;
-  os.precision(17);
-  os << v;
-  return os.str();
-}
 
 // Writes `text` to path.tmp, created exclusively (a link planted at that name is removed, never
 // followed), and renames it, so a reader never sees a partial file.

@@ -16,6 +16,7 @@ add_library(fracdem_core
   scene_builder.cpp
   stage_runner.cpp
   sweep.cpp
+  text.cpp
   system.cpp
   units.cpp
   walls.cpp

@@ -20,6 +20,7 @@
 #include "core/input_error.hpp"
 #include "core/output_h5.hpp"
 #include "core/stage_runner.hpp"
+#include "core/text.hpp"
 #include "core/units.hpp"
 #include "kernels/dispatch.hpp"
 
@@ -28,36 +29,6 @@ namespace fracdem::core {
 namespace {
 
 // ---------------------------------------------------------------- messages
-
-std::size_t edit_distance(std::string_view a, std::string_view b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diag = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diag = up;
-    }
-  }
-  return row[b.size()];
-}
-
-// " (did you mean 'x'?)" when a candidate is close enough to be a likely typo, else "".
-std::string did_you_mean(std::string_view given, const std::vector<std::string>& candidates) {
-  std::string best;
-  std::size_t best_d = std::numeric_limits<std::size_t>::max();
-  for (const auto& c : candidates) {
-    const std::size_t d = edit_distance(given, c);
-    if (d < best_d) {
-      best_d = d;
-      best = c;
-    }
-  }
-  const std::size_t limit = std::max<std::size_t>(2, given.size() / 3);
-  return best_d <= limit ? " (did you mean '" + best + "'?)" : "";
-}
 
 std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
   std::string out;

@@ -21,6 +21,7 @@
 
 #include "core/case_file.hpp"
 #include "core/input_error.hpp"
+#include "core/text.hpp"
 
 namespace fs = std::filesystem;
 
@@ -35,35 +36,15 @@ std::string where(const std::string& file, const toml::source_region& r) {
   return file + ":" + std::to_string(r.begin.line) + ":" + std::to_string(r.begin.column);
 }
 
-std::size_t edit_distance(std::string_view a, std::string_view b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diag = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] != b[j - 1])});
-      diag = up;
-    }
-  }
-  return row[b.size()];
-}
-
 // Refuses keys of `t` not in `known`, with a suggestion, so a misspelt key is never ignored.
 void known_keys(const toml::table& t, const std::string& file, const std::string& table,
                 const std::vector<std::string>& known) {
   for (auto&& [k, v] : t) {
     const std::string key(k.str());
     if (std::find(known.begin(), known.end(), key) != known.end()) continue;
-    std::string best, list;
-    std::size_t best_d = 1000;
-    for (const auto& c : known) {
-      list += (list.empty() ? "" : ", ") + c;
-      if (const std::size_t d = edit_distance(key, c); d < best_d) best_d = d, best = c;
-    }
-    const std::string hint =
-        best_d <= std::max<std::size_t>(2, key.size() / 3) ? " (did you mean '" + best + "'?)" : "";
+    std::string list;
+    for (const auto& c : known) list += (list.empty() ? "" : ", ") + c;
+    const std::string hint = did_you_mean(key, known);
     throw InputError(where(file, k.source()) + ": " + table + ": unknown key '" + key + "'" + hint +
                      "; known keys: " + list);
   }
@@ -469,23 +450,6 @@ SweepSpec read_sweep_file(const fs::path& file) {
 // ---------------------------------------------------------------- JSON
 
 namespace {
-
-std::string json_string(std::string_view s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
 
 struct Json {
   enum Kind { null, boolean, number, string, array, object } kind = null;
