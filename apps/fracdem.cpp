@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <sstream>
@@ -27,6 +28,7 @@
 #include <vector>
 #include <xsimd/config/xsimd_config.hpp>
 
+#include "core/calibrate.hpp"
 #include "core/case_file.hpp"
 #include "core/checkpoint.hpp"
 #include "core/input_error.hpp"
@@ -44,6 +46,7 @@ constexpr int k_exit_input = 1;
 constexpr int k_exit_run = 3;
 constexpr int k_exit_internal = 4;
 constexpr const char* k_version = "0.1.0";
+constexpr double k_nan_value = std::numeric_limits<double>::quiet_NaN();
 #ifndef FRACDEM_GIT_REVISION
 #define FRACDEM_GIT_REVISION "unknown"
 #endif
@@ -631,6 +634,248 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   return exit_code;
 }
 
+// ---------------------------------------------------------------- calibrate
+
+struct CalibrateOptions {
+  std::string case_path, brazilian, target, curve, out;
+  int max_iterations = 15;
+  double tolerance = 0.03;
+  int threads = 0;
+  std::vector<std::string> sets;
+};
+
+std::string json_parameters(const core::MicroParameters& p) {
+  std::ostringstream j;
+  j << "{\"youngs_modulus_Pa\": " << json_number(p.grain_modulus)
+    << ", \"grain_stiffness_ratio\": " << json_number(p.grain_stiffness_ratio)
+    << ", \"bond_modulus_Pa\": " << json_number(p.bond_modulus)
+    << ", \"bond_stiffness_ratio\": " << json_number(p.bond_stiffness_ratio)
+    << ", \"tensile_strength_Pa\": " << json_number(p.tensile_strength)
+    << ", \"cohesion_Pa\": " << json_number(p.cohesion) << "}";
+  return j.str();
+}
+
+std::string json_response(const core::Response& r) {
+  std::ostringstream j;
+  j << "{\"young_modulus_Pa\": " << json_number(r.young_modulus)
+    << ", \"poisson_ratio\": " << json_number(r.poisson_ratio)
+    << ", \"ucs_Pa\": " << json_number(r.ucs) << ", \"bts_Pa\": " << json_number(r.bts) << "}";
+  return j.str();
+}
+
+std::string calibration_json(const CalibrateOptions& o, const core::CalibrationCases& cases,
+                             const core::CalibrationTargets& t, const core::CalibrationResult& r,
+                             const std::string& status, const std::string& message,
+                             double misfit, double wall) {
+  std::ostringstream j;
+  j << "{\n";
+  j << "  \"case_file\": " << json_string(o.case_path) << ",\n";
+  j << "  \"brazilian_case_file\": "
+    << (o.brazilian.empty() ? std::string("null") : json_string(o.brazilian)) << ",\n";
+  j << "  \"curve_file\": " << (o.curve.empty() ? std::string("null") : json_string(o.curve))
+    << ",\n";
+  j << "  \"fracdem_version\": " << json_string(k_version) << ",\n";
+  j << "  \"targets\": {\"young_modulus_Pa\": " << json_number(t.young_modulus)
+    << ", \"poisson_ratio\": " << json_number(t.poisson_ratio)
+    << ", \"ucs_Pa\": " << json_number(t.ucs) << ", \"bts_Pa\": " << json_number(t.bts)
+    << "},\n";
+  j << "  \"tolerance\": " << json_number(o.tolerance) << ",\n";
+  j << "  \"max_iterations\": " << o.max_iterations << ",\n";
+  j << "  \"status\": " << json_string(status) << ",\n";
+  j << "  \"converged\": " << (r.status == core::CalibrationStatus::converged ? "true" : "false")
+    << ",\n";
+  j << "  \"message\": " << json_string(message) << ",\n";
+  if (r.status == core::CalibrationStatus::unreachable)
+    j << "  \"unreachable\": {\"target\": " << json_string(r.unreachable_target)
+      << ", \"reachable_min\": " << json_number(r.reachable_lo)
+      << ", \"reachable_max\": " << json_number(r.reachable_hi) << "},\n";
+  j << "  \"trials\": " << r.history.size() << ",\n";
+  j << "  \"wall_clock_seconds\": " << json_number(wall) << ",\n";
+  j << "  \"history\": [";
+  for (std::size_t k = 0; k < r.history.size(); ++k) {
+    const core::Iteration& i = r.history[k];
+    j << (k ? ",\n" : "\n") << "    {\"iteration\": " << i.index
+      << ", \"parameters\": " << json_parameters(i.parameters)
+      << ", \"measured\": " << json_response(i.response)
+      << ", \"errors\": {\"young_modulus\": " << json_number(i.error_e)
+      << ", \"poisson_ratio\": " << json_number(i.error_nu)
+      << ", \"ucs\": " << json_number(i.error_ucs) << ", \"bts\": " << json_number(i.error_bts)
+      << "}, \"seconds\": " << json_number(i.response.seconds) << ", \"sets\": [";
+    const auto sets = core::parameter_overrides(cases.ucs_spec, i.parameters);
+    for (std::size_t n = 0; n < sets.size(); ++n) j << (n ? ", " : "") << json_string(sets[n]);
+    j << "]}";
+  }
+  j << "\n  ],\n";
+  if (!r.history.empty()) {
+    const core::Iteration& b = r.history[r.best];
+    j << "  \"result\": {\"iteration\": " << b.index
+      << ", \"parameters\": " << json_parameters(b.parameters)
+      << ", \"measured\": " << json_response(b.response)
+      << ", \"worst_error\": " << json_number(b.worst_error())
+      << ", \"curve_rms_misfit\": " << json_number(misfit) << "}\n";
+  } else {
+    j << "  \"result\": null\n";
+  }
+  j << "}\n";
+  return j.str();
+}
+
+std::string pa_text(double v) {
+  if (!std::isfinite(v)) return "-";
+  return v >= 1e9 ? fmt(v / 1e9, 4) + " GPa" : fmt(v / 1e6, 4) + " MPa";
+}
+
+int command_calibrate(const CalibrateOptions& o) {
+  const auto start_time = std::chrono::steady_clock::now();
+  // Every input is checked before the first trial: targets, curve, cases.
+  core::CalibrationTargets t;
+  if (!o.target.empty()) t = core::parse_targets(o.target, "--target", o.curve.empty());
+  std::optional<core::MeasuredCurve> curve;
+  if (!o.curve.empty()) {
+    curve = core::read_curve_csv(o.curve);
+    const core::CompressionMeasures m = core::measure_curve(*curve);
+    auto take = [&](double& slot, double v, const char* name) {
+      if (std::isfinite(slot))
+        throw core::InputError("--target " + std::string(name) + " and --curve " + o.curve +
+                               " both give " + name + "; give it once");
+      slot = v;
+    };
+    take(t.young_modulus, m.young_modulus, "E");
+    take(t.ucs, m.peak_stress, "ucs");
+    if (!curve->lateral_strain.empty()) take(t.poisson_ratio, m.poisson_ratio, "nu");
+    if (t.has_bts() && !(t.bts < t.ucs))
+      throw core::InputError("--target bts=" + pa_text(t.bts) + " is not below the curve's UCS " +
+                             pa_text(t.ucs));
+  } else if (o.target.empty()) {
+    throw core::InputError("calibrate needs --target E=...,nu=...,ucs=...[,bts=...] or --curve");
+  }
+  if (t.has_bts() && o.brazilian.empty())
+    throw core::InputError(
+        "--target bts needs a Brazilian disc case: --brazilian CASE (e.g. "
+        "profiles/brazilian_oil_shale.toml)");
+  if (!o.brazilian.empty() && !t.has_bts())
+    throw core::InputError("--brazilian " + o.brazilian + " is given without a bts target");
+  const core::CalibrationCases cases =
+      core::load_calibration_cases(o.case_path, o.brazilian, o.sets);
+  const core::MicroParameters start = core::start_parameters(cases.ucs_spec);
+
+  const std::size_t n_threads =
+      o.threads > 0 ? static_cast<std::size_t>(o.threads)
+                    : std::max(1u, std::thread::hardware_concurrency());
+  const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, n_threads);
+  const fs::path out = o.out.empty()
+                           ? fs::path("runs") / (cases.ucs_spec.simulation.name + "_calibration")
+                           : fs::path(o.out);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec)
+    throw core::InputError("cannot create the output folder '" + out.string() +
+                           "': " + ec.message());
+  // Results of an earlier calibration in this folder must not pass for this one's.
+  for (const char* f : {"calibration.json", "calibrated.toml", "calibrated_curve.csv"})
+    fs::remove(out / f, ec);
+
+  std::printf("calibrate   %s%s%s\n", o.case_path.c_str(), o.brazilian.empty() ? "" : " + ",
+              o.brazilian.c_str());
+  std::printf("targets     E %s, nu %s, UCS %s, BTS %s (within %.3g %%)%s\n",
+              pa_text(t.young_modulus).c_str(),
+              t.has_nu() ? fmt(t.poisson_ratio, 4).c_str() : "-", pa_text(t.ucs).c_str(),
+              pa_text(t.bts).c_str(), 100.0 * o.tolerance,
+              curve ? (" from " + o.curve).c_str() : "");
+  std::printf("threads     %zu%s\n\n", n_threads,
+              o.brazilian.empty() ? "" : " (UCS and Brazilian trials side by side)");
+  std::printf("%4s %10s %6s %10s %6s %9s %9s | %10s %7s %9s %9s %7s %7s\n", "iter", "E_grain",
+              "kn/ks", "E_bond", "kn/ks", "sigma_t", "cohesion", "E", "nu", "UCS", "BTS",
+              "worst", "time");
+  std::fflush(stdout);
+
+  std::vector<core::SpecimenCurve> curves;  // each trial's UCS curve, for the misfit
+  const core::Evaluator evaluate = [&](const core::MicroParameters& p, int) {
+    core::DemTrial trial = core::run_calibration_trial(cases, p, n_threads);
+    curves.push_back(std::move(trial.ucs.curve));
+    return trial.response;
+  };
+  const core::IterationObserver observe = [&](const core::Iteration& i) {
+    const auto& p = i.parameters;
+    const auto& r = i.response;
+    std::printf("%4d %10s %6.3g %10s %6.3g %9s %9s | %10s %7.4g %9s %9s %6.2f%% %7s\n", i.index,
+                pa_text(p.grain_modulus).c_str(), p.grain_stiffness_ratio,
+                pa_text(p.bond_modulus).c_str(), p.bond_stiffness_ratio,
+                pa_text(p.tensile_strength).c_str(), pa_text(p.cohesion).c_str(),
+                pa_text(r.young_modulus).c_str(), r.poisson_ratio, pa_text(r.ucs).c_str(),
+                pa_text(r.bts).c_str(), 100.0 * i.worst_error(), duration_text(r.seconds).c_str());
+    std::fflush(stdout);
+  };
+  core::CalibrationSettings settings;
+  settings.tolerance = o.tolerance;
+  settings.max_iterations = o.max_iterations;
+  core::CalibrationResult result;
+  std::string status, message;
+  int exit_code = 0;
+  try {
+    result = core::calibrate(start, t, settings, evaluate, observe);
+    status = core::status_name(result.status);
+    message = result.message;
+    exit_code = result.status == core::CalibrationStatus::converged     ? 0
+                : result.status == core::CalibrationStatus::unreachable ? k_exit_input
+                                                                        : k_exit_run;
+  } catch (const core::RunFailure& e) {
+    // A trial went unstable: the history so far is kept, the calibration stops.
+    status = std::string("stopped: ") + e.what();
+    message = std::string("trial ") + std::to_string(curves.size() + 1) +
+              " stopped by a runtime guard: " + e.what();
+    exit_code = k_exit_run;
+  }
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time).count();
+  double misfit = k_nan_value;
+  if (!result.history.empty() && result.best < curves.size()) {
+    const core::SpecimenCurve& c = curves[result.best];
+    if (curve) misfit = core::curve_misfit(*curve, c.axial_strain, c.deviator_stress);
+    std::ostringstream csv;
+    csv.precision(10);
+    csv << "axial_strain,lateral_strain,deviator_stress,cracks\n";
+    for (std::size_t k = 0; k < c.size(); ++k)
+      csv << c.axial_strain[k] << "," << c.lateral_strain[k] << "," << c.deviator_stress[k] << ","
+          << c.cracks[k] << "\n";
+    write_atomically(out / "calibrated_curve.csv", csv.str());
+  }
+  std::printf("\n%s: %s\n", status.c_str(), message.c_str());
+  if (result.status == core::CalibrationStatus::converged) {
+    const core::Iteration& b = result.history[result.best];
+    std::ostringstream head;
+    head << "# Calibrated by fracdem calibrate " << o.case_path
+         << (o.brazilian.empty() ? "" : " --brazilian " + o.brazilian) << " (" << b.index
+         << " trials, within " << fmt(100.0 * o.tolerance, 3) << " %):\n"
+         << "#   E " << pa_text(b.response.young_modulus) << " (target "
+         << pa_text(t.young_modulus) << "), nu " << fmt(b.response.poisson_ratio, 4)
+         << " (target " << (t.has_nu() ? fmt(t.poisson_ratio, 4) : "-") << "), UCS "
+         << pa_text(b.response.ucs) << " (target " << pa_text(t.ucs) << "), BTS "
+         << pa_text(b.response.bts) << " (target " << pa_text(t.bts) << ")\n"
+         << "# The micro-parameters hold for this specimen resolution and loading; paste the\n"
+         << "# blocks over a case's [[material]] and [[bond_model]] for the same material.\n\n";
+    write_atomically(out / "calibrated.toml", core::calibrated_toml(cases.ucs_spec, b.parameters,
+                                                                    head.str()));
+  }
+  write_atomically(out / "calibration.json",
+                   calibration_json(o, cases, t, result, status, message, misfit, wall));
+  if (!result.history.empty()) {
+    const core::Iteration& b = result.history[result.best];
+    std::printf("result      trial %d: E %s, nu %.4g, UCS %s, BTS %s (worst error %.2f %%)\n",
+                b.index, pa_text(b.response.young_modulus).c_str(), b.response.poisson_ratio,
+                pa_text(b.response.ucs).c_str(), pa_text(b.response.bts).c_str(),
+                100.0 * b.worst_error());
+  }
+  if (curve) std::printf("curve       RMS misfit %.3g of the measured peak stress\n", misfit);
+  std::printf("run         %zu trials, %s wall clock\n", result.history.size(),
+              duration_text(wall).c_str());
+  std::printf("output      %s%s\n", out.c_str(),
+              result.status == core::CalibrationStatus::converged
+                  ? " (calibrated.toml, calibration.json)"
+                  : " (calibration.json; no calibrated.toml: not converged)");
+  return exit_code;
+}
+
 // Hands over to the plotting script beside the sources (matplotlib and h5py from Debian, hence
 // the system Python); it writes PNGs of every series into the run folder.
 int command_plot(const std::string& run_dir) {
@@ -698,6 +943,29 @@ int main(int argc, char** argv) {
   check->add_option("case", case_path, "case file (TOML)")->required();
   check->add_option("--set", sets, "override a case key")->expected(1)->take_all();
 
+  CalibrateOptions cal;
+  CLI::App* calibrate = app.add_subcommand(
+      "calibrate", "calibrate a specimen case's micro-parameters to target rock properties");
+  calibrate->add_option("case", cal.case_path, "UCS specimen case (TOML)")->required();
+  calibrate->add_option("--target", cal.target,
+                        "targets, e.g. E=16.8GPa,nu=0.30,ucs=80MPa,bts=8MPa");
+  calibrate->add_option("--curve", cal.curve,
+                        "measured stress-strain CSV (axial_strain, stress_MPa [, lateral_strain])");
+  calibrate->add_option("--brazilian", cal.brazilian, "Brazilian disc case for the bts target");
+  calibrate->add_option("--out,-o", cal.out,
+                        "output folder (default runs/<case name>_calibration/)");
+  calibrate->add_option("--max-iterations", cal.max_iterations, "trial runs at most")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  calibrate->add_option("--tolerance", cal.tolerance, "relative tolerance on every target")
+      ->capture_default_str()
+      ->check(CLI::Range(1e-4, 0.5));
+  calibrate->add_option("--threads,-t", cal.threads, "worker threads (default: all)")
+      ->check(CLI::NonNegativeNumber);
+  calibrate->add_option("--set", cal.sets, "override a key of both cases")
+      ->expected(1)
+      ->take_all();
+
   app.add_subcommand("info", "build and machine information");
 
   std::string run_dir;
@@ -717,6 +985,10 @@ int main(int argc, char** argv) {
     if (!kernel.empty()) sets.push_back("simulation.kernel=\"" + kernel + "\"");
     if (run->parsed()) return command_run(case_path, out_dir, threads, sets, resume_path);
     if (check->parsed()) return command_check(case_path, sets);
+    if (calibrate->parsed()) {
+      cal.sets.insert(cal.sets.begin(), sets.begin(), sets.end());  // --kernel
+      return command_calibrate(cal);
+    }
     if (plot->parsed()) return command_plot(run_dir);
     return command_info();
   } catch (const core::InputError& e) {

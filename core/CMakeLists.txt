@@ -1,5 +1,6 @@
 add_library(fracdem_core
   bonds.cpp
+  calibrate.cpp
   case_file.cpp
   cell_grid.cpp
   checkpoint.cpp

@@ -13,6 +13,7 @@ add_executable(fracdem_tests
   test_case_file.cpp
   test_simd.cpp
   test_measure.cpp
+  test_calibrate.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 target_compile_definitions(fracdem_tests PRIVATE FRACDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
