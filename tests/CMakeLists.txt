@@ -13,6 +13,7 @@ add_executable(fracdem_tests
   test_case_file.cpp
   test_simd.cpp
   test_measure.cpp
+  test_specimen.cpp
   test_calibrate.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
