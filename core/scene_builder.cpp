@@ -359,6 +359,12 @@ Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t
   m.friction = 0.0;
   m.damping = 0.7;
   m.yield_stress = k_inf;
+  // The packing is geometry: its springs are a fixed reference, not the grain's, so that cases
+  // differing only in stiffness (calibration trials) pack the same grains the same way (with
+  // the material's own springs a 0.7 % change of the modulus gave another packing).
+  m.kn = m.ks = 0.0;
+  m.youngs_modulus = 1e9;
+  m.stiffness_ratio = 1.0;
   t.materials.materials = {m};
   for (int a = 0; a < 3; ++a) {
     if (wraps[a]) continue;
