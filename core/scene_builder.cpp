@@ -361,10 +361,13 @@ Packed packed_spheres(const CaseSpec& spec, const GenerateSpec& g, std::uint32_t
   m.yield_stress = k_inf;
   // The packing is geometry: its springs are a fixed reference, not the grain's, so that cases
   // differing only in stiffness (calibration trials) pack the same grains the same way (with
-  // the material's own springs a 0.7 % change of the modulus gave another packing).
+  // the material's own springs a 0.7 % change of the modulus gave another packing). The
+  // reference is the shipped shale grain (profiles/ucs_oil_shale.toml), whose packings the
+  // specimen figures were measured on; only k_n/k_s matters (it sets the step through the
+  // rotational bound and so how far the fixed step counts relax): the modulus scales out.
   m.kn = m.ks = 0.0;
-  m.youngs_modulus = 1e9;
-  m.stiffness_ratio = 1.0;
+  m.youngs_modulus = 27.5e9;
+  m.stiffness_ratio = 4.0;
   t.materials.materials = {m};
   for (int a = 0; a < 3; ++a) {
     if (wraps[a]) continue;
