@@ -52,6 +52,7 @@ if(BUILD_TESTING)
              COMMAND fracdem check ${PROJECT_SOURCE_DIR}/profiles/${profile}.toml)
   endforeach()
   include(${CMAKE_CURRENT_SOURCE_DIR}/tests_ucs.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/tests_calib.cmake)
   add_test(NAME fracdem_cli.info COMMAND fracdem info)
   add_test(NAME fracdem_cli.run_impact
            COMMAND ${CMAKE_COMMAND}

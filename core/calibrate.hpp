@@ -95,10 +95,12 @@ struct CalibrationSettings {
   double tolerance = 0.03;  // relative, every target
   int max_iterations = 15;  // trial runs (one UCS + one Brazilian each)
   // Bounds of the explored shape: the larger of the two stiffness ratios k_n/k_s stays within
-  // [stiffness_ratio_min, stiffness_ratio_max] (k_s > k_n has no grain-scale meaning; beyond
-  // ~10 shear springs are so soft that nu no longer rises), and tensile strength / cohesion
-  // within [strength_ratio_min, strength_ratio_max].
-  double stiffness_ratio_min = 1.0, stiffness_ratio_max = 10.0;
+  // [stiffness_ratio_min, stiffness_ratio_max], and tensile strength / cohesion within
+  // [strength_ratio_min, strength_ratio_max]. k_s > k_n has no grain-scale meaning; above 20
+  // nu rises ever more slowly (the shipped prism 6 grains across: nu 0.30, 0.35, 0.39 at
+  // k_n/k_s = 10, 20, 40) while E and UCS keep falling, and shear springs 20x softer than the
+  // normal ones are already beyond what bonded-particle models use.
+  double stiffness_ratio_min = 1.0, stiffness_ratio_max = 20.0;
   double strength_ratio_min = 0.1, strength_ratio_max = 4.0;
   double max_step = std::log(2.0);  // largest shape change per iteration, in log space
 };

@@ -116,14 +116,15 @@ TEST(CalibrateSynthetic, UnreachableNuIsRefusedWithTheRange) {
                                         [](const MicroParameters& p, int) { return synthetic(p); });
   ASSERT_EQ(r.status, CalibrationStatus::unreachable) << r.message;
   EXPECT_EQ(r.unreachable_target, "nu");
-  // The range spans the trials: from the start's nu up to nu at the bound k_n/k_s = 10.
+  // The range spans the trials: from the start's nu up to nu at the bound k_n/k_s = 20.
   EXPECT_NEAR(r.reachable_lo, synthetic(k_start).poisson_ratio, 1e-12);
   MicroParameters at_bound = k_start;
-  at_bound.grain_stiffness_ratio = at_bound.bond_stiffness_ratio = 10.0;
+  at_bound.grain_stiffness_ratio = at_bound.bond_stiffness_ratio = 20.0;
   EXPECT_NEAR(r.reachable_hi, synthetic(at_bound).poisson_ratio, 1e-9);
   EXPECT_NE(r.message.find("out of reach"), std::string::npos) << r.message;
-  // Factor-2 steps from 2.5 reach the bound 10 in two steps: three trials, not the limit.
-  EXPECT_LE(r.history.size(), 4u);
+  EXPECT_NE(r.message.find("k_n/k_s 2.5 to 20"), std::string::npos) << r.message;
+  // Factor-2 steps from 2.5 reach the bound 20 in three steps: four trials, not the limit.
+  EXPECT_EQ(r.history.size(), 4u);
 }
 
 TEST(CalibrateSynthetic, UnreachableStrengthRatioIsRefused) {
@@ -359,5 +360,5 @@ TEST(CalibrateDem, UnreachableNuIsRefusedWithTheRange) {
   EXPECT_EQ(r.unreachable_target, "nu");
   EXPECT_LT(r.reachable_hi, 0.45);
   EXPECT_LT(r.reachable_lo, r.reachable_hi);  // nu rose with the stiffness ratio
-  EXPECT_LE(r.history.size(), 4u);
+  EXPECT_LE(r.history.size(), 5u);            // factor-2 steps from 2.5 to the bound 20
 }

@@ -1,0 +1,73 @@
+# CLI tests of `fracdem calibrate` (issue 10 item 5). Included from apps/CMakeLists.txt inside
+# its BUILD_TESTING block (cli_expect, cli_runs set). Refused input exits 1 with the option or
+# file:line:column on stderr and leaves no calibration.json; the runs use the small specimen of
+# tests/data/calib_ucs_small.toml at 5 grains across (~270 grains, ~3 s a trial).
+set(calib_case ${PROJECT_SOURCE_DIR}/tests/data/calib_ucs_small.toml)
+set(calib_data ${PROJECT_SOURCE_DIR}/tests/data)
+set(calib_small "--set;generate.0.resolution=5;--set;stage.1.walls.top.velocity=[0,0,\"-1 m/s\"]")
+
+# Bad targets: each names --target, the item and what was expected.
+set(calib_bad_targets
+    "E=16.8GPa,nu=0.6,ucs=80MPa|'nu=0.6': expected Poisson's ratio in \\(0, 0.5\\)"
+    "E=16.8GPa,nu=0.3,ucs=80|'ucs=80': the value lacks its unit"
+    "E=abcGPa,nu=0.3,ucs=80MPa|'E=abcGPa': expected a number"
+    "E=-16.8GPa,nu=0.3,ucs=80MPa|'E=-16.8GPa': expected a positive stress"
+    "E=16.8GPa,nu=0.3|missing ucs")
+set(n 0)
+foreach(item ${calib_bad_targets})
+  string(REPLACE "|" ";" parts "${item}")
+  list(GET parts 0 target)
+  list(GET parts 1 regex)
+  math(EXPR n "${n} + 1")
+  add_test(NAME fracdem_cli.calibrate_bad_target_${n}
+           COMMAND ${CMAKE_COMMAND}
+                   "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_case};--target;${target};--out;${cli_runs}/calib_bad_target_${n}"
+                   -DEXPECT_RC=1 "-DSTDERR_REGEX=--target .*${regex}"
+                   -DABSENT_FILE=${cli_runs}/calib_bad_target_${n}/calibration.json -P ${cli_expect})
+endforeach()
+
+# Bad curves: file:line:column and what was expected.
+set(calib_bad_curves
+    "nonmonotone|calib_curve_nonmonotone.csv:7:1: axial strain 0.0001 does not increase"
+    "nan|calib_curve_nan.csv:5:10: column 'stress_mpa': 'nan' is not a finite number"
+    "few|calib_curve_few.csv: 5 data rows. expected at least 10"
+    "columns|calib_curve_columns.csv:1: no axial_strain column")
+foreach(item ${calib_bad_curves})
+  string(REPLACE "|" ";" parts "${item}")
+  list(GET parts 0 name)
+  list(GET parts 1 regex)
+  add_test(NAME fracdem_cli.calibrate_bad_curve_${name}
+           COMMAND ${CMAKE_COMMAND}
+                   "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_case};--curve;${calib_data}/calib_curve_${name}.csv;--out;${cli_runs}/calib_bad_curve_${name}"
+                   -DEXPECT_RC=1 "-DSTDERR_REGEX=${regex}"
+                   -DABSENT_FILE=${cli_runs}/calib_bad_curve_${name}/calibration.json -P ${cli_expect})
+endforeach()
+
+add_test(NAME fracdem_cli.calibrate_needs_bond_model
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_data}/calib_nobond.toml;--target;E=10GPa,nu=0.2,ucs=60MPa;--out;${cli_runs}/calib_nobond"
+                 -DEXPECT_RC=1 "-DSTDERR_REGEX=calib_nobond\\.toml: calibrate needs a \\[\\[bond_model\\]\\]"
+                 -DABSENT_FILE=${cli_runs}/calib_nobond/calibration.json -P ${cli_expect})
+add_test(NAME fracdem_cli.calibrate_bts_needs_brazilian
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_case};--target;E=10GPa,nu=0.2,ucs=60MPa,bts=6MPa;--out;${cli_runs}/calib_nobraz"
+                 -DEXPECT_RC=1 "-DSTDERR_REGEX=--target bts needs a Brazilian disc case: --brazilian"
+                 -DABSENT_FILE=${cli_runs}/calib_nobraz/calibration.json -P ${cli_expect})
+
+# End to end: targets near those of the known set of tests/test_calibrate.cpp (E 10.55 GPa,
+# nu 0.183, UCS 71.1 MPa at this resolution), reached in a few trials; both files written.
+add_test(NAME fracdem_cli.calibrate_small
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_case};--target;E=10.5GPa,nu=0.18,ucs=71MPa;--out;${cli_runs}/calib_small;-t;1;${calib_small}"
+                 -DEXPECT_RC=0 -DPRESENT_FILE=${cli_runs}/calib_small/calibration.json
+                 -DJSON_KEY=history "-DFILE_REGEX=\"converged\": true"
+                 -DPRESENT_FILE2=${cli_runs}/calib_small/calibrated.toml
+                 -DABSENT_FILE=${cli_runs}/calib_small/calibration.json.tmp -P ${cli_expect})
+# The iteration limit: one trial far from the target ends "not converged" with status 3, the
+# history in calibration.json and no calibrated.toml.
+add_test(NAME fracdem_cli.calibrate_not_converged
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_case};--target;E=20GPa,nu=0.25,ucs=120MPa;--max-iterations;1;--out;${cli_runs}/calib_limit;-t;1;${calib_small}"
+                 -DEXPECT_RC=3 -DPRESENT_FILE=${cli_runs}/calib_limit/calibration.json
+                 "-DFILE_REGEX=\"status\": \"not converged\".*\"converged\": false"
+                 -DABSENT_FILE=${cli_runs}/calib_limit/calibrated.toml -P ${cli_expect})
