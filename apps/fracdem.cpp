@@ -645,7 +645,7 @@ struct CalibrateOptions {
   int max_iterations = 15;
   double tolerance = 0.03;
   int threads = 0;
-  std::vector<std::string> sets;
+  std::vector<std::string> sets, brazilian_sets;
 };
 
 std::string json_parameters(const core::MicroParameters& p) {
@@ -760,7 +760,7 @@ int command_calibrate(const CalibrateOptions& o) {
   if (!o.brazilian.empty() && !t.has_bts())
     throw core::InputError("--brazilian " + o.brazilian + " is given without a bts target");
   const core::CalibrationCases cases =
-      core::load_calibration_cases(o.case_path, o.brazilian, o.sets);
+      core::load_calibration_cases(o.case_path, o.brazilian, o.sets, o.brazilian_sets);
   const core::MicroParameters start = core::start_parameters(cases.ucs_spec);
 
   const std::size_t n_threads =
@@ -967,6 +967,10 @@ int main(int argc, char** argv) {
   calibrate->add_option("--threads,-t", cal.threads, "worker threads (default: all)")
       ->check(CLI::NonNegativeNumber);
   calibrate->add_option("--set", cal.sets, "override a key of both cases")
+      ->expected(1)
+      ->take_all();
+  calibrate->add_option("--brazilian-set", cal.brazilian_sets,
+                        "override a key of the Brazilian case only (after --set)")
       ->expected(1)
       ->take_all();
 

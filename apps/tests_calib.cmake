@@ -71,3 +71,11 @@ add_test(NAME fracdem_cli.calibrate_not_converged
                  -DEXPECT_RC=3 -DPRESENT_FILE=${cli_runs}/calib_limit/calibration.json
                  "-DFILE_REGEX=\"status\": \"not converged\".*\"converged\": false"
                  -DABSENT_FILE=${cli_runs}/calib_limit/calibrated.toml -P ${cli_expect})
+# A measured curve as the target (E, nu, UCS by the specimen fit): converges and reports the
+# RMS misfit of the calibrated curve.
+add_test(NAME fracdem_cli.calibrate_curve
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_case};--curve;${calib_data}/calib_curve_small.csv;--out;${cli_runs}/calib_curve;-t;1;${calib_small}"
+                 -DEXPECT_RC=0 -DPRESENT_FILE=${cli_runs}/calib_curve/calibration.json
+                 "-DFILE_REGEX=\"converged\": true.*\"curve_rms_misfit\": [0-9]"
+                 -DPRESENT_FILE2=${cli_runs}/calib_curve/calibrated.toml -P ${cli_expect})

@@ -589,11 +589,14 @@ TrialOutcome run_specimen_trial(const std::filesystem::path& case_file,
 
 CalibrationCases load_calibration_cases(const std::filesystem::path& ucs,
                                         const std::filesystem::path& brazilian,
-                                        const std::vector<std::string>& sets) {
+                                        const std::vector<std::string>& sets,
+                                        const std::vector<std::string>& brazilian_sets) {
   CalibrationCases c;
   c.ucs = ucs;
   c.brazilian = brazilian;
   c.sets = sets;
+  c.brazilian_sets = sets;
+  c.brazilian_sets.insert(c.brazilian_sets.end(), brazilian_sets.begin(), brazilian_sets.end());
   c.ucs_spec = read_case_file(ucs, sets);
   calibrated_entries(c.ucs_spec);
   if (specimen_entry(c.ucs_spec)->specimen.shape == SpecimenShape::disc)
@@ -601,7 +604,7 @@ CalibrationCases load_calibration_cases(const std::filesystem::path& ucs,
                      ": the calibration's main case must be a compression test (shape = \"prism\" "
                      "or \"cylinder\"); give the disc with --brazilian");
   if (!brazilian.empty()) {
-    c.brazilian_spec = read_case_file(brazilian, sets);
+    c.brazilian_spec = read_case_file(brazilian, c.brazilian_sets);
     const CalibratedEntries e = calibrated_entries(c.brazilian_spec);
     if (specimen_entry(c.brazilian_spec)->specimen.shape != SpecimenShape::disc)
       throw InputError(c.brazilian_spec.file +
@@ -629,7 +632,7 @@ DemTrial run_calibration_trial(const CalibrationCases& cases, const MicroParamet
   DemTrial t;
   const auto t0 = std::chrono::steady_clock::now();
   auto sets_for = [&](const CaseSpec& spec) {
-    std::vector<std::string> s = cases.sets;
+    std::vector<std::string> s = &spec == &cases.brazilian_spec ? cases.brazilian_sets : cases.sets;
     const auto o = parameter_overrides(spec, p);
     s.insert(s.end(), o.begin(), o.end());
     return s;

@@ -167,18 +167,19 @@ TrialOutcome run_specimen_trial(const std::filesystem::path& case_file,
 
 // One calibration trial: the UCS case and, when given, the Brazilian case with the same
 // parameters, side by side on threads split between them. `sets` are the user's --set options
-// (applied to both cases before the parameters). E, nu and UCS come from the UCS run's
+// (applied to both cases before the parameters), `brazilian_sets` to the disc only, after them. E, nu and UCS come from the UCS run's
 // specimen results, BTS from the disc's tensile_strength_Pa (NaN without a Brazilian case).
 struct CalibrationCases {
   std::filesystem::path ucs, brazilian;  // brazilian empty: none
-  std::vector<std::string> sets;
-  CaseSpec ucs_spec, brazilian_spec;  // parsed with `sets`, for the override addresses
+  std::vector<std::string> sets, brazilian_sets;
+  CaseSpec ucs_spec, brazilian_spec;  // parsed with the sets, for the override addresses
 };
 // Parses both cases and checks them for calibration (InputError naming the file): a specimen
 // with a bond model in each, the Brazilian one a disc and the UCS one a prism or cylinder.
 CalibrationCases load_calibration_cases(const std::filesystem::path& ucs,
                                         const std::filesystem::path& brazilian,
-                                        const std::vector<std::string>& sets);
+                                        const std::vector<std::string>& sets,
+                                        const std::vector<std::string>& brazilian_sets = {});
 struct DemTrial {
   Response response;
   TrialOutcome ucs, brazilian;

@@ -12,6 +12,7 @@
 
 #include "core/calibrate.hpp"
 #include "core/input_error.hpp"
+#include "core/system.hpp"
 
 namespace fs = std::filesystem;
 using namespace fracdem::core;
@@ -289,7 +290,7 @@ TEST(CalibrateDem, SideBySideTrialsEqualSoloRuns) {
       {"generate.0.resolution=5", "stage.1.walls.top.velocity=[0, 0, \"-1 m/s\"]"});
   const MicroParameters p = start_parameters(cases.ucs_spec);
   const DemTrial both = run_calibration_trial(cases, p, 2);
-  std::vector<std::string> sets = cases.sets;
+  std::vector<std::string> sets = cases.brazilian_sets;
   const auto o = parameter_overrides(cases.brazilian_spec, p);
   sets.insert(sets.end(), o.begin(), o.end());
   const TrialOutcome disc = run_specimen_trial(cases.brazilian, sets, 1);
@@ -306,6 +307,31 @@ TEST(CalibrateDem, SideBySideTrialsEqualSoloRuns) {
 const std::vector<std::string> k_small{"generate.0.resolution=5",
                                        "stage.1.walls.top.velocity=[0, 0, \"-1 m/s\"]"};
 
+// Two builds that differ only in the micro-parameters calibration changes must be the same
+// specimen: otherwise every trial is another packing and its noise (~10 % on E, nu and UCS at
+// this size) swamps a 3 % tolerance.
+TEST(CalibrateDem, SpecimenPackingIsIndependentOfTheStiffness) {
+  auto build = [](const std::vector<std::string>& extra) {
+    std::vector<std::string> sets = k_small;
+    sets.insert(sets.end(), extra.begin(), extra.end());
+    System s;
+    build_system(read_case_file(k_data + "calib_ucs_small.toml", sets), s);
+    return s;
+  };
+  const System a = build({});
+  const System b = build({"material.shale.youngs_modulus=14.1e9", "material.shale.stiffness_ratio=3",
+                          "bond_model.0.bond_modulus=20e9"});
+  ASSERT_EQ(a.particles.size(), b.particles.size());
+  for (std::size_t k = 0; k < a.particles.size(); ++k) {
+    ASSERT_EQ(a.particles.x[k], b.particles.x[k]) << k;
+    ASSERT_EQ(a.particles.z[k], b.particles.z[k]) << k;
+    ASSERT_EQ(a.particles.radius[k], b.particles.radius[k]) << k;
+  }
+  EXPECT_EQ(a.bonds.size(), b.bonds.size());
+}
+
+// The measured curve: the known set's own curve (its loading rows), as a lab curve would be
+// given with --curve; the targets are the curve's E, nu and UCS by the same fit.
 TEST(CalibrateDem, SmallSpecimenHitsTargetsOfAKnownParameterSet) {
   const CalibrationCases cases = load_calibration_cases(k_data + "calib_ucs_small.toml", "", k_small);
   const MicroParameters start = start_parameters(cases.ucs_spec);
@@ -317,18 +343,30 @@ TEST(CalibrateDem, SmallSpecimenHitsTargetsOfAKnownParameterSet) {
   truth.bond_stiffness_ratio *= 1.5;
   truth.tensile_strength *= 1.5;
   truth.cohesion *= 1.5;
-  const Response want = run_calibration_trial(cases, truth, 1).response;
-  std::printf("[measured] target (the known set): E %.4g nu %.4g UCS %.4g\n", want.young_modulus,
-              want.poisson_ratio, want.ucs);
-  ASSERT_TRUE(std::isfinite(want.poisson_ratio) && want.young_modulus > 0 && want.ucs > 0);
+  const DemTrial known = run_calibration_trial(cases, truth, 1);
+  MeasuredCurve measured;
+  const SpecimenCurve& kc = known.ucs.curve;
+  for (std::size_t k = 0; k < kc.size(); ++k)
+    if (measured.axial_strain.empty() || kc.axial_strain[k] > measured.axial_strain.back()) {
+      measured.axial_strain.push_back(kc.axial_strain[k]);
+      measured.stress.push_back(kc.deviator_stress[k]);
+      measured.lateral_strain.push_back(kc.lateral_strain[k]);
+    }
+  const CompressionMeasures m = measure_curve(measured);
+  std::printf("[measured] target (the known set's curve, %zu rows): E %.4g nu %.4g UCS %.4g\n",
+              measured.axial_strain.size(), m.young_modulus, m.poisson_ratio, m.peak_stress);
+  ASSERT_TRUE(std::isfinite(m.poisson_ratio) && m.young_modulus > 0 && m.peak_stress > 0);
   CalibrationTargets t;
-  t.young_modulus = want.young_modulus;
-  t.poisson_ratio = want.poisson_ratio;
-  t.ucs = want.ucs;
+  t.young_modulus = m.young_modulus;
+  t.poisson_ratio = m.poisson_ratio;
+  t.ucs = m.peak_stress;
   CalibrationSettings settings;
   settings.max_iterations = 8;
+  std::vector<SpecimenCurve> curves;
   const CalibrationResult r = calibrate(start, t, settings, [&](const MicroParameters& p, int) {
-    return run_calibration_trial(cases, p, 1).response;
+    DemTrial trial = run_calibration_trial(cases, p, 1);
+    curves.push_back(trial.ucs.curve);
+    return trial.response;
   });
   for (const Iteration& i : r.history)
     std::printf(
@@ -342,6 +380,16 @@ TEST(CalibrateDem, SmallSpecimenHitsTargetsOfAKnownParameterSet) {
   EXPECT_LE(std::abs(last.error_e), 0.03);
   EXPECT_LE(std::abs(last.error_nu), 0.03);
   EXPECT_LE(std::abs(last.error_ucs), 0.03);
+  // With E and UCS within 3 % the rising branch is within ~3 % of the peak; the peak's strain
+  // (UCS/E-like, within ~6 %) shifts the short post-peak branch, whose rows are a fraction of
+  // the curve: 10 % of the peak bounds the RMS misfit of a calibration that met its targets.
+  const double misfit =
+      curve_misfit(measured, curves.back().axial_strain, curves.back().deviator_stress);
+  std::printf("[measured] RMS misfit of the calibrated curve: %.3g of the peak\n", misfit);
+  EXPECT_LT(misfit, 0.10);
+  const double start_misfit =
+      curve_misfit(measured, curves.front().axial_strain, curves.front().deviator_stress);
+  EXPECT_LT(misfit, start_misfit);
 }
 
 TEST(CalibrateDem, UnreachableNuIsRefusedWithTheRange) {
