@@ -669,8 +669,8 @@ std::string json_response(const core::Response& r) {
 
 std::string calibration_json(const CalibrateOptions& o, const core::CalibrationCases& cases,
                              const core::CalibrationTargets& t, const core::CalibrationResult& r,
-                             const std::string& status, const std::string& message,
-                             double misfit, double wall) {
+                             const std::string& status, const std::string& message, double misfit,
+                             double wall) {
   std::ostringstream j;
   j << "{\n";
   j << "  \"case_file\": " << json_string(o.case_path) << ",\n";
@@ -681,8 +681,7 @@ std::string calibration_json(const CalibrateOptions& o, const core::CalibrationC
   j << "  \"fracdem_version\": " << json_string(k_version) << ",\n";
   j << "  \"targets\": {\"young_modulus_Pa\": " << json_number(t.young_modulus)
     << ", \"poisson_ratio\": " << json_number(t.poisson_ratio)
-    << ", \"ucs_Pa\": " << json_number(t.ucs) << ", \"bts_Pa\": " << json_number(t.bts)
-    << "},\n";
+    << ", \"ucs_Pa\": " << json_number(t.ucs) << ", \"bts_Pa\": " << json_number(t.bts) << "},\n";
   j << "  \"tolerance\": " << json_number(o.tolerance) << ",\n";
   j << "  \"max_iterations\": " << o.max_iterations << ",\n";
   j << "  \"status\": " << json_string(status) << ",\n";
@@ -763,9 +762,8 @@ int command_calibrate(const CalibrateOptions& o) {
       core::load_calibration_cases(o.case_path, o.brazilian, o.sets, o.brazilian_sets);
   const core::MicroParameters start = core::start_parameters(cases.ucs_spec);
 
-  const std::size_t n_threads =
-      o.threads > 0 ? static_cast<std::size_t>(o.threads)
-                    : std::max(1u, std::thread::hardware_concurrency());
+  const std::size_t n_threads = o.threads > 0 ? static_cast<std::size_t>(o.threads)
+                                              : std::max(1u, std::thread::hardware_concurrency());
   const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, n_threads);
   const fs::path out = o.out.empty()
                            ? fs::path("runs") / (cases.ucs_spec.simulation.name + "_calibration")
@@ -782,15 +780,14 @@ int command_calibrate(const CalibrateOptions& o) {
   std::printf("calibrate   %s%s%s\n", o.case_path.c_str(), o.brazilian.empty() ? "" : " + ",
               o.brazilian.c_str());
   std::printf("targets     E %s, nu %s, UCS %s, BTS %s (within %.3g %%)%s\n",
-              pa_text(t.young_modulus).c_str(),
-              t.has_nu() ? fmt(t.poisson_ratio, 4).c_str() : "-", pa_text(t.ucs).c_str(),
-              pa_text(t.bts).c_str(), 100.0 * o.tolerance,
+              pa_text(t.young_modulus).c_str(), t.has_nu() ? fmt(t.poisson_ratio, 4).c_str() : "-",
+              pa_text(t.ucs).c_str(), pa_text(t.bts).c_str(), 100.0 * o.tolerance,
               curve ? (" from " + o.curve).c_str() : "");
   std::printf("threads     %zu%s\n\n", n_threads,
               o.brazilian.empty() ? "" : " (UCS and Brazilian trials side by side)");
   std::printf("%4s %10s %6s %10s %6s %9s %9s | %10s %7s %9s %9s %7s %7s\n", "iter", "E_grain",
-              "kn/ks", "E_bond", "kn/ks", "sigma_t", "cohesion", "E", "nu", "UCS", "BTS",
-              "worst", "time");
+              "kn/ks", "E_bond", "kn/ks", "sigma_t", "cohesion", "E", "nu", "UCS", "BTS", "worst",
+              "time");
   std::fflush(stdout);
 
   std::vector<core::SpecimenCurve> curves;  // each trial's UCS curve, for the misfit
@@ -851,15 +848,15 @@ int command_calibrate(const CalibrateOptions& o) {
     head << "# Calibrated by fracdem calibrate " << o.case_path
          << (o.brazilian.empty() ? "" : " --brazilian " + o.brazilian) << " (" << b.index
          << " trials, within " << fmt(100.0 * o.tolerance, 3) << " %):\n"
-         << "#   E " << pa_text(b.response.young_modulus) << " (target "
-         << pa_text(t.young_modulus) << "), nu " << fmt(b.response.poisson_ratio, 4)
-         << " (target " << (t.has_nu() ? fmt(t.poisson_ratio, 4) : "-") << "), UCS "
-         << pa_text(b.response.ucs) << " (target " << pa_text(t.ucs) << "), BTS "
-         << pa_text(b.response.bts) << " (target " << pa_text(t.bts) << ")\n"
+         << "#   E " << pa_text(b.response.young_modulus) << " (target " << pa_text(t.young_modulus)
+         << "), nu " << fmt(b.response.poisson_ratio, 4) << " (target "
+         << (t.has_nu() ? fmt(t.poisson_ratio, 4) : "-") << "), UCS " << pa_text(b.response.ucs)
+         << " (target " << pa_text(t.ucs) << "), BTS " << pa_text(b.response.bts) << " (target "
+         << pa_text(t.bts) << ")\n"
          << "# The micro-parameters hold for this specimen resolution and loading; paste the\n"
          << "# blocks over a case's [[material]] and [[bond_model]] for the same material.\n\n";
-    write_atomically(out / "calibrated.toml", core::calibrated_toml(cases.ucs_spec, b.parameters,
-                                                                    head.str()));
+    write_atomically(out / "calibrated.toml",
+                     core::calibrated_toml(cases.ucs_spec, b.parameters, head.str()));
   }
   write_atomically(out / "calibration.json",
                    calibration_json(o, cases, t, result, status, message, misfit, wall));
@@ -966,11 +963,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1e-4, 0.5));
   calibrate->add_option("--threads,-t", cal.threads, "worker threads (default: all)")
       ->check(CLI::NonNegativeNumber);
-  calibrate->add_option("--set", cal.sets, "override a key of both cases")
-      ->expected(1)
-      ->take_all();
-  calibrate->add_option("--brazilian-set", cal.brazilian_sets,
-                        "override a key of the Brazilian case only (after --set)")
+  calibrate->add_option("--set", cal.sets, "override a key of both cases")->expected(1)->take_all();
+  calibrate
+      ->add_option("--brazilian-set", cal.brazilian_sets,
+                   "override a key of the Brazilian case only (after --set)")
       ->expected(1)
       ->take_all();
 

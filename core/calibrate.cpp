@@ -47,8 +47,7 @@ CalibrationTargets parse_targets(const std::string& text, const std::string& opt
   CalibrationTargets t;
   std::vector<std::string> seen;
   auto fail = [&](const std::string& item, const std::string& why) -> void {
-    throw InputError(option + " '" + text + "': " + (item.empty() ? "" : "'" + item + "': ") +
-                     why);
+    throw InputError(option + " '" + text + "': " + (item.empty() ? "" : "'" + item + "': ") + why);
   };
   std::size_t a = 0;
   while (a <= text.size()) {
@@ -98,7 +97,8 @@ CalibrationTargets parse_targets(const std::string& text, const std::string& opt
     return t;
   }
   if (!std::isfinite(t.young_modulus)) fail("", "missing E (Young's modulus), e.g. E=16.8GPa");
-  if (!std::isfinite(t.ucs)) fail("", "missing ucs (uniaxial compressive strength), e.g. ucs=80MPa");
+  if (!std::isfinite(t.ucs))
+    fail("", "missing ucs (uniaxial compressive strength), e.g. ucs=80MPa");
   if (t.has_bts() && !(t.bts < t.ucs))
     fail("", "expected bts below ucs (a rock's tensile strength is a fraction of its UCS)");
   if (!(t.ucs < t.young_modulus)) fail("", "expected ucs below E (a peak strain below 1)");
@@ -138,13 +138,16 @@ MeasuredCurve read_curve_csv(const std::filesystem::path& file) {
         const std::string name = lower(fields[k].first);
         header.push_back(name);
         auto set = [&](int& slot, const std::string& what) {
-          if (slot >= 0) fail(line, fields[k].second, "a second " + what + " column '" + name + "'");
+          if (slot >= 0)
+            fail(line, fields[k].second, "a second " + what + " column '" + name + "'");
           slot = static_cast<int>(k);
         };
         if (name == "axial_strain") set(i_strain, "axial strain");
         if (name == "lateral_strain") set(i_lateral, "lateral strain");
-        const std::array<std::pair<const char*, double>, 4> stresses{
-            {{"stress_pa", 1.0}, {"stress_mpa", 1e6}, {"stress_gpa", 1e9}, {"deviator_stress", 1.0}}};
+        const std::array<std::pair<const char*, double>, 4> stresses{{{"stress_pa", 1.0},
+                                                                      {"stress_mpa", 1e6},
+                                                                      {"stress_gpa", 1e9},
+                                                                      {"deviator_stress", 1.0}}};
         for (const auto& [s, scale] : stresses)
           if (name == s) {
             set(i_stress, "stress");
@@ -178,8 +181,8 @@ MeasuredCurve read_curve_csv(const std::filesystem::path& file) {
     const double e = number(i_strain), s = number(i_stress) * stress_scale;
     if (!c.axial_strain.empty() && !(e > c.axial_strain.back()))
       fail(line, fields[static_cast<std::size_t>(i_strain)].second,
-           "axial strain " + g(e) + " does not increase (previous row " +
-               g(c.axial_strain.back()) + "); expected strictly increasing strain");
+           "axial strain " + g(e) + " does not increase (previous row " + g(c.axial_strain.back()) +
+               "); expected strictly increasing strain");
     c.axial_strain.push_back(e);
     c.stress.push_back(s);
     if (i_lateral >= 0) c.lateral_strain.push_back(number(i_lateral));
@@ -195,8 +198,7 @@ MeasuredCurve read_curve_csv(const std::filesystem::path& file) {
                      " points before the peak lie between 10 % and 50 % of the peak stress "
                      "(the elastic fit window); expected at least 3 and a rising curve");
   if (!c.lateral_strain.empty() && !(m.poisson_ratio > 0.0 && m.poisson_ratio < 0.5))
-    throw InputError(c.file + ": the lateral strain gives Poisson's ratio " +
-                     g(m.poisson_ratio) +
+    throw InputError(c.file + ": the lateral strain gives Poisson's ratio " + g(m.poisson_ratio) +
                      "; expected a value in (0, 0.5) (lateral strain is extension positive)");
   return c;
 }
@@ -275,7 +277,7 @@ using Model = std::array<std::array<double, n_cols>, n_rows>;
 constexpr Model k_model0{{{-0.25, 0.0}, {0.1, 0.0}, {-0.3, 0.25}, {-0.3, 0.5}}};
 
 struct Shape {
-  double a = 0.0, b = 0.0;        // log modulus scale, log strength level
+  double a = 0.0, b = 0.0;         // log modulus scale, log strength level
   std::array<double, n_cols> z{};  // shape variables
 };
 
@@ -393,9 +395,9 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
                         " measured no usable E, nu, UCS or BTS (a curve without a peak or too "
                         "few rows in the elastic fit window); see its parameters in the history");
     if (rec.worst_error() <= settings.tolerance)
-      return finish(CalibrationStatus::converged,
-                    "every target met within " + g(100.0 * settings.tolerance, 3) + " % after " +
-                        std::to_string(it) + " trials");
+      return finish(CalibrationStatus::converged, "every target met within " +
+                                                      g(100.0 * settings.tolerance, 3) +
+                                                      " % after " + std::to_string(it) + " trials");
     shapes.push_back(s);
     hs.push_back(shape_values(r, s));
     zs.push_back(s.z);
@@ -414,8 +416,9 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
       for (int c = 0; c < n_cols; ++c) {
         if (!active[c]) continue;
         const bool at_hi = s.z[c] >= zhi[c] - 1e-9, at_lo = s.z[c] <= zlo[c] + 1e-9;
-        const double err = c == c_kappa ? std::abs(rec.error_nu)
-                                        : std::abs((1.0 + rec.error_ucs) / (1.0 + rec.error_bts) - 1.0);
+        const double err = c == c_kappa
+                               ? std::abs(rec.error_nu)
+                               : std::abs((1.0 + rec.error_ucs) / (1.0 + rec.error_bts) - 1.0);
         if (err <= settings.tolerance || !((at_hi && own[c] > 0) || (at_lo && own[c] < 0)))
           continue;
         double lo = k_inf, hi = -k_inf, plo = k_inf, phi = -k_inf;
@@ -434,18 +437,17 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
         result.reachable_lo = lo;
         result.reachable_hi = hi;
         const std::string what =
-            c == c_kappa ? "nu = " + g(targets.poisson_ratio, 4) + " is out of reach: nu " +
-                               g(lo, 3) + " to " + g(hi, 3) +
-                               " over the explored stiffness ratios k_n/k_s " + g(plo, 3) +
-                               " to " + g(phi, 3) + " (bounds " +
-                               g(settings.stiffness_ratio_min, 3) + " to " +
-                               g(settings.stiffness_ratio_max, 3) + ")"
-                         : "ucs/bts = " + g(targets.ucs / targets.bts, 4) +
-                               " is out of reach: UCS/BTS " + g(lo, 3) + " to " + g(hi, 3) +
-                               " over the explored tensile strength / cohesion " + g(plo, 3) +
-                               " to " + g(phi, 3) + " (bounds " +
-                               g(settings.strength_ratio_min, 3) + " to " +
-                               g(settings.strength_ratio_max, 3) + ")";
+            c == c_kappa
+                ? "nu = " + g(targets.poisson_ratio, 4) + " is out of reach: nu " + g(lo, 3) +
+                      " to " + g(hi, 3) + " over the explored stiffness ratios k_n/k_s " +
+                      g(plo, 3) + " to " + g(phi, 3) + " (bounds " +
+                      g(settings.stiffness_ratio_min, 3) + " to " +
+                      g(settings.stiffness_ratio_max, 3) + ")"
+                : "ucs/bts = " + g(targets.ucs / targets.bts, 4) + " is out of reach: UCS/BTS " +
+                      g(lo, 3) + " to " + g(hi, 3) +
+                      " over the explored tensile strength / cohesion " + g(plo, 3) + " to " +
+                      g(phi, 3) + " (bounds " + g(settings.strength_ratio_min, 3) + " to " +
+                      g(settings.strength_ratio_max, 3) + ")";
         return finish(CalibrationStatus::unreachable, what);
       }
     }
@@ -475,10 +477,9 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
         dz[c_strength] = (a11 * g_ratio - a21 * g_nu) / det;
       }
     }
-    double largest = 0.0;
-    for (int c = 0; c < n_cols; ++c) largest = std::max(largest, std::abs(dz[c]));
-    if (largest > settings.max_step)
-      for (double& v : dz) v *= settings.max_step / largest;
+    // Each variable its own trust bound: the model is near diagonal, and shrinking the whole
+    // step by its largest part would stall the stiffness ratio behind a long strength step.
+    for (double& v : dz) v = std::clamp(v, -settings.max_step, settings.max_step);
     std::array<double, n_cols> step{};
     for (int c = 0; c < n_cols; ++c) {
       s.z[c] = std::clamp(sc.z[c] + dz[c], zlo[c], zhi[c]);
@@ -542,7 +543,7 @@ MicroParameters start_parameters(const CaseSpec& spec) {
   const CalibratedEntries e = calibrated_entries(spec);
   const Material& m = spec.materials[e.material_index];
   const BondModel& b = spec.bond_models[e.bond_model_index];
-  return {m.youngs_modulus, b.bond_modulus,  m.stiffness_ratio,
+  return {m.youngs_modulus,  b.bond_modulus,     m.stiffness_ratio,
           b.stiffness_ratio, b.tensile_strength, b.cohesion};
 }
 
@@ -611,8 +612,8 @@ CalibrationCases load_calibration_cases(const std::filesystem::path& ucs,
                        ": --brazilian expects a disc specimen (shape = \"disc\")");
     if (e.material != calibrated_entries(c.ucs_spec).material)
       throw InputError(c.brazilian_spec.file + ": the disc's material '" + e.material +
-                       "' is not the UCS specimen's '" +
-                       calibrated_entries(c.ucs_spec).material + "'");
+                       "' is not the UCS specimen's '" + calibrated_entries(c.ucs_spec).material +
+                       "'");
   }
   return c;
 }

@@ -8,17 +8,22 @@
 // log space the problem separates into
 //   log E   = a + h_E(z),   nu = h_nu(z),   log UCS = b + h_U(z),   log BTS = b + h_B(z),
 // with a = log of the modulus scale, b = log of the strength level, and the shape variables
-// z = (log of the stiffness-ratio scale, log of tensile strength / cohesion). Each iteration
-//   1. solves the linear model h(z_k) + D (z - z_k) = target for the shape step (nu sets the
-//      stiffness ratio, UCS/BTS the strength ratio), limited to a factor 2 per step and clamped
-//      to the explored bounds;
-//   2. sets a and b from the exact scalings so that the model predicts E and UCS on target;
-//   3. runs the trial (UCS and Brazilian side by side) and updates D by Broyden's rank-one
-//      secant rule from the observed change of h (the first step uses D0 below, the known
-//      directions: nu rises and E falls with k_n/k_s, BTS follows the tensile strength).
-// The first trial is the starting point itself, so the known scalings act from iteration 2.
+// z = (log of the stiffness-ratio scale, log of tensile strength / cohesion), the strengths
+// moving as sigma_t ~ e^(b + z/2), c ~ e^(b - z/2). The first trial is the starting point. Then
+// each iteration
+//   1. fits the shape model h(z) ~ h(z_c) + D (z - z_c) around the best trial so far (c) to
+//      every trial, by ridge regression towards D0, the known directions (nu rises and E and
+//      the strengths fall with k_n/k_s, BTS follows the tensile strength; measured on the
+//      shipped prism), with signs and sizes kept plausible — DEM responses are a little noisy,
+//      and a secant through two close noisy trials is not a slope;
+//   2. solves h(z_c) + D dz = target for the shape step (nu sets the stiffness ratio, UCS/BTS
+//      the strength ratio), each variable limited to a factor 2 per step and clamped to the
+//      explored bounds;
+//   3. sets a and b by the exact scalings so that the model predicts E and UCS on target;
+//   4. runs the trial (UCS and Brazilian side by side) until every target is within tolerance.
 // A target that needs a shape variable beyond its bound, when the trial at that bound still
-// falls short, is refused with the range of the response seen over the explored interval.
+// falls short, is refused with the range of the response seen over the explored interval; the
+// iteration limit ends "not converged" with the best trial.
 #pragma once
 
 #include <cmath>
@@ -102,7 +107,7 @@ struct CalibrationSettings {
   // normal ones are already beyond what bonded-particle models use.
   double stiffness_ratio_min = 1.0, stiffness_ratio_max = 20.0;
   double strength_ratio_min = 0.1, strength_ratio_max = 4.0;
-  double max_step = std::log(2.0);  // largest shape change per iteration, in log space
+  double max_step = std::log(2.0);  // largest change of each shape variable per iteration (log)
 };
 
 struct Iteration {
@@ -167,8 +172,9 @@ TrialOutcome run_specimen_trial(const std::filesystem::path& case_file,
 
 // One calibration trial: the UCS case and, when given, the Brazilian case with the same
 // parameters, side by side on threads split between them. `sets` are the user's --set options
-// (applied to both cases before the parameters), `brazilian_sets` to the disc only, after them. E, nu and UCS come from the UCS run's
-// specimen results, BTS from the disc's tensile_strength_Pa (NaN without a Brazilian case).
+// (applied to both cases before the parameters), `brazilian_sets` to the disc only, after them. E,
+// nu and UCS come from the UCS run's specimen results, BTS from the disc's tensile_strength_Pa (NaN
+// without a Brazilian case).
 struct CalibrationCases {
   std::filesystem::path ucs, brazilian;  // brazilian empty: none
   std::vector<std::string> sets, brazilian_sets;

@@ -31,8 +31,8 @@ Response synthetic(const MicroParameters& p) {
   r.young_modulus = 0.7 * std::sqrt(p.grain_modulus * p.bond_modulus) * std::pow(kappa, -0.3) *
                     (1.0 + 0.03 * std::log(p.cohesion / 80e6));
   r.poisson_ratio = 0.33 * (1.0 - std::exp(-0.35 * kappa));
-  r.ucs = 0.8 * std::pow(p.tensile_strength, 0.3) * std::pow(p.cohesion, 0.7) *
-          std::pow(kappa, -0.2);
+  r.ucs =
+      0.8 * std::pow(p.tensile_strength, 0.3) * std::pow(p.cohesion, 0.7) * std::pow(kappa, -0.2);
   r.bts = 0.15 * std::pow(p.tensile_strength, 0.9) * std::pow(p.cohesion, 0.1);
   r.seconds = 0.0;
   return r;
@@ -90,9 +90,9 @@ TEST(CalibrateSynthetic, ConvergesOnEveryTarget) {
   const MicroParameters truth{21e9, 21e9, 3.75, 3.75, 90e6, 80e6};
   for (const bool with_bts : {false, true}) {
     const CalibrationTargets t = targets_of(synthetic(truth), with_bts);
-    const CalibrationResult r = calibrate(
-        k_start, t, CalibrationSettings{},
-        [](const MicroParameters& p, int) { return synthetic(p); });
+    const CalibrationResult r =
+        calibrate(k_start, t, CalibrationSettings{},
+                  [](const MicroParameters& p, int) { return synthetic(p); });
     ASSERT_EQ(r.status, CalibrationStatus::converged) << r.message;
     const Iteration& last = r.history.back();
     EXPECT_LE(last.worst_error(), 0.03);
@@ -143,9 +143,8 @@ TEST(CalibrateSynthetic, IterationLimitEndsNotConverged) {
   const MicroParameters truth{21e9, 21e9, 3.75, 3.75, 90e6, 80e6};
   CalibrationSettings s;
   s.max_iterations = 2;
-  const CalibrationResult r =
-      calibrate(k_start, targets_of(synthetic(truth), true), s,
-                [](const MicroParameters& p, int) { return synthetic(p); });
+  const CalibrationResult r = calibrate(k_start, targets_of(synthetic(truth), true), s,
+                                        [](const MicroParameters& p, int) { return synthetic(p); });
   EXPECT_EQ(r.status, CalibrationStatus::not_converged);
   EXPECT_EQ(r.history.size(), 2u);
   EXPECT_NE(r.message.find("not converged"), std::string::npos);
@@ -252,7 +251,8 @@ TEST(CalibrateInput, CaseWithoutBondModelIsRefused) {
   ASSERT_NE(a, std::string::npos);
   text.erase(a, b - a);
   const CaseSpec spec = read_case_text(text, "nobond.toml");
-  expect_input_error([&] { start_parameters(spec); }, "nobond.toml: calibrate needs a [[bond_model]]");
+  expect_input_error([&] { start_parameters(spec); },
+                     "nobond.toml: calibrate needs a [[bond_model]]");
   const std::string path = write_file("nobond.toml", text);
   expect_input_error([&] { load_calibration_cases(path, "", {}); }, "needs a [[bond_model]]");
 }
@@ -260,7 +260,8 @@ TEST(CalibrateInput, CaseWithoutBondModelIsRefused) {
 TEST(CalibrateInput, OverridesAndTomlRoundTrip) {
   const CaseSpec spec = read_case_file(k_data + "calib_ucs_small.toml");
   const MicroParameters p{21e9, 18e9, 3.1, 2.9, 55e6, 95e6};
-  const CaseSpec over = read_case_file(k_data + "calib_ucs_small.toml", parameter_overrides(spec, p));
+  const CaseSpec over =
+      read_case_file(k_data + "calib_ucs_small.toml", parameter_overrides(spec, p));
   const MicroParameters q = start_parameters(over);
   EXPECT_EQ(q.grain_modulus, p.grain_modulus);
   EXPECT_EQ(q.bond_modulus, p.bond_modulus);
@@ -319,8 +320,8 @@ TEST(CalibrateDem, SpecimenPackingIsIndependentOfTheStiffness) {
     return s;
   };
   const System a = build({});
-  const System b = build({"material.shale.youngs_modulus=14.1e9", "material.shale.stiffness_ratio=3",
-                          "bond_model.0.bond_modulus=20e9"});
+  const System b = build({"material.shale.youngs_modulus=14.1e9",
+                          "material.shale.stiffness_ratio=3", "bond_model.0.bond_modulus=20e9"});
   ASSERT_EQ(a.particles.size(), b.particles.size());
   for (std::size_t k = 0; k < a.particles.size(); ++k) {
     ASSERT_EQ(a.particles.x[k], b.particles.x[k]) << k;
@@ -333,7 +334,8 @@ TEST(CalibrateDem, SpecimenPackingIsIndependentOfTheStiffness) {
 // The measured curve: the known set's own curve (its loading rows), as a lab curve would be
 // given with --curve; the targets are the curve's E, nu and UCS by the same fit.
 TEST(CalibrateDem, SmallSpecimenHitsTargetsOfAKnownParameterSet) {
-  const CalibrationCases cases = load_calibration_cases(k_data + "calib_ucs_small.toml", "", k_small);
+  const CalibrationCases cases =
+      load_calibration_cases(k_data + "calib_ucs_small.toml", "", k_small);
   const MicroParameters start = start_parameters(cases.ucs_spec);
   // The known set: moduli and strengths 1.5x, stiffness ratios 1.5x the start's.
   MicroParameters truth = start;
@@ -393,16 +395,15 @@ TEST(CalibrateDem, SmallSpecimenHitsTargetsOfAKnownParameterSet) {
 }
 
 TEST(CalibrateDem, UnreachableNuIsRefusedWithTheRange) {
-  const CalibrationCases cases = load_calibration_cases(k_data + "calib_ucs_small.toml", "", k_small);
+  const CalibrationCases cases =
+      load_calibration_cases(k_data + "calib_ucs_small.toml", "", k_small);
   CalibrationTargets t;
   t.young_modulus = 10e9;
   t.poisson_ratio = 0.45;
   t.ucs = 60e6;
-  const CalibrationResult r =
-      calibrate(start_parameters(cases.ucs_spec), t, CalibrationSettings{},
-                [&](const MicroParameters& p, int) {
-                  return run_calibration_trial(cases, p, 1).response;
-                });
+  const CalibrationResult r = calibrate(
+      start_parameters(cases.ucs_spec), t, CalibrationSettings{},
+      [&](const MicroParameters& p, int) { return run_calibration_trial(cases, p, 1).response; });
   std::printf("[measured] %s\n", r.message.c_str());
   ASSERT_EQ(r.status, CalibrationStatus::unreachable) << r.message;
   EXPECT_EQ(r.unreachable_target, "nu");
