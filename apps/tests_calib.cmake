@@ -79,3 +79,8 @@ add_test(NAME fracdem_cli.calibrate_curve
                  -DEXPECT_RC=0 -DPRESENT_FILE=${cli_runs}/calib_curve/calibration.json
                  "-DFILE_REGEX=\"converged\": true.*\"curve_rms_misfit\": [0-9]"
                  -DPRESENT_FILE2=${cli_runs}/calib_curve/calibrated.toml -P ${cli_expect})
+# A trial is `fracdem run` with the trial's recorded --set overrides: same E, nu, UCS bitwise.
+add_test(NAME fracdem_cli.calibrate_trial_is_run
+         COMMAND ${CMAKE_COMMAND} -DFRACDEM=$<TARGET_FILE:fracdem> -DCASE=${calib_case}
+                 -DDIR=${cli_runs}/calib_replay "-DSETS=${calib_small}"
+                 -P ${PROJECT_SOURCE_DIR}/tests/cli_calib_replay.cmake)
