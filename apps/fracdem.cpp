@@ -853,6 +853,15 @@ int command_calibrate(const CalibrateOptions& o) {
          << (t.has_nu() ? fmt(t.poisson_ratio, 4) : "-") << "), UCS " << pa_text(b.response.ucs)
          << " (target " << pa_text(t.ucs) << "), BTS " << pa_text(b.response.bts) << " (target "
          << pa_text(t.bts) << ")\n"
+         << (o.sets.empty() ? std::string()
+                            : "#   with --set " +
+                                  [&] {
+                                    std::string all;
+                                    for (const auto& x : o.sets)
+                                      all += (all.empty() ? "" : " --set ") + x;
+                                    return all;
+                                  }() +
+                                  "\n")
          << "# The micro-parameters hold for this specimen resolution and loading; paste the\n"
          << "# blocks over a case's [[material]] and [[bond_model]] for the same material.\n\n";
     write_atomically(out / "calibrated.toml",
