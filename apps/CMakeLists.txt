@@ -54,6 +54,7 @@ if(BUILD_TESTING)
   endforeach()
   include(${CMAKE_CURRENT_SOURCE_DIR}/tests_ucs.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/tests_fracture.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/tests_calib.cmake)
   add_test(NAME fracdem_cli.info COMMAND fracdem info)
   add_test(NAME fracdem_cli.run_impact
            COMMAND ${CMAKE_COMMAND}
