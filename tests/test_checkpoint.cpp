@@ -19,6 +19,7 @@
 #include "core/checkpoint.hpp"
 #include "core/input_error.hpp"
 #include "tests/fuzz/checkpoint_edit.hpp"
+#include "test_util.hpp"
 
 namespace fracdem {
 namespace {
@@ -27,18 +28,7 @@ namespace fs = std::filesystem;
 namespace ck = test::ckpt;
 constexpr double k_nan = std::numeric_limits<double>::quiet_NaN();
 
-struct ScratchDir {
-  fs::path path;
-  explicit ScratchDir(const std::string& name)
-      : path(fs::temp_directory_path() / ("fracdem_" + name + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
+using fracdem::test::ScratchDir;
 
 constexpr int k_steps = 300;
 

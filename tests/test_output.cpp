@@ -20,6 +20,7 @@
 #include "core/output_h5.hpp"
 #include "core/yield_flag.hpp"
 #include "physics_util.hpp"
+#include "test_util.hpp"
 
 using namespace fracdem;
 using namespace fracdem::test;
@@ -27,19 +28,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A scratch directory per test and process (other engineers run the suite concurrently).
-struct ScratchDir {
-  fs::path path;
-  explicit ScratchDir(const std::string& name)
-      : path(fs::temp_directory_path() / ("fracdem_" + name + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
+using fracdem::test::ScratchDir;
 
 // --- minimal readers on the raw C API ---------------------------------------------------------
 

@@ -16,26 +16,14 @@
 #include "core/output_h5.hpp"
 #include "core/run_folder.hpp"
 #include "physics_util.hpp"
+#include "test_util.hpp"
 
 using namespace fracdem;
 namespace fs = std::filesystem;
 
 namespace {
 
-// A scratch directory per test and process (other engineers run the suite concurrently).
-struct ScratchDir {
-  fs::path path;
-  explicit ScratchDir(const std::string& name)
-      : path(fs::temp_directory_path() /
-             ("fracdem_rf_" + name + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
+using fracdem::test::ScratchDir;
 
 std::string slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

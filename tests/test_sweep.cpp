@@ -15,6 +15,7 @@
 #include "core/input_error.hpp"
 #include "core/run_folder.hpp"
 #include "core/sweep.hpp"
+#include "test_util.hpp"
 
 using namespace fracdem;
 namespace fs = std::filesystem;
@@ -40,19 +41,7 @@ std::string refusal(F&& f) {
   return "";
 }
 
-struct ScratchDir {
-  fs::path path;
-  explicit ScratchDir(const std::string& name)
-      : path(fs::temp_directory_path() /
-             ("fracdem_sweep_" + name + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
+using fracdem::test::ScratchDir;
 
 const std::string k_grid = R"(
 [[sweep.axis]]

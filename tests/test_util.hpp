@@ -1,12 +1,35 @@
-// Shared helpers for the tests: reproducible random scenes.
+// Shared helpers for the tests: reproducible random scenes, scratch folders.
 #pragma once
 
+#include <unistd.h>
+
+#include <filesystem>
 #include <random>
+#include <string>
+#include <system_error>
 
 #include "core/domain.hpp"
 #include "core/particles.hpp"
 
 namespace fracdem::test {
+
+// A scratch folder per test and process (ctest runs each test case in its own process, and
+// other engineers may run the suite at the same time), removed with everything in it.
+struct ScratchDir {
+  std::filesystem::path path;
+  explicit ScratchDir(const std::string& name)
+      : path(std::filesystem::temp_directory_path() /
+             ("fracdem_" + name + "_" + std::to_string(::getpid()))) {
+    std::filesystem::remove_all(path);
+    std::filesystem::create_directories(path);
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+};
 
 // n spheres with radii uniform in [r_min, r_max], centres uniform in the domain (overlaps
 // allowed: the neighbour search must not care), density 2650.
