@@ -18,8 +18,8 @@
 
 #include "core/checkpoint.hpp"
 #include "core/input_error.hpp"
-#include "tests/fuzz/checkpoint_edit.hpp"
 #include "test_util.hpp"
+#include "tests/fuzz/checkpoint_edit.hpp"
 
 namespace fracdem {
 namespace {
