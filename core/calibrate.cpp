@@ -7,7 +7,6 @@
 #include <charconv>
 #include <chrono>
 #include <cstdio>
-#include <fstream>
 #include <numbers>
 #include <sstream>
 #include <thread>
@@ -110,8 +109,8 @@ CalibrationTargets parse_targets(const std::string& text, const std::string& opt
 MeasuredCurve read_curve_csv(const std::filesystem::path& file) {
   MeasuredCurve c;
   c.file = file.string();
-  std::ifstream in(file);
-  if (!in) throw InputError(c.file + ": cannot open the curve file");
+  // Through the case reader's file check: a FIFO or a folder is refused instead of blocking.
+  std::istringstream in(read_regular_file(file, "the curve file"));
   auto fail = [&](int line, std::size_t col, const std::string& why) -> void {
     throw InputError(c.file + ":" + std::to_string(line) +
                      (col ? ":" + std::to_string(col) : std::string()) + ": " + why);

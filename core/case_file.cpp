@@ -1117,7 +1117,7 @@ std::string read_regular_file(const std::filesystem::path& file, const std::stri
   // O_NONBLOCK: opening a FIFO without a writer would block; fstat then says what it is.
   const int fd = ::open(file.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0)
-    throw InputError("cannot read " + what + " '" + file.string() + "': " + std::strerror(errno));
+    throw InputError("cannot open " + what + " '" + file.string() + "': " + std::strerror(errno));
   struct stat st {};
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
     const bool dir = S_ISDIR(st.st_mode);

@@ -3,6 +3,7 @@
 // refused inputs (targets, curve CSVs, cases), and a calibration of a small DEM specimen that
 // must reach the properties a known parameter set 1.5x away produced.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <cmath>
 #include <filesystem>
@@ -241,6 +242,12 @@ TEST(CalibrateInput, BadCurvesAreRefused) {
   bad("fields.csv", "axial_strain,stress_MPa\n0.001,10,3\n", "fields.csv:2: 3 fields");
   bad("empty.csv", "", "empty curve file");
   expect_input_error([] { read_curve_csv("/nonexistent/curve.csv"); }, "cannot open");
+  // A FIFO without a writer would block a plain open; it is refused instead.
+  const fs::path fifo = fs::temp_directory_path() / "fracdem_test_calibrate" / "fifo.csv";
+  fs::remove(fifo);
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  expect_input_error([&] { read_curve_csv(fifo); }, "not a regular file");
+  fs::remove(fifo);
 }
 
 TEST(CalibrateInput, CaseWithoutBondModelIsRefused) {
