@@ -590,19 +590,30 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path,
   return r;
 }
 
-// The specimen figure (stress against axial and lateral strain, cracks on a second axis), drawn
-// by the plotting script after a specimen run; a missing matplotlib only costs the figure.
-void plot_specimen(const fs::path& out) {
-  const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/fracdem_plot.py";
+// Runs a plotting script beside the sources (apps/NAME) with the system Python (Debian's
+// matplotlib and h5py) and waits for it; true when it succeeded. A missing matplotlib only
+// costs the figures, so callers warn and go on.
+bool run_plot_script(const std::string& name, const std::vector<std::string>& args) {
+  const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/" + name;
+  std::vector<std::string> words{"/usr/bin/python3", script};
+  words.insert(words.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& w : words) argv.push_back(w.data());
+  argv.push_back(nullptr);
   std::fflush(stdout);
   const pid_t pid = fork();
   if (pid == 0) {
-    execl("/usr/bin/python3", "/usr/bin/python3", script.c_str(), "--specimen", out.c_str(),
-          static_cast<char*>(nullptr));
+    execv(argv[0], argv.data());
     _exit(127);
   }
   int status = 0;
-  if (pid < 0 || waitpid(pid, &status, 0) < 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
+  return pid >= 0 && waitpid(pid, &status, 0) >= 0 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+}
+
+// The specimen figure (stress against axial and lateral strain, cracks on a second axis), drawn
+// after a specimen run.
+void plot_specimen(const fs::path& out) {
+  if (!run_plot_script("fracdem_plot.py", {"--specimen", out.string()}))
     std::fprintf(stderr, "warning: the specimen plot was not written (apps/fracdem_plot.py)\n");
 }
 
@@ -1162,18 +1173,10 @@ void write_sweep_tables(const core::SweepSpec& spec, const fs::path& dir,
   write_atomically(dir / "sweep.csv", core::sweep_csv(spec, results));
   write_atomically(dir / "sweep.md", core::sweep_markdown(spec, results));
   if (!plots) return;
-  const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/fracdem_sweep_plot.py";
-  std::fflush(stdout);
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const std::string d = dir.string();
-    execl("/usr/bin/python3", "python3", script.c_str(), d.c_str(), static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  int status = 0;
-  if (pid < 0 || waitpid(pid, &status, 0) < 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
-    std::fprintf(stderr, "fracdem: warning: the trend plots were not written (%s, see above)\n",
-                 script.c_str());
+  if (!run_plot_script("fracdem_sweep_plot.py", {dir.string()}))
+    std::fprintf(stderr,
+                 "fracdem: warning: the trend plots were not written (apps/fracdem_sweep_plot.py, "
+                 "see above)\n");
 }
 
 int command_sweep(const std::string& sweep_path, const std::string& out_opt, std::size_t jobs,
