@@ -104,9 +104,9 @@ void guard_state(const System& s, const CaseSpec& spec, const std::string& stage
 // A non-finite entry of the energy account means the forces overflowed somewhere even though
 // positions and velocities may still look finite (e.g. an infinite contact energy from huge
 // stiffnesses); the kinetic-energy comparison cannot see it, since NaN compares false.
-void guard_energy(const System& s, const CaseSpec& spec, const std::string& stage, double ke) {
+void guard_energy(const System& s, const CaseSpec& spec, const std::string& stage) {
   const Energy& e = s.energy;
-  const std::pair<const char*, double> items[] = {{"kinetic energy", ke},
+  const std::pair<const char*, double> items[] = {{"kinetic energy", e.kinetic},
                                                   {"elastic contact energy", e.elastic_contact},
                                                   {"elastic bond energy", e.elastic_bond},
                                                   {"elastic wall energy", e.elastic_wall},
@@ -290,14 +290,15 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
     }
     if (n % st.check_interval == 0) {
       guard_state(s, spec, st.name);
+      // One recount serves the energy guard and the quasi-static test of this check.
+      if (s.track_energy || st.quasi_static) s.update_energy();
       if (s.track_energy) {
         // Nothing can give the particles more kinetic energy than they had plus the work done on
         // them; far beyond that the integration is unstable.
-        const double ke = kinetic_energy(s);
+        const double ke = s.energy.kinetic;
         // The elastic terms are only known after a recount; a NaN there is the one sign of a
         // contact law that overflowed into "no force" (spheres then pass through each other).
-        s.update_energy();
-        guard_energy(s, spec, st.name, ke);
+        guard_energy(s, spec, st.name);
         const double budget = std::max(0.0, energy_budget0 + s.energy.work_in());
         if (ke > 10.0 * budget + 1e-30)
           throw RunFailure("stage '" + st.name + "', step " + std::to_string(s.step) +
@@ -310,7 +311,6 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
         // and the kinetic energy has not grown between them. The ratio alone is fooled by grains
         // in free fall next to a few hard collisions, so the kinetic energy must also be small
         // against the elastic energy stored, by the same ratio.
-        s.update_energy();
         const Energy& e = s.energy;
         const double ke = e.kinetic;
         const double stored = e.elastic_contact + e.elastic_bond + e.elastic_wall;

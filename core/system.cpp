@@ -7,6 +7,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "core/measure.hpp"
 #include "core/parallel.hpp"
 #include "core/yield_flag.hpp"
 #include "kernels/forces_scalar.hpp"
@@ -178,8 +179,7 @@ void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step
     for (int a = 0; a < 3 && !what; ++a)
       // Along a periodic axis too: coordinates are wrapped at every rebuild, so one a box
       // length out has jumped that far in a few steps (and would overflow the wrap's count).
-      if (c[a] < d.lo[a] - d.length(a) || c[a] > d.hi[a] + d.length(a))
-        what = "left the domain";
+      if (c[a] < d.lo[a] - d.length(a) || c[a] > d.hi[a] + d.length(a)) what = "left the domain";
     if (!what) continue;
     throw InstabilityError("step " + std::to_string(step) + ": particle id " +
                            std::to_string(p.id[k]) + " has " + what +
@@ -265,8 +265,9 @@ void System::compute_forces() {
     energy.plastic += bs.plastic_work;
     gather(bonds.csr_start, bonds.csr_entry, bond_items, true);
     if (mark && (kernel_set.features.bond_plasticity || bs.broken > 0))
-      mark_yielded_bonds(p, bonds, bs.broken > 0 ? std::span<const std::uint8_t>(bond_broken)
-                                                 : std::span<const std::uint8_t>(),
+      mark_yielded_bonds(p, bonds,
+                         bs.broken > 0 ? std::span<const std::uint8_t>(bond_broken)
+                                       : std::span<const std::uint8_t>(),
                          shale_);
     if (bs.broken > 0) {
       AlignedVector<std::uint8_t> keep(bonds.size());
@@ -470,13 +471,7 @@ kernels::SceneFeatures scene_features(const System& s) {
 
 void System::update_energy() {
   const ParticleStore& p = particles;
-  double ke = 0.0;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    if (p.flags[k] & k_fixed) continue;
-    ke += 0.5 / p.inv_mass[k] * (p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-    ke += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
-  }
-  energy.kinetic = ke;
+  energy.kinetic = kinetic_energy(*this);
   double ec = 0.0;
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (!pairs.active[k]) continue;
