@@ -1,0 +1,367 @@
+#!/usr/bin/python3
+"""Accuracy against run time (issue 13, items 1 and 3): reads the sweeps run by
+bench/accuracy/run and writes bench/results/accuracy.csv, accuracy.md, accuracy_spread.csv and
+figures/pareto_<case>.png.
+
+Every headline answer of a variant is compared with the case's reference run (study
+"reference"): relative error |x - x_ref| / |x_ref|. Run time is the CPU time of the run
+(cpu_times.csv from cpu_monitor.py; user + system of all its threads): on a shared machine the
+wall clock measures the share of the CPU a run got, not the code. The wall clock is listed too.
+
+usage: analyze.py RUNS_DIR RESULTS_DIR
+"""
+import csv
+import math
+import os
+import sys
+
+RUNS = os.path.abspath(sys.argv[1])
+RESULTS = os.path.abspath(sys.argv[2])
+
+# case -> (sweep folders, headline columns with their labels, study/value of the shipped point)
+CASES = {
+    "impact": {
+        "sweeps": ["impact"],
+        "headlines": [("contact_duration_s", "contact duration"), ("restitution", "restitution")],
+        "default": ("dt", "50 ns"),
+        "spread": [],
+    },
+    "ucs": {
+        "sweeps": ["ucs", "ucs_threads"],
+        "headlines": [("young_modulus_Pa", "E"), ("poisson_ratio", "nu"), ("ucs_Pa", "UCS")],
+        "default": ("safety", "0.4"),
+        "spread": [("young_modulus_Pa", "E"), ("poisson_ratio", "nu"), ("ucs_Pa", "UCS"),
+                   ("bonds_broken", "broken bonds")],
+    },
+    "embedment": {
+        "sweeps": ["embedment", "embedment_threads"],
+        "headlines": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
+                      ("plastic_zone_fraction", "plastic fraction")],
+        "default": ("safety", "0.4"),
+        "spread": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
+                   ("plastic_zone_fraction", "plastic fraction"), ("bonds_broken", "broken bonds")],
+    },
+}
+TARGET = 0.005  # the issue's example target: 0.5 %
+
+
+def fnum(s):
+    try:
+        return float(s)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def read_cpu():
+    cpu = {}
+    path = os.path.join(RUNS, "cpu_times.csv")
+    if os.path.exists(path):
+        with open(path) as f:
+            for r in csv.DictReader(f):
+                cpu[os.path.normpath(r["out_dir"])] = float(r["cpu_seconds"])
+    return cpu
+
+
+def impact_headlines(case_dir):
+    """Contact duration (steps with an active contact x dt, one series row per step) and the
+    restitution sqrt(KE_end / KE_start) (equal spheres, head-on, no rotation)."""
+    path = os.path.join(case_dir, "series.csv")
+    n_contact, dt, ke0, ke1 = 0, math.nan, math.nan, math.nan
+    with open(path) as f:
+        rows = csv.DictReader(line for line in f if not line.startswith("#"))
+        for r in rows:
+            if r["step"] == "0":
+                ke0 = float(r["kinetic"])
+                continue
+            dt = float(r["dt"])
+            ke1 = float(r["kinetic"])
+            if float(r["contacts"]) > 0:
+                n_contact += 1
+    return {"contact_duration_s": n_contact * dt, "restitution": math.sqrt(ke1 / ke0)}
+
+
+def swept_value(row, keys):
+    vals = [row[k] for k in keys if row.get(k, "") != ""]
+    return "; ".join(vals) if vals else "(base)"
+
+
+def load_case(name, spec, cpu):
+    rows = []
+    for sw in spec["sweeps"]:
+        path = os.path.join(RUNS, sw, "sweep.csv")
+        if not os.path.exists(path):
+            print(f"analyze: {path} missing, skipped", file=sys.stderr)
+            continue
+        with open(path) as f:
+            reader = csv.DictReader(f)
+            cols = reader.fieldnames
+            swept = cols[2:cols.index("status")]
+            for r in reader:
+                case_dir = os.path.normpath(os.path.join(RUNS, sw, "cases", r["case"]))
+                row = {
+                    "case": name,
+                    "study": r["study"],
+                    "value": swept_value(r, swept),
+                    "run": r["case"],
+                    "status": r["status"],
+                    "threads": 2 if sw.endswith("_threads") else 1,
+                    "steps": fnum(r.get("steps")),
+                    "particles": fnum(r.get("particles")),
+                    "wall_clock_seconds": fnum(r.get("wall_clock_seconds")),
+                    "cpu_seconds": cpu.get(case_dir, math.nan),
+                }
+                if r["status"] == "completed":
+                    if name == "impact":
+                        row.update(impact_headlines(case_dir))
+                    else:
+                        for k, _ in spec["headlines"] + spec["spread"]:
+                            row[k] = fnum(r.get(k))
+                rows.append(row)
+    return rows
+
+
+def relative(a, b):
+    if math.isnan(a) or math.isnan(b) or b == 0:
+        return math.nan
+    return abs(a - b) / abs(b)
+
+
+def pareto(points):
+    """Indices of the points no other point beats in both time and error."""
+    front = []
+    for i, (t, e) in enumerate(points):
+        if math.isnan(t) or math.isnan(e):
+            continue
+        dominated = any(
+            (t2 <= t and e2 <= e) and (t2 < t or e2 < e)
+            for j, (t2, e2) in enumerate(points) if j != i and not (math.isnan(t2) or math.isnan(e2)))
+        if not dominated:
+            front.append(i)
+    return front
+
+
+def spread(values):
+    """(max - min) / |mean| of a list of numbers."""
+    v = [x for x in values if not math.isnan(x)]
+    if len(v) < 2:
+        return math.nan
+    m = sum(v) / len(v)
+    return (max(v) - min(v)) / abs(m) if m else math.nan
+
+
+def pct(x, digits=2):
+    return "–" if math.isnan(x) else f"{100 * x:.{digits}f} %"
+
+
+def analyse(name, spec, rows):
+    heads = spec["headlines"]
+    ref = next((r for r in rows if r["study"] == "reference" and r["status"] == "completed"), None)
+    dflt = next((r for r in rows if (r["study"], r["value"]) == spec["default"]
+                 and r["status"] == "completed"), None)
+    for r in rows:
+        for k, _ in heads:
+            r["err_" + k] = relative(r.get(k, math.nan), ref[k]) if ref else math.nan
+        errs = [r["err_" + k] for k, _ in heads]
+        r["max_error"] = math.nan if any(math.isnan(e) for e in errs) else max(errs)
+        r["cpu_speedup_vs_default"] = (dflt["cpu_seconds"] / r["cpu_seconds"]
+                                       if dflt and r["cpu_seconds"] > 0 else math.nan)
+        r["default"] = r is dflt
+    # one point per distinct run (studies share runs)
+    uniq = {}
+    for r in rows:
+        uniq.setdefault(r["run"], r)
+    runs = list(uniq.values())
+    front = {runs[i]["run"] for i in pareto([(r["cpu_seconds"], r["max_error"]) for r in runs])}
+    for r in rows:
+        r["on_front"] = r["run"] in front
+    return ref, dflt, runs
+
+
+def spreads(name, spec, rows):
+    """Kernel spread (same seed, the three kernels) against seed spread (same kernel, three
+    seeds), per headline."""
+    out = []
+    ok = [r for r in rows if r["status"] == "completed"]
+    if name == "ucs":
+        grid = [r for r in ok if r["study"] == "kernel_seed"]
+        by = {}
+        for r in grid:
+            seed, kern = [s.strip() for s in r["value"].split(";")]
+            by[(seed, kern)] = r
+        seeds = sorted({s for s, _ in by})
+        kerns = sorted({k for _, k in by})
+        for k, label in spec["spread"]:
+            ks = [spread([by[(s, q)][k] for q in kerns if (s, q) in by]) for s in seeds]
+            ss = [spread([by[(s, q)][k] for s in seeds if (s, q) in by]) for q in kerns]
+            out.append((name, label, max(ks) if ks else math.nan, ks, max(ss) if ss else math.nan,
+                        ss))
+    elif name == "embedment":
+        # avx512 is the shipped point (auto picks it on an AVX-512 CPU: the seed-5 run)
+        seed = {r["value"]: r for r in ok if r["study"] == "seed"}
+        kern = {r["value"]: r for r in ok if r["study"] == "kernel"}
+        if "avx512" not in kern and "5" in seed:
+            kern["avx512"] = seed["5"]
+        for k, label in spec["spread"]:
+            ks = spread([r[k] for r in kern.values()])
+            ss = spread([r[k] for r in seed.values()])
+            out.append((name, label, ks, [ks], ss, [ss]))
+    return out
+
+
+def plot(name, spec, rows, runs, ref, dflt, noise):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    heads = spec["headlines"]
+    panels = heads + [("max_error", "largest of the headline errors")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.4), squeeze=False)
+    studies = sorted({r["study"] for r in rows})
+    cmap = plt.get_cmap("tab10")
+    color = {s: cmap(i % 10) for i, s in enumerate(studies)}
+    floor = 1e-7
+    for ax, (k, label) in zip(axes[0], panels):
+        key = k if k == "max_error" else "err_" + k
+        pts = [(r["cpu_seconds"], max(r[key], floor), r) for r in runs
+               if not (math.isnan(r["cpu_seconds"]) or math.isnan(r[key]))]
+        for t, e, r in pts:
+            studies_of_run = [x["study"] for x in rows if x["run"] == r["run"]]
+            s = studies_of_run[0]
+            marker = "*" if r is dflt else ("s" if r is ref else "o")
+            ax.scatter(t, e, color=color[s], marker=marker, s=140 if marker == "*" else 36,
+                       zorder=3, edgecolor="k" if marker != "o" else "none")
+            tag = "default" if r is dflt else ("reference" if r is ref else f"{s}={r['value']}")
+            ax.annotate(tag, (t, e), fontsize=6, xytext=(3, 3), textcoords="offset points")
+        fr = sorted(pareto([(t, e) for t, e, _ in pts]))
+        fp = sorted((pts[i][0], pts[i][1]) for i in fr)
+        if fp:
+            xs, ys = [fp[0][0]], [fp[0][1]]
+            for t, e in fp[1:]:
+                xs += [t, t]
+                ys += [ys[-1], e]
+            ax.plot(xs, ys, "k-", lw=0.8, zorder=2, label="Pareto front")
+        ax.axhline(TARGET, color="r", ls=":", lw=1, label="0.5 % target")
+        if k in noise and not math.isnan(noise[k][0]):
+            ax.axhline(noise[k][0], color="g", ls="--", lw=1, label="kernel spread")
+            if not math.isnan(noise[k][1]):
+                ax.axhline(noise[k][1], color="m", ls="-.", lw=1, label="seed spread")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("run time, CPU s")
+        ax.set_ylabel("relative error against the reference")
+        ax.set_title(label, fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+    handles = [plt.Line2D([], [], color=color[s], marker="o", ls="", label=s) for s in studies]
+    h2, l2 = axes[0][0].get_legend_handles_labels()
+    axes[0][-1].legend(handles=handles + h2, fontsize=7, loc="best")
+    fig.suptitle(f"{name}: run time against error (errors below {floor:g} drawn at {floor:g}; "
+                 "star = shipped default, square = reference)", fontsize=10)
+    fig.tight_layout()
+    os.makedirs(os.path.join(RESULTS, "figures"), exist_ok=True)
+    out = os.path.join(RESULTS, "figures", f"pareto_{name}.png")
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def fmt_val(k, x):
+    if math.isnan(x):
+        return "–"
+    if k.endswith("_m"):
+        return f"{x * 1e6:.2f} µm"
+    if k.endswith("_s"):
+        return f"{x * 1e6:.4f} µs"
+    if k.endswith("_Pa"):
+        return f"{x / 1e6:.2f} MPa" if k == "ucs_Pa" else f"{x / 1e9:.3f} GPa"
+    return f"{x:.5g}"
+
+
+def main():
+    cpu = read_cpu()
+    all_rows, md, spread_rows = [], [], []
+    md.append("# Accuracy against run time (issue 13)\n")
+    md.append("Written by `bench/accuracy/analyze.py` from the sweeps of `./fracdem bench accuracy`. "
+              "Run time: CPU seconds of the run (all threads); error: relative to the case's "
+              "reference run. `front`: on the Pareto front of run time against the largest "
+              "headline error.\n")
+    for name, spec in CASES.items():
+        rows = load_case(name, spec, cpu)
+        if not rows:
+            continue
+        ref, dflt, runs = analyse(name, spec, rows)
+        sp = spreads(name, spec, rows)
+        spread_rows += sp
+        noise = {}
+        for _, label, ks, _, ss, _ in sp:
+            for k, l2 in spec["headlines"]:
+                if l2 == label:
+                    noise[k] = (ks, ss)
+        if ref:
+            png = plot(name, spec, rows, runs, ref, dflt, noise)
+            print(f"analyze: wrote {png}")
+        all_rows += rows
+        heads = spec["headlines"]
+        md.append(f"\n## {name}\n")
+        if ref:
+            md.append("Reference (" + ref["value"] + "): " + ", ".join(
+                f"{l} {fmt_val(k, ref[k])}" for k, l in heads) +
+                f"; {ref['cpu_seconds']:.1f} CPU s.\n")
+        if dflt:
+            md.append("Shipped default: " + ", ".join(
+                f"{l} {fmt_val(k, dflt[k])} ({pct(dflt['err_' + k])})" for k, l in heads) +
+                f"; {dflt['cpu_seconds']:.1f} CPU s" +
+                (", on the Pareto front." if dflt["on_front"] else ", NOT on the Pareto front.")
+                + "\n")
+        md.append("| lever | value | CPU s | wall s | speed-up vs default | " +
+                  " | ".join(f"err {l}" for _, l in heads) + " | max err | front |")
+        md.append("| --- | --- | ---: | ---: | ---: | " + " | ".join("---:" for _ in heads) +
+                  " | ---: | --- |")
+        for r in rows:
+            if r["status"] != "completed":
+                md.append(f"| {r['study']} | {r['value']} | – | – | – | " +
+                          " | ".join("–" for _ in heads) + f" | {r['status']} | |")
+                continue
+            tag = " (default)" if r["default"] else ""
+            md.append(
+                f"| {r['study']}{tag} | {r['value']} | {r['cpu_seconds']:.2f} | "
+                f"{r['wall_clock_seconds']:.1f} | {r['cpu_speedup_vs_default']:.2f} | " +
+                " | ".join(pct(r["err_" + k], 3) for k, _ in heads) +
+                f" | {pct(r['max_error'], 3)} | {'yes' if r['on_front'] else ''} |")
+        if sp:
+            md.append("\nKernel spread (same seed; scalar, avx2, avx512) against seed spread (same "
+                      "kernel, 3 seeds), (max - min) / mean:\n")
+            md.append("| headline | kernel spread | seed spread | kernel < seed |")
+            md.append("| --- | ---: | ---: | --- |")
+            for _, label, ks, ksl, ss, ssl in sp:
+                md.append(f"| {label} | {pct(ks)} (" + ", ".join(pct(x) for x in ksl) + ") | "
+                          f"{pct(ss)} (" + ", ".join(pct(x) for x in ssl) + ") | "
+                          f"{'yes' if ks < ss else 'NO'} |")
+    cols = ["case", "study", "value", "run", "status", "default", "on_front", "threads",
+            "particles", "steps", "cpu_seconds", "wall_clock_seconds", "cpu_speedup_vs_default"]
+    heads_all = []
+    for spec in CASES.values():
+        for k, _ in spec["headlines"]:
+            if k not in heads_all:
+                heads_all.append(k)
+    cols += heads_all + ["err_" + k for k in heads_all] + ["max_error"]
+    os.makedirs(RESULTS, exist_ok=True)
+    with open(os.path.join(RESULTS, "accuracy.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for r in all_rows:
+            w.writerow(["" if (isinstance(r.get(c), float) and math.isnan(r.get(c))) else
+                        (f"{r[c]:.10g}" if isinstance(r.get(c), float) else r.get(c, ""))
+                        for c in cols])
+    with open(os.path.join(RESULTS, "accuracy_spread.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["case", "headline", "kernel_spread", "seed_spread", "kernel_spreads_per_seed",
+                    "seed_spreads_per_kernel"])
+        for name, label, ks, ksl, ss, ssl in spread_rows:
+            w.writerow([name, label, f"{ks:.6g}", f"{ss:.6g}", " ".join(f"{x:.6g}" for x in ksl),
+                        " ".join(f"{x:.6g}" for x in ssl)])
+    with open(os.path.join(RESULTS, "accuracy.md"), "w") as f:
+        f.write("\n".join(md) + "\n")
+    print(f"analyze: wrote {RESULTS}/accuracy.csv, accuracy.md, accuracy_spread.csv")
+
+
+main()
