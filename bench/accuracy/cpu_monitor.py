@@ -12,7 +12,7 @@ import time
 root = os.path.abspath(sys.argv[1])
 stop = sys.argv[2]
 tick = os.sysconf("SC_CLK_TCK")
-seen = {}  # pid -> [out_dir, cpu_seconds, first_seen, last_seen]
+seen = {}  # (pid, start time) -> [out_dir, cpu_seconds, first_seen, last_seen]
 out_csv = os.path.join(root, "cpu_times.csv")
 
 
@@ -24,8 +24,8 @@ def flush():
             for line in f:
                 d, c, w = line.rstrip("\n").rsplit(",", 2)
                 rows[d] = (float(c), float(w))
-    for pid, (d, c, t0, t1) in seen.items():
-        rows[d] = (c, t1 - t0)
+    for d, c, t0, t1 in sorted(seen.values(), key=lambda r: r[2]):
+        rows[d] = (c, t1 - t0)  # a folder run twice (a resume): the later run
     tmp = out_csv + ".tmp"
     with open(tmp, "w") as f:
         f.write("out_dir,cpu_seconds,wall_seconds_seen\n")
@@ -51,9 +51,10 @@ while not os.path.exists(stop):
             with open(f"/proc/{pid}/stat") as f:
                 fields = f.read().rsplit(")", 1)[1].split()
             cpu = (int(fields[11]) + int(fields[12])) / tick
+            start = int(fields[19])  # with the pid: one process (pids are reused)
         except (OSError, ValueError, IndexError):
             continue
-        rec = seen.setdefault(int(pid), [d, 0.0, now, now])
+        rec = seen.setdefault((int(pid), start), [d, 0.0, now, now])
         rec[1] = max(rec[1], cpu)
         rec[3] = now
     if now - last_flush > 5:
