@@ -27,7 +27,7 @@ CASES = {
         "spread": [],
     },
     "ucs": {
-        "sweeps": ["ucs", "ucs_threads"],
+        "sweeps": ["ucs", "ucs_threads", "ucs_features"],
         "headlines": [("young_modulus_Pa", "E"), ("poisson_ratio", "nu"), ("ucs_Pa", "UCS")],
         "default": ("safety", "0.4"),
         "spread": [("young_modulus_Pa", "E"), ("poisson_ratio", "nu"), ("ucs_Pa", "UCS"),
@@ -102,6 +102,7 @@ def load_case(name, spec, cpu):
                     "case": name,
                     "study": r["study"],
                     "value": swept_value(r, swept),
+                    "swept": {k: r[k] for k in swept if r.get(k, "") != ""},
                     "run": r["case"],
                     "status": r["status"],
                     "threads": 2 if sw.endswith("_threads") else 1,
@@ -153,7 +154,14 @@ def pct(x, digits=2):
     return "–" if math.isnan(x) else f"{100 * x:.{digits}f} %"
 
 
-def analyse(name, spec, rows):
+def is_other_seed(name, r):
+    """A run of another packing (the seed-spread runs): no speed lever, left out of the front."""
+    seed = r["swept"].get("simulation.seed")
+    base = {"ucs": "11", "embedment": "5"}.get(name)
+    return seed is not None and seed != base
+
+
+def analyse(name, spec, rows, noise_max):
     heads = spec["headlines"]
     ref = next((r for r in rows if r["study"] == "reference" and r["status"] == "completed"), None)
     dflt = next((r for r in rows if (r["study"], r["value"]) == spec["default"]
@@ -166,14 +174,28 @@ def analyse(name, spec, rows):
         r["cpu_speedup_vs_default"] = (dflt["cpu_seconds"] / r["cpu_seconds"]
                                        if dflt and r["cpu_seconds"] > 0 else math.nan)
         r["default"] = r is dflt
-    # one point per distinct run (studies share runs)
+    # one point per distinct run (studies share runs); other packings are no lever
     uniq = {}
     for r in rows:
-        uniq.setdefault(r["run"], r)
+        if r["status"] == "completed" and not is_other_seed(name, r):
+            uniq.setdefault(r["run"], r)
     runs = list(uniq.values())
-    front = {runs[i]["run"] for i in pareto([(r["cpu_seconds"], r["max_error"]) for r in runs])}
+    pts = [(r["cpu_seconds"], r["max_error"]) for r in runs]
+    front = {runs[i]["run"] for i in pareto(pts)}
+    # Within noise: no other run is faster and better by more than the kernel spread (the
+    # chaotic noise floor: errors below it are not resolved by one run per setting).
+    near = set()
+    for r in runs:
+        t, e = r["cpu_seconds"], r["max_error"]
+        if math.isnan(t) or math.isnan(e):
+            continue
+        if not any(t2 < t and e2 < e - noise_max for t2, e2 in pts
+                   if not (math.isnan(t2) or math.isnan(e2))):
+            near.add(r["run"])
     for r in rows:
         r["on_front"] = r["run"] in front
+        r["on_front_within_noise"] = r["run"] in near
+        r["lever"] = not is_other_seed(name, r)
     return ref, dflt, runs
 
 
@@ -186,8 +208,7 @@ def spreads(name, spec, rows):
         grid = [r for r in ok if r["study"] == "kernel_seed"]
         by = {}
         for r in grid:
-            seed, kern = [s.strip() for s in r["value"].split(";")]
-            by[(seed, kern)] = r
+            by[(r["swept"]["simulation.seed"], r["swept"]["simulation.kernel"])] = r
         seeds = sorted({s for s, _ in by})
         kerns = sorted({k for _, k in by})
         for k, label in spec["spread"]:
@@ -215,7 +236,12 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
 
     heads = spec["headlines"]
     panels = heads + [("max_error", "largest of the headline errors")]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.4), squeeze=False)
+    ncol = 2
+    nrow = (len(panels) + 1) // 2
+    fig, axes = plt.subplots(nrow, ncol, figsize=(13, 5.2 * nrow), squeeze=False)
+    axes = [list(a for row in axes for a in row)]
+    for ax in axes[0][len(panels):]:
+        ax.axis("off")
     studies = sorted({r["study"] for r in rows})
     cmap = plt.get_cmap("tab10")
     color = {s: cmap(i % 10) for i, s in enumerate(studies)}
@@ -230,8 +256,9 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
             marker = "*" if r is dflt else ("s" if r is ref else "o")
             ax.scatter(t, e, color=color[s], marker=marker, s=140 if marker == "*" else 36,
                        zorder=3, edgecolor="k" if marker != "o" else "none")
-            tag = "default" if r is dflt else ("reference" if r is ref else f"{s}={r['value']}")
-            ax.annotate(tag, (t, e), fontsize=6, xytext=(3, 3), textcoords="offset points")
+            val = r["value"].replace('[0, 0, "', "").replace('"]', "").replace(" m/s", "m/s")
+            tag = "default" if r is dflt else ("reference" if r is ref else f"{s} {val}")
+            ax.annotate(tag, (t, e), fontsize=7, xytext=(3, 3), textcoords="offset points")
         fr = sorted(pareto([(t, e) for t, e, _ in pts]))
         fp = sorted((pts[i][0], pts[i][1]) for i in fr)
         if fp:
@@ -253,7 +280,7 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
         ax.grid(True, which="both", alpha=0.3)
     handles = [plt.Line2D([], [], color=color[s], marker="o", ls="", label=s) for s in studies]
     h2, l2 = axes[0][0].get_legend_handles_labels()
-    axes[0][-1].legend(handles=handles + h2, fontsize=7, loc="best")
+    axes[0][len(panels) - 1].legend(handles=handles + h2, fontsize=8, loc="best")
     fig.suptitle(f"{name}: run time against error (errors below {floor:g} drawn at {floor:g}; "
                  "star = shipped default, square = reference)", fontsize=10)
     fig.tight_layout()
@@ -288,7 +315,6 @@ def main():
         rows = load_case(name, spec, cpu)
         if not rows:
             continue
-        ref, dflt, runs = analyse(name, spec, rows)
         sp = spreads(name, spec, rows)
         spread_rows += sp
         noise = {}
@@ -296,6 +322,8 @@ def main():
             for k, l2 in spec["headlines"]:
                 if l2 == label:
                     noise[k] = (ks, ss)
+        noise_max = max([v[0] for v in noise.values() if not math.isnan(v[0])] or [0.0])
+        ref, dflt, runs = analyse(name, spec, rows, noise_max)
         if ref:
             png = plot(name, spec, rows, runs, ref, dflt, noise)
             print(f"analyze: wrote {png}")
@@ -310,12 +338,16 @@ def main():
             md.append("Shipped default: " + ", ".join(
                 f"{l} {fmt_val(k, dflt[k])} ({pct(dflt['err_' + k])})" for k, l in heads) +
                 f"; {dflt['cpu_seconds']:.1f} CPU s" +
-                (", on the Pareto front." if dflt["on_front"] else ", NOT on the Pareto front.")
-                + "\n")
+                (", on the Pareto front." if dflt["on_front"] else
+                 (", on the Pareto front within the noise (kernel spread "
+                  f"{pct(noise_max)})." if dflt["on_front_within_noise"] else
+                  ", NOT on the Pareto front.")) + "\n")
         md.append("| lever | value | CPU s | wall s | speed-up vs default | " +
                   " | ".join(f"err {l}" for _, l in heads) + " | max err | front |")
         md.append("| --- | --- | ---: | ---: | ---: | " + " | ".join("---:" for _ in heads) +
                   " | ---: | --- |")
+        md_front = lambda r: ("yes" if r["on_front"] else
+                              ("within noise" if r["on_front_within_noise"] else ""))
         for r in rows:
             if r["status"] != "completed":
                 md.append(f"| {r['study']} | {r['value']} | – | – | – | " +
@@ -326,7 +358,8 @@ def main():
                 f"| {r['study']}{tag} | {r['value']} | {r['cpu_seconds']:.2f} | "
                 f"{r['wall_clock_seconds']:.1f} | {r['cpu_speedup_vs_default']:.2f} | " +
                 " | ".join(pct(r["err_" + k], 3) for k, _ in heads) +
-                f" | {pct(r['max_error'], 3)} | {'yes' if r['on_front'] else ''} |")
+                f" | {pct(r['max_error'], 3)} | "
+                f"{md_front(r) if r['lever'] else 'other packing: seed spread'} |")
         if sp:
             md.append("\nKernel spread (same seed; scalar, avx2, avx512) against seed spread (same "
                       "kernel, 3 seeds), (max - min) / mean:\n")
@@ -336,7 +369,8 @@ def main():
                 md.append(f"| {label} | {pct(ks)} (" + ", ".join(pct(x) for x in ksl) + ") | "
                           f"{pct(ss)} (" + ", ".join(pct(x) for x in ssl) + ") | "
                           f"{'yes' if ks < ss else 'NO'} |")
-    cols = ["case", "study", "value", "run", "status", "default", "on_front", "threads",
+    cols = ["case", "study", "value", "run", "status", "default", "lever", "on_front",
+            "on_front_within_noise", "threads",
             "particles", "steps", "cpu_seconds", "wall_clock_seconds", "cpu_speedup_vs_default"]
     heads_all = []
     for spec in CASES.values():
