@@ -81,7 +81,10 @@ def impact_headlines(case_dir):
 
 
 def swept_value(row, keys):
-    vals = [row[k] for k in keys if row.get(k, "") != ""]
+    vals = []
+    for k in keys:  # a zip over several keys with one value (the 4 stages' speeds) says it once
+        if row.get(k, "") != "" and row[k] not in vals:
+            vals.append(row[k])
     return "; ".join(vals) if vals else "(base)"
 
 
@@ -101,7 +104,9 @@ def load_case(name, spec, cpu):
                 row = {
                     "case": name,
                     "study": r["study"],
-                    "value": swept_value(r, swept),
+                    "value": ("2 threads" if sw.endswith("_threads") else
+                              "track_energy false" if sw.endswith("_features") else
+                              swept_value(r, swept)),
                     "swept": {k: r[k] for k in swept if r.get(k, "") != ""},
                     "run": r["case"],
                     "status": r["status"],
@@ -245,7 +250,9 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
     studies = sorted({r["study"] for r in rows})
     cmap = plt.get_cmap("tab10")
     color = {s: cmap(i % 10) for i, s in enumerate(studies)}
-    floor = 1e-7
+    nonzero = [r[k if k == "max_error" else "err_" + k] for r in runs for k, _ in panels]
+    nonzero = [e for e in nonzero if not math.isnan(e) and e > 0]
+    floor = 0.3 * min(nonzero) if nonzero else 1e-7  # the reference (error 0) is drawn there
     for ax, (k, label) in zip(axes[0], panels):
         key = k if k == "max_error" else "err_" + k
         pts = [(r["cpu_seconds"], max(r[key], floor), r) for r in runs
@@ -253,11 +260,13 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
         for t, e, r in pts:
             studies_of_run = [x["study"] for x in rows if x["run"] == r["run"]]
             s = studies_of_run[0]
-            marker = "*" if r is dflt else ("s" if r is ref else "o")
+            is_d = dflt is not None and r["run"] == dflt["run"]
+            is_r = ref is not None and r["run"] == ref["run"]
+            marker = "*" if is_d else ("s" if is_r else "o")
             ax.scatter(t, e, color=color[s], marker=marker, s=140 if marker == "*" else 36,
                        zorder=3, edgecolor="k" if marker != "o" else "none")
             val = r["value"].replace('[0, 0, "', "").replace('"]', "").replace(" m/s", "m/s")
-            tag = "default" if r is dflt else ("reference" if r is ref else f"{s} {val}")
+            tag = "default" if is_d else ("reference" if is_r else f"{s} {val}")
             ax.annotate(tag, (t, e), fontsize=7, xytext=(3, 3), textcoords="offset points")
         fr = sorted(pareto([(t, e) for t, e, _ in pts]))
         fp = sorted((pts[i][0], pts[i][1]) for i in fr)
@@ -281,7 +290,7 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
     handles = [plt.Line2D([], [], color=color[s], marker="o", ls="", label=s) for s in studies]
     h2, l2 = axes[0][0].get_legend_handles_labels()
     axes[0][len(panels) - 1].legend(handles=handles + h2, fontsize=8, loc="best")
-    fig.suptitle(f"{name}: run time against error (errors below {floor:g} drawn at {floor:g}; "
+    fig.suptitle(f"{name}: run time against error (the reference, error 0, drawn at {floor:.1g}; "
                  "star = shipped default, square = reference)", fontsize=10)
     fig.tight_layout()
     os.makedirs(os.path.join(RESULTS, "figures"), exist_ok=True)
