@@ -27,14 +27,14 @@ CASES = {
         "spread": [],
     },
     "ucs": {
-        "sweeps": ["ucs", "ucs_threads", "ucs_features"],
+        "sweeps": ["ucs", "ucs_threads", "ucs_features", "ucs_proposal"],
         "headlines": [("young_modulus_Pa", "E"), ("poisson_ratio", "nu"), ("ucs_Pa", "UCS")],
         "default": ("safety", "0.4"),
         "spread": [("young_modulus_Pa", "E"), ("poisson_ratio", "nu"), ("ucs_Pa", "UCS"),
                    ("bonds_broken", "broken bonds")],
     },
     "embedment": {
-        "sweeps": ["embedment", "embedment_threads"],
+        "sweeps": ["embedment", "embedment_threads", "embedment_proposal"],
         "headlines": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
                       ("plastic_zone_fraction", "plastic fraction")],
         "default": ("safety", "0.4"),
