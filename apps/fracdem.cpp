@@ -590,24 +590,44 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path,
   return r;
 }
 
-// Runs a plotting script beside the sources (apps/NAME) with the system Python (Debian's
-// matplotlib and h5py) and waits for it; true when it succeeded. A missing matplotlib only
-// costs the figures, so callers warn and go on.
-bool run_plot_script(const std::string& name, const std::vector<std::string>& args) {
-  const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/" + name;
-  std::vector<std::string> words{"/usr/bin/python3", script};
-  words.insert(words.end(), args.begin(), args.end());
+// The value named `name` in a measure list (NaN when absent).
+double value_of(const core::NamedValues& v, std::string_view name) {
+  for (const auto& [n, x] : v)
+    if (n == name) return x;
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+// Runs a program (words[0] is its path) and waits for it: its exit status, 127 when it could
+// not be started, 128 + signal when a signal ended it.
+int run_program(std::vector<std::string> words) {
   std::vector<char*> argv;
   for (auto& w : words) argv.push_back(w.data());
   argv.push_back(nullptr);
   std::fflush(stdout);
+  std::fflush(stderr);
   const pid_t pid = fork();
   if (pid == 0) {
     execv(argv[0], argv.data());
     _exit(127);
   }
   int status = 0;
-  return pid >= 0 && waitpid(pid, &status, 0) >= 0 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+  if (pid < 0 || waitpid(pid, &status, 0) < 0) return 127;
+  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 127;
+}
+
+// Runs a plotting script beside the sources (apps/NAME) with the system Python (Debian's
+// matplotlib and h5py) and waits for it; its exit status. A missing matplotlib only costs the
+// figures, so callers warn and go on.
+int plot_script_status(const std::string& name, const std::vector<std::string>& args) {
+  std::vector<std::string> words{"/usr/bin/python3",
+                                 std::string(FRACDEM_SOURCE_DIR) + "/apps/" + name};
+  words.insert(words.end(), args.begin(), args.end());
+  return run_program(std::move(words));
+}
+
+bool run_plot_script(const std::string& name, const std::vector<std::string>& args) {
+  return plot_script_status(name, args) == 0;
 }
 
 // The specimen figure (stress against axial and lateral strain, cracks on a second axis), drawn
@@ -762,6 +782,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   for (const auto& o : spec.overrides) meta.overrides += (meta.overrides.empty() ? "" : "\n") + o;
   io::ResultWriter result(out, case_record, meta);
   if (!spec.output.fields.empty()) result.set_frame_fields(spec.output.fields);
+  if (fracture) result.write_cell_roles(fracture->roles());
   std::size_t stage_now = 0;
   // The standard series of the result file plus the driver's own columns, same order every row.
   auto result_row = [&](const core::NamedValues& extra) {
@@ -812,12 +833,20 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
           k == first_stage && resume_cursor ? &*resume_cursor : nullptr;
       results.push_back(core::run_stage(s, spec, k, observe, resume));
       progress.end_line();
+      // The maps go to result.h5 (/fracture) for `fracdem plot`; summary.json keeps their
+      // statistics only.
       if (fracture && k == 0) {
         fracture->set_reference(s);
+        result.write_aperture_map("reference", fracture->reference(),
+                                  value_of(fracture->measure(s), "closure_stress_Pa"));
       } else if (fracture) {
         levels.push_back(fracture->measure(s));
         levels.back().emplace_back("stage", static_cast<double>(k));
         levels.back().emplace_back("quasi_static", results.back().end_reason == "quasi-static");
+        const core::FractureView f = core::fracture_grains(s, fracture->roles());
+        result.write_aperture_map("level_" + std::to_string(levels.size()),
+                                  core::aperture_map(f.view, fracture->reference().grid),
+                                  value_of(levels.back(), "closure_stress_Pa"));
       }
       if (!terminal)
         std::printf("stage %zu '%s' ended by %s after %llu steps\n", k + 1,
@@ -1140,20 +1169,69 @@ int command_calibrate(const CalibrateOptions& o) {
   return exit_code;
 }
 
-// Hands over to the plotting script beside the sources (matplotlib and h5py from Debian, hence
-// the system Python); it writes PNGs of every series into the run folder.
-int command_plot(const std::string& run_dir) {
-  const std::string script = std::string(FRACDEM_SOURCE_DIR) + "/apps/fracdem_plot.py";
+// The executable `name` in a $PATH folder; empty when there is none.
+std::string find_on_path(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  if (!path) return {};
+  for (std::string_view rest = path;;) {
+    const std::size_t colon = rest.find(':');
+    const std::string dir(rest.substr(0, colon));
+    const fs::path p = fs::path(dir.empty() ? "." : dir) / name;
+    if (access(p.c_str(), X_OK) == 0 && !fs::is_directory(p)) return p.string();
+    if (colon == std::string_view::npos) return {};
+    rest.remove_prefix(colon + 1);
+  }
+}
+
+// `fracdem plot RUN`: the figures of fracdem_plot.py (matplotlib and h5py from Debian, hence the
+// system Python) in the run folder; with --paraview also paraview.png, the last frame rendered
+// by ParaView's pvbatch (fracdem_paraview.py), under xvfb-run when there is no display. A
+// missing pvbatch or display is refused before anything is drawn (exit 5, saying what to
+// install): ParaView is optional, never a dependency of the build.
+int command_plot(const std::string& run_dir, bool paraview) {
   if (!fs::exists(fs::path(run_dir) / "result.h5"))
     throw core::InputError("'" + run_dir +
                            "' holds no result.h5; give a run folder such as runs/default");
-  std::vector<std::string> args{"/usr/bin/python3", script, run_dir};
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  std::fflush(stdout);
-  execv(argv[0], argv.data());
-  throw std::runtime_error("cannot start /usr/bin/python3: " + std::string(std::strerror(errno)));
+  std::vector<std::string> render;
+  if (paraview) {
+    if (!fs::exists(fs::path(run_dir) / "result.xmf"))
+      throw core::InputError("'" + run_dir + "' holds no result.xmf for ParaView to open");
+    const std::string pvbatch = find_on_path("pvbatch");
+    if (pvbatch.empty())
+      throw core::EnvironmentError(
+          "--paraview needs pvbatch (ParaView's batch renderer), which is not on PATH; install "
+          "ParaView (Debian/Ubuntu: apt-get install paraview xvfb; elsewhere the binaries of "
+          "https://www.paraview.org/download/, with their bin/ on PATH), or open result.xmf in "
+          "ParaView yourself");
+    const char* display = std::getenv("DISPLAY");
+    const char* wayland = std::getenv("WAYLAND_DISPLAY");
+    if ((display && *display) || (wayland && *wayland)) {
+      render = {pvbatch};
+    } else {
+      const std::string xvfb = find_on_path("xvfb-run");
+      if (xvfb.empty())
+        throw core::EnvironmentError(
+            "--paraview: there is no display ($DISPLAY unset) and no xvfb-run to make one for "
+            "pvbatch; install xvfb (Debian/Ubuntu: apt-get install xvfb) or run with a display");
+      // A 24-bit screen (the default 8-bit one has no GLX visual VTK accepts), and no server
+      // reset when ParaView's probe of the display disconnects: the reset drops its next
+      // connection ("bad X server connection").
+      render = {xvfb, "-a", "-s", "-screen 0 1600x1200x24 -noreset", pvbatch};
+    }
+    render.insert(render.end(), {std::string(FRACDEM_SOURCE_DIR) + "/apps/fracdem_paraview.py",
+                                 (fs::path(run_dir) / "result.xmf").string(),
+                                 (fs::path(run_dir) / "paraview.png").string()});
+  }
+  const int rc = plot_script_status("fracdem_plot.py", {run_dir});
+  if (rc == 127)
+    throw core::EnvironmentError("cannot run /usr/bin/python3 " + std::string(FRACDEM_SOURCE_DIR) +
+                                 "/apps/fracdem_plot.py");
+  if (rc != 0 || render.empty()) return rc;
+  if (const int pv = run_program(render); pv != 0)
+    throw core::EnvironmentError("ParaView's render (" + render.front() + " ... " +
+                                 "fracdem_paraview.py) failed with exit status " +
+                                 std::to_string(pv) + "; its messages are above");
+  return 0;
 }
 
 // ---------------------------------------------------------------- sweep
@@ -1329,8 +1407,12 @@ int main(int argc, char** argv) {
   app.add_subcommand("info", "build and machine information");
 
   std::string run_dir;
-  CLI::App* plot = app.add_subcommand("plot", "PNG plots of a run's series (runs/<case>)");
+  CLI::App* plot = app.add_subcommand(
+      "plot", "figures of a run (runs/<case>): energy, walls, bonds, convergence, fracture cell");
   plot->add_option("run", run_dir, "run folder holding result.h5")->required();
+  bool paraview = false;
+  plot->add_flag("--paraview", paraview,
+                 "also render the last frame with ParaView's pvbatch (paraview.png)");
 
   std::string sweep_path, emit;
   std::size_t jobs = 1, sweep_threads = 0;
@@ -1367,7 +1449,7 @@ int main(int argc, char** argv) {
       cal.sets.insert(cal.sets.begin(), sets.begin(), sets.end());  // --kernel
       return command_calibrate(cal);
     }
-    if (plot->parsed()) return command_plot(run_dir);
+    if (plot->parsed()) return command_plot(run_dir, paraview);
     if (sweep->parsed())
       return command_sweep(sweep_path, out_dir, jobs, sweep_threads, emit, collect, !no_plots);
     return command_info();

@@ -10,6 +10,7 @@
 
 #include "core/h5_util.hpp"
 #include "core/input_error.hpp"
+#include "core/measure_fracture.hpp"
 #include "core/run_folder.hpp"
 #include "core/yield_flag.hpp"
 
@@ -47,7 +48,7 @@ std::string wall_label(const core::Wall& w, std::size_t k) {
 }  // namespace
 
 struct ResultWriter::Impl {
-  h5::Handle file, series, frames, topology;
+  h5::Handle file, series, frames, topology, fracture;
   std::vector<h5::Handle> series_sets;
   std::vector<std::size_t> vertex_counts;  // sizes of the /topology/vertices_N written so far
 };
@@ -258,6 +259,40 @@ void ResultWriter::write_frame(const core::System& s) try {
                                tmp_of(result_path()).string() + "': " + e.what());
 }
 
+void ResultWriter::write_aperture_map(const std::string& name, const core::ApertureMap& map,
+                                      double closure_stress) try {
+  require_open();
+  Impl& m = *impl_;
+  if (!m.fracture.valid()) m.fracture = h5::create_group(m.file, "fracture");
+  h5::Handle g = h5::create_group(m.fracture, name);
+  const core::BinGrid& b = map.grid;
+  for (const auto& [attr, v] : {std::pair{"x0", b.x0},
+                                {"x1", b.x1},
+                                {"y0", b.y0},
+                                {"y1", b.y1},
+                                {"closure_stress_Pa", closure_stress}})
+    h5::write_attr(g, attr, v);
+  const hsize_t dims[2] = {static_cast<hsize_t>(b.ny), static_cast<hsize_t>(b.nx)};
+  h5::write_array<double>(g, "width", map.width, dims);
+  h5::write_array<double>(g, "lower", map.lower, dims);
+  h5::write_array<double>(g, "upper", map.upper, dims);
+} catch (const core::EnvironmentError& e) {
+  throw core::EnvironmentError("writing /fracture/" + name + " to '" +
+                               tmp_of(result_path()).string() + "': " + e.what());
+}
+
+void ResultWriter::write_cell_roles(std::span<const core::CellRole> role_by_id) try {
+  require_open();
+  Impl& m = *impl_;
+  if (!m.fracture.valid()) m.fracture = h5::create_group(m.file, "fracture");
+  std::vector<std::uint8_t> v(role_by_id.size());
+  for (std::size_t k = 0; k < v.size(); ++k) v[k] = static_cast<std::uint8_t>(role_by_id[k]);
+  h5::write_column(m.fracture, "role_by_id", v);
+} catch (const core::EnvironmentError& e) {
+  throw core::EnvironmentError("writing /fracture/role_by_id to '" +
+                               tmp_of(result_path()).string() + "': " + e.what());
+}
+
 void ResultWriter::flush() {
   require_open();
   h5::check(H5Fflush(impl_->file, H5F_SCOPE_GLOBAL), "flushing the result file");
@@ -301,6 +336,7 @@ void ResultWriter::finish(const core::System& s, const AttributeList& summary) {
   m.series.close_checked("closing /series" + of);
   m.frames.close_checked("closing /frames" + of);
   m.topology.close_checked("closing /topology" + of);
+  m.fracture.close_checked("closing /fracture" + of);
   m.file.close_checked("closing the result file '" + tmp_of(result_path()).string() + "'");
 
   // result.h5 goes into place before result.xmf: the xmf only points into the h5, so it must

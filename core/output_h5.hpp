@@ -6,6 +6,7 @@
 //   /cracks/              time, position (M x 3), mode, id_i, id_j of every broken bond
 //   /summary              attributes from a key/value list
 //   /topology/vertices_N  0..N-1 (N x 1), the Polyvertex connectivity the XDMF file names
+//   /fracture/            a fracture cell's role_by_id and aperture maps (reference, level_N)
 // and an XDMF 3 file beside it (a temporal collection of Polyvertex grids pointing into the
 // frames) so that ParaView opens the frames directly. Both are written under "*.tmp" names,
 // created exclusively (never through a link planted at the name), and renamed by finish(),
@@ -18,6 +19,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <span>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -25,6 +27,11 @@
 
 #include "core/attribute_list.hpp"
 #include "core/system.hpp"
+
+namespace fracdem::core {
+struct ApertureMap;
+enum class CellRole : std::uint8_t;
+}  // namespace fracdem::core
 
 namespace fracdem::io {
 
@@ -80,6 +87,14 @@ class ResultWriter {
   // (N x 3), material, id, plastic, broken_bonds; particles sorted by id so that row k is the
   // same particle in every frame of a run that neither adds nor removes particles.
   void write_frame(const core::System& s);
+  // Writes /fracture/<name>: the aperture map of a fracture cell (DESIGN §5) as width, lower
+  // and upper (ny x nx, x fastest; NaN in a bin without a grain of a block), with the bin grid
+  // (x0, x1, y0, y1) and closure_stress_Pa as attributes: the plots draw the map from it.
+  void write_aperture_map(const std::string& name, const core::ApertureMap& map,
+                          double closure_stress);
+  // Writes /fracture/role_by_id (0 other, 1 lower block, 2 upper block, 3 proppant), so that a
+  // frame's particles (see their id) can be told apart by role, not only by material.
+  void write_cell_roles(std::span<const core::CellRole> role_by_id);
   // Pushes buffered data to the temporary file (it still carries the .tmp name).
   void flush();
   // Writes /cracks from s.cracks and /summary, writes the XDMF file, closes and renames both

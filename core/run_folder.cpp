@@ -208,8 +208,12 @@ RunFolder::~RunFolder() {
 }
 
 std::vector<std::string> RunFolder::clear_earlier_outputs(const fs::path& keep) {
-  static constexpr std::string_view fixed[] = {"result.h5",  "result.xmf", "summary.json",
-                                               "series.csv", "case.toml",  "energies.png"};
+  // The figures of `fracdem plot` (apps/fracdem_plot.py, fracdem_paraview.py) are outputs too:
+  // an earlier run's must not pass for this one's.
+  static constexpr std::string_view fixed[] = {
+      "result.h5",         "result.xmf",  "summary.json",     "series.csv",       "case.toml",
+      "energies.png",      "energy.png",  "walls.png",        "bonds.png",        "convergence.png",
+      "stress_strain.png", "closure.png", "aperture_map.png", "cell_section.png", "paraview.png"};
   std::vector<std::string> pngs;
   if (fs::exists(fs::symlink_status(dir_ / "result.h5")))
     for (const std::string& s : series_names(dir_ / "result.h5")) pngs.push_back(s + ".png");
