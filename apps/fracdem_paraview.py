@@ -16,8 +16,8 @@ import sys
 
 from paraview import servermanager
 from paraview.simple import (Calculator, Clip, ColorBy, GetActiveViewOrCreate,
-                             GetColorTransferFunction, GetScalarBar, Glyph, OpenDataFile, Render,
-                             SaveScreenshot, Show, Text)
+                             GetAnimationScene, GetColorTransferFunction, GetScalarBar, Glyph,
+                             OpenDataFile, Render, SaveScreenshot, Show, Text)
 from vtk.util.numpy_support import vtk_to_numpy
 
 # Colour-blind-safe (Okabe & Ito) in the order of the case's [[material]] tables; the last is
@@ -63,6 +63,10 @@ def main(argv):
         return 1
     times = list(getattr(reader, "TimestepValues", []) or [])
     t_last = times[-1] if times else 0.0
+    # Every filter and the view run at the animation time, which starts at the first frame.
+    scene = GetAnimationScene()
+    scene.UpdateAnimationUsingDataTimeSteps()
+    scene.AnimationTime = t_last
     reader.UpdatePipeline(t_last)
     names = material_names(xmf)
     info = reader.GetDataInformation()
@@ -92,6 +96,7 @@ def main(argv):
     glyph.GlyphType.ThetaResolution = 16
     glyph.GlyphType.PhiResolution = 12
     view = GetActiveViewOrCreate("RenderView")
+    view.ViewTime = t_last
     view.ViewSize = [1400, 1000]
     view.Background = [1.0, 1.0, 1.0]
     try:
@@ -104,6 +109,7 @@ def main(argv):
     lut = GetColorTransferFunction("category")
     lut.InterpretValuesAsCategories = 1
     # The legend lists the categories the frame holds (a case may define unused materials).
+    calc.UpdatePipeline(t_last)
     data = servermanager.Fetch(calc)
     present = set(int(v) for v in vtk_to_numpy(data.GetPointData().GetArray("category"))) \
         if data.GetPointData().GetArray("category") is not None else set(range(n_mat + 1))
@@ -127,6 +133,7 @@ def main(argv):
     bar.LabelFontSize = 18
     bar.ScalarBarLength = 0.3
     bar.WindowLocation = "Upper Right Corner"
+    src.UpdatePipeline(t_last)
     shown = src.GetDataInformation().GetNumberOfPoints()
     title = Text(Text=f"{os.path.basename(os.path.dirname(os.path.abspath(xmf)))}: last frame, "
                       f"t = {t_last:.4g} s, {shown} of {info.GetNumberOfPoints()} particles"
@@ -145,8 +152,10 @@ def main(argv):
     view.ResetCamera()
     Render(view)
     SaveScreenshot(png, view, ImageResolution=[1400, 1000])
-    print(f"wrote {png} (frame at t = {t_last:g} s, {info.GetNumberOfPoints()} particles)",
-          flush=True)
+    cat = vtk_to_numpy(data.GetPointData().GetArray("category")) \
+        if data.GetPointData().GetArray("category") is not None else []
+    print(f"wrote {png} (frame at t = {t_last:g} s, {info.GetNumberOfPoints()} particles, "
+          f"{int(sum(1 for c in cat if c == n_mat))} yielded)", flush=True)
     # Debian's ParaView on Xvfb (Mesa) can fail a GLX call while tearing the window down at
     # exit (GLXBadContext), which would turn a written PNG into a failure; nothing is left to
     # do, so the process ends here.

@@ -117,7 +117,9 @@ def mark_stages(ax, t, series, summary, label=False):
     for k in starts:
         if k > 0:
             ax.axvline(t[k], color="0.55", lw=0.8, ls=":", zorder=0)
-        if label:
+        # The first stage starts at the left edge, where the legends sit: the later stages'
+        # names, each on its start line, tell the stages apart.
+        if label and k > 0:
             i = int(stage[k])
             name = names[i] if i < len(names) else f"stage {i + 1}"
             # Inside the axes along the stage line, clear of the title above.
@@ -200,7 +202,8 @@ def plot_energy(series, summary, out_dir):
     ax.legend(fontsize="x-small", loc="best", framealpha=0.85)
     ref = np.nanmax(np.abs(w_in - w_in[0])) if t.size else 0.0
     rel = abs(residual[-1]) / ref if ref > 0 else float("nan")
-    ax.set_title(f"balance: final residual {rel:.2%} of the work in" if np.isfinite(rel)
+    share = f"{rel:.2%}" if rel >= 1e-3 else f"{rel:.1e}"
+    ax.set_title(f"balance: final residual {share} of the work in" if np.isfinite(rel)
                  else "balance", fontsize="medium")
     for k, a in enumerate(axes.flat):
         mark_stages(a, t, series, summary, label=k < 2)
@@ -307,17 +310,22 @@ def plot_convergence(series, case, summary, out_dir):
         return None
     t, tlabel = time_axis(series)
     n = t.size
-    rows = [k for k in ("unbalanced_ratio", "energy_kinetic", "dt") if k in series]
+    # A constant time step gets a word in the title, not a flat panel.
+    dt = series.get("dt")
+    dt_const = dt is not None and dt.size > 0 and np.nanmax(dt) == np.nanmin(dt)
+    rows = [k for k in ("unbalanced_ratio", "energy_kinetic", "dt") if k in series
+            and not (k == "dt" and dt_const)]
     fig, axes = plt.subplots(len(rows), 1, figsize=(9, 2.6 * len(rows) + 0.8), sharex=True,
                              squeeze=False)
     axes = axes[:, 0]
     labels = {"unbalanced_ratio": "unbalanced force ratio", "energy_kinetic": "kinetic energy [J]",
-              "dt": "time step [s]"}
+              "dt": "time step [ns]"}
     for k, (a, key) in enumerate(zip(axes, rows)):
-        v = series[key]
-        a.plot(t, v, **style(k, n))
+        v = series[key] * (1e9 if key == "dt" else 1.0)
         if key != "dt" and np.any(v > 0):
+            v = np.where(v > 0, v, np.nan)  # a zero (the first row at rest) has no log
             a.set_yscale("log")
+        a.plot(t, v, **style(k, n))
         a.set_ylabel(labels[key])
         a.grid(True, alpha=0.3, which="both")
         mark_stages(a, t, series, summary, label=k == 0)
@@ -333,7 +341,10 @@ def plot_convergence(series, case, summary, out_dir):
         if axes[0].get_legend_handles_labels()[0]:
             axes[0].legend(fontsize="x-small")
     axes[-1].set_xlabel(tlabel)
-    fig.suptitle(f"{summary.get('case', '')} convergence".strip(), fontsize="large")
+    title = f"{summary.get('case', '')} convergence".strip()
+    if dt_const:
+        title += f" (time step {dt[0]:.4g} s throughout)"
+    fig.suptitle(title, fontsize="large")
     fig.tight_layout()
     return save(fig, out_dir, "convergence.png")
 
@@ -489,35 +500,46 @@ def read_fracture(path):
 
 
 def plot_aperture_map(fracture, out_dir):
+    """The aperture over the face at the last level and, beside it, how much it closed since
+    the pre-load reference, each on its own colour scale: the change between levels is often
+    ten times the spread over the face, so one shared scale would show two flat maps."""
     maps = fracture["maps"]
     if not maps:
         return None
     levels = sorted((k for k in maps if k.startswith("level_")), key=lambda k: int(k[6:]))
-    shown = ([("reference", "pre-load (seated)")] if "reference" in maps else [])
-    if levels:
-        shown.append((levels[-1], f"last level ({levels[-1].replace('_', ' ')})"))
-    widths = [maps[k]["width"] * MM for k, _ in shown]
-    finite = np.concatenate([w[np.isfinite(w)] for w in widths])
-    vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    fig, axes = plt.subplots(1, len(shown), figsize=(4.6 * len(shown) + 1.4, 5.0),
-                             squeeze=False)
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("0.8")  # a bin without grains of both blocks
-    for a, (key, label), w in zip(axes[0], shown, widths):
-        x0, x1, y0, y1 = (v * MM for v in maps[key]["extent"])
-        im = a.imshow(np.ma.masked_invalid(w), origin="lower", extent=(x0, x1, y0, y1),
-                      cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
-        ok = w[np.isfinite(w)]
-        stats = f"mean {ok.mean():.3f} mm, min {ok.min():.3f}" if ok.size else "no bins"
-        a.set_title(f"{label}\nclosure {maps[key]['closure'] / 1e6:.1f} MPa; {stats}",
-                    fontsize="small")
+    last = levels[-1] if levels else "reference"
+    if last not in maps:
+        return None
+    w = maps[last]["width"] * MM
+    panels = [(w, "viridis", "aperture [mm]",
+               ("pre-load (seated)" if last == "reference" else
+                f"aperture at the last level ({last.replace('_', ' ')})")
+               + f", closure {maps[last]['closure'] / 1e6:.1f} MPa")]
+    if last != "reference" and "reference" in maps:
+        loss = (maps["reference"]["width"] - maps[last]["width"]) * 1e6
+        panels.append((loss, "magma_r", "closure of the aperture [um]",
+                       f"closed since pre-load ({maps['reference']['closure'] / 1e6:.1f} MPa)"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.6 * len(panels), 5.0), squeeze=False)
+    x0, x1, y0, y1 = (v * MM for v in maps[last]["extent"])
+    empty = False
+    for a, (v, cmap_name, unit, label) in zip(axes[0], panels):
+        cmap = plt.get_cmap(cmap_name).copy()
+        cmap.set_bad("0.8")  # a bin without grains of both blocks
+        empty |= bool(np.isnan(v).any())
+        im = a.imshow(np.ma.masked_invalid(v), origin="lower", extent=(x0, x1, y0, y1),
+                      cmap=cmap, interpolation="nearest")
+        ok = v[np.isfinite(v)]
+        fmt = ".3f" if "mm" in unit else ".1f"
+        stats = (f"mean {ok.mean():{fmt}}, min {ok.min():{fmt}}, max {ok.max():{fmt}}"
+                 if ok.size else "no bin with both faces")
+        a.set_title(f"{label}\n{stats}", fontsize="small")
         a.set_xlabel("x [mm]")
         a.set_ylabel("y [mm]")
-    fig.colorbar(im, ax=axes[0].tolist(), label="aperture [mm]", shrink=0.85, pad=0.03)
-    empty = any(np.isnan(w).any() for w in widths)
+        fig.colorbar(im, ax=a, label=unit, shrink=0.85, pad=0.03)
     fig.suptitle("Aperture over the fracture face" +
                  (" (grey: a bin without grains of both blocks)" if empty else ""),
-                 fontsize="medium", y=0.99)
+                 fontsize="medium")
+    fig.tight_layout()
     path = os.path.join(out_dir, "aperture_map.png")
     fig.savefig(path, dpi=DPI, bbox_inches="tight", pad_inches=0.15)
     plt.close(fig)
