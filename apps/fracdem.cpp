@@ -1200,9 +1200,9 @@ int command_plot(const std::string& run_dir, bool paraview) {
     if (pvbatch.empty())
       throw core::EnvironmentError(
           "--paraview needs pvbatch (ParaView's batch renderer), which is not on PATH; install "
-          "ParaView (Debian/Ubuntu: apt-get install paraview xvfb; elsewhere the binaries of "
-          "https://www.paraview.org/download/, with their bin/ on PATH), or open result.xmf in "
-          "ParaView yourself");
+          "ParaView (Debian/Ubuntu: apt-get install paraview python3-paraview xvfb; elsewhere "
+          "the binaries of https://www.paraview.org/download/, with their bin/ on PATH), or "
+          "open result.xmf in ParaView yourself");
     const char* display = std::getenv("DISPLAY");
     const char* wayland = std::getenv("WAYLAND_DISPLAY");
     if ((display && *display) || (wayland && *wayland)) {
@@ -1230,7 +1230,9 @@ int command_plot(const std::string& run_dir, bool paraview) {
   if (const int pv = run_program(render); pv != 0)
     throw core::EnvironmentError("ParaView's render (" + render.front() + " ... " +
                                  "fracdem_paraview.py) failed with exit status " +
-                                 std::to_string(pv) + "; its messages are above");
+                                 std::to_string(pv) +
+                                 "; its messages are above (Debian's pvbatch runs Python only "
+                                 "with python3-paraview installed)");
   return 0;
 }
 

@@ -79,7 +79,7 @@ no_pvbatch)
   err=$(env PATH=/nonexistent "$fracdem" plot "$run" --paraview 2>&1 >/dev/null)
   rc=$?
   [ $rc -eq 5 ] || fail "exit $rc, expected 5: $err"
-  [[ $err == *"needs pvbatch"*"apt-get install paraview"* ]] || fail "message: $err"
+  [[ $err == *"needs pvbatch"*"apt-get install paraview python3-paraview xvfb"* ]] || fail "message: $err"
   [ -e "$run/paraview.png" ] && fail "paraview.png written"
   [ -e "$run/energy.png" ] && fail "figures drawn before the refusal"
   ;;

@@ -6,6 +6,7 @@
 #include <hdf5.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -401,8 +402,9 @@ TEST(Output, IoErrorsAreExceptionsThatNameTheFile) {
   }
 }
 
-// apps/fracdem_plot.py on a finished run: one PNG per series plus the energy overview, and a
-// refusal (non-zero exit) on a run that did not finish.
+// apps/fracdem_plot.py on a finished run: the few multi-series figures (energy budget, bonds,
+// convergence; walls when there are walls), not one PNG per series as before, and a refusal
+// (non-zero exit) on a run that did not finish.
 TEST(Output, PlotScriptDrawsEverySeries) {
   if (std::system("/usr/bin/python3 -c 'import h5py, matplotlib' >/dev/null 2>&1") != 0)
     GTEST_SKIP() << "system Python lacks h5py or matplotlib (python3-h5py, python3-matplotlib)";
@@ -424,11 +426,15 @@ TEST(Output, PlotScriptDrawsEverySeries) {
   }
   const std::string cmd = "/usr/bin/python3 " + script.string() + " " + dir.path.string();
   ASSERT_EQ(std::system((cmd + " >/dev/null").c_str()), 0) << cmd;
+  const std::vector<std::string> figures{"energy.png", "bonds.png", "convergence.png", "walls.png"};
+  for (const auto& f : figures)
+    if (f != "walls.png" || !s.walls.empty()) EXPECT_TRUE(fs::exists(dir.path / f)) << f;
+  // The series "bonds" shares its name with the bonds figure; every other per-series PNG is gone.
   for (const auto& [name, value] : first)
-    if (name != "time") {
-      EXPECT_TRUE(fs::exists(dir.path / (name + ".png"))) << name;
+    if (std::find(figures.begin(), figures.end(), name + ".png") == figures.end()) {
+      EXPECT_FALSE(fs::exists(dir.path / (name + ".png"))) << name;
     }
-  EXPECT_TRUE(fs::exists(dir.path / "energies.png"));
+  EXPECT_FALSE(fs::exists(dir.path / "energies.png"));
 
   ScratchDir unfinished("output_plot_unfinished");
   io::ResultWriter open_writer(unfinished.path, "case", io::RunMeta{});
