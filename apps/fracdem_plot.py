@@ -20,7 +20,9 @@ into the run directory (or --out):
                                     the plane drawn to scale, shale / proppant / plastic, and
                                     the broken bonds near the plane
 
-So 4 figures for a plain run, 5 for a specimen test, 7 for a fracture cell. --specimen writes
+So 4 figures for a run with walls (3 without), 5 for a specimen test, 7 for a fracture cell
+(aperture_map.png and cell_section.png need result.h5's /fracture, written by the run since
+issue 11; cell_section.png also the frame fields radius and plastic). --specimen writes
 stress_strain.png alone (fracdem run does so at the end of a specimen run). Needs Debian's
 python3-h5py and python3-matplotlib, hence the system Python.
 """
@@ -235,7 +237,10 @@ def plot_walls(series, summary, out_dir):
     # Force and displacement: the components that move, one colour per wall and one dash per
     # component (x, y, z), so that walls and components are told apart.
     dashes = {"x": ":", "y": "-.", "z": "-"}
-    for row, (what, scale, unit) in ((1, ("force", 1.0, "N")), (2, ("disp", MM, "mm"))):
+    fmax = max((np.nanmax(np.abs(v)) for k, v in series.items()
+                if k.startswith("wall_") and "_force_" in k and v.size), default=0.0)
+    force = ("force", 1e-3, "kN") if fmax >= 1e4 else ("force", 1.0, "N")
+    for row, (what, scale, unit) in ((1, force), (2, ("disp", MM, "mm"))):
         for k, w in enumerate(names):
             colour, _, marker = STYLES[k % len(STYLES)]
             for c in "xyz":
