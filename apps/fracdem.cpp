@@ -843,10 +843,13 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
         levels.push_back(fracture->measure(s));
         levels.back().emplace_back("stage", static_cast<double>(k));
         levels.back().emplace_back("quasi_static", results.back().end_reason == "quasi-static");
-        const core::FractureView f = core::fracture_grains(s, fracture->roles());
-        result.write_aperture_map("level_" + std::to_string(levels.size()),
-                                  core::aperture_map(f.view, fracture->reference().grid),
-                                  value_of(levels.back(), "closure_stress_Pa"));
+        // A run resumed after the first stage has no reference, hence no bin grid of its own.
+        if (fracture->has_reference()) {
+          const core::FractureView f = core::fracture_grains(s, fracture->roles());
+          result.write_aperture_map("level_" + std::to_string(levels.size()),
+                                    core::aperture_map(f.view, fracture->reference().grid),
+                                    value_of(levels.back(), "closure_stress_Pa"));
+        }
       }
       if (!terminal)
         std::printf("stage %zu '%s' ended by %s after %llu steps\n", k + 1,

@@ -55,6 +55,22 @@ run)
   for f in $figures; do [ -e "$run/$f" ] && fail "the earlier run's $f is still there"; done
   ;;
 figures)
+  # The run stored what the fracture figures draw: the roles (one per particle: 1 lower, 2 upper,
+  # 3 proppant, all present) and an aperture map at the reference and at each of the 2 levels,
+  # on the bins of [measure] (8 x 8 by default) over the 2 mm cell, with finite widths.
+  "$py" - "$run/result.h5" <<'PY' || fail "result.h5 /fracture"
+import sys, h5py, numpy as np
+with h5py.File(sys.argv[1], "r") as f:
+    g = f["fracture"]
+    roles = g["role_by_id"][()]
+    n = f["frames"][sorted(f["frames"])[-1]]["radius"].size
+    assert roles.size == n and set(np.unique(roles)) == {1, 2, 3}, (roles.size, n)
+    assert sorted(k for k in g if k != "role_by_id") == ["level_1", "level_2", "reference"]
+    for k in ("reference", "level_1", "level_2"):
+        m = g[k]
+        assert m["width"].shape == (8, 8) and np.isfinite(m["width"][()]).mean() > 0.5, k
+        assert abs(m.attrs["x1"] - m.attrs["x0"] - 2e-3) < 1e-12, k
+PY
   rm -f "$run"/*.png
   "$fracdem" plot "$run" || fail "fracdem plot exited $?"
   expect_only "$run" energy.png walls.png bonds.png convergence.png closure.png \
