@@ -303,6 +303,19 @@ int command_check(const std::string& case_path, const std::vector<std::string>& 
   const core::BuildReport rep = core::build_system(spec, s);
   core::check_step_bounds(spec, rep.dt);
   print_scene(spec, rep, s, seconds_per_step(s));
+  // The stages as they run: a loading path (closure_stress) shows here expanded, one per level.
+  for (std::size_t k = 0; k < spec.stages.size(); ++k) {
+    const core::StageSpec& st = spec.stages[k];
+    std::string what;
+    for (const auto& c : st.walls)
+      if (c.target_stress)
+        what += (what.empty() ? "" : ", ") + c.wall + " -> " + fmt(*c.target_stress / 1e6) + " MPa";
+    std::string ends = st.quasi_static ? "quasi-static" : "";
+    if (st.steps > 0) ends += (ends.empty() ? "" : " or ") + std::to_string(st.steps) + " steps";
+    if (st.duration > 0) ends += (ends.empty() ? "" : " or ") + fmt(st.duration) + " s";
+    std::printf("stage %-5zu %-20s %s%sends %s\n", k + 1, st.name.c_str(), what.c_str(),
+                what.empty() ? "" : "; ", ends.c_str());
+  }
   std::printf("ok\n");
   return 0;
 }
@@ -387,7 +400,8 @@ std::string summary_json(const core::CaseSpec& spec, const core::BuildReport& re
 
 void print_summary(const core::CaseSpec& spec, const core::System& s,
                    const std::vector<core::StageResult>& stages, double wall_seconds,
-                   std::uint64_t steps, const fs::path& out, const core::NamedValues& results) {
+                   std::uint64_t steps, const fs::path& out, const core::NamedValues& results,
+                   const std::vector<core::NamedValues>& levels = {}) {
   std::printf("\n%-20s %10s %12s %-14s %8s %12s\n", "stage", "steps", "time [s]", "ended by",
               "broken", "unbal. ratio");
   for (const auto& r : stages)
@@ -404,11 +418,43 @@ void print_summary(const core::CaseSpec& spec, const core::System& s,
               e.dissipated());
   std::printf("bonds       %zu remaining, %zu broken\n", s.bonds.size(), s.bonds_broken);
   for (const auto& [name, v] : results) std::printf("%-30s %.5g\n", name.c_str(), v);
+  if (!levels.empty()) {
+    // The fracture cell per level (DESIGN §5), in the units of the field: conductivity also in
+    // mD·ft (1 mD·ft = 9.869233e-16 m^2 x 0.3048 m).
+    auto get = [](const core::NamedValues& v, const char* name) {
+      for (const auto& [k, x] : v)
+        if (k == name) return x;
+      return k_nan_value;
+    };
+    std::printf("\nfracture cell per level (initial aperture %.4g mm)\n",
+                get(levels.front(), "aperture_initial_m") * 1e3);
+    std::printf("%-16s %8s %9s %9s %9s %9s %8s %8s %9s %8s %10s %10s %9s\n", "stage", "closure",
+                "aperture", "ap. min", "embed.", "emb. max", "plastic", "plastic", "pz depth",
+                "pack", "k", "k·w", "k·w");
+    std::printf("%-16s %8s %9s %9s %9s %9s %8s %8s %9s %8s %10s %10s %9s\n", "", "[MPa]", "[mm]",
+                "[mm]", "[um]", "[um]", "grains", "fraction", "max [um]", "porosity", "[m^2]",
+                "[m^3]", "[mD·ft]");
+    for (const auto& l : levels) {
+      const double st = get(l, "stage");
+      const std::string name =
+          std::isfinite(st) && st >= 0 && st < static_cast<double>(spec.stages.size())
+              ? spec.stages[static_cast<std::size_t>(st)].name
+              : "?";
+      std::printf(
+          "%-16s %8.3g %9.5g %9.5g %9.4g %9.4g %8.0f %8.3g %9.4g %8.4f %10.3e %10.3e %9.4g\n",
+          name.c_str(), get(l, "closure_stress_Pa") / 1e6, get(l, "aperture_mean_m") * 1e3,
+          get(l, "aperture_min_m") * 1e3, get(l, "embedment_mean_m") * 1e6,
+          get(l, "embedment_max_m") * 1e6, get(l, "plastic_zone_count"),
+          get(l, "plastic_zone_fraction"), get(l, "plastic_zone_depth_max_m") * 1e6,
+          get(l, "pack_porosity"), get(l, "permeability_m2"), get(l, "conductivity_m3"),
+          get(l, "conductivity_m3") / (9.869233e-16 * 0.3048));
+    }
+    std::printf("\n");
+  }
   std::printf("run         %llu steps, %.4g s simulated, %s wall clock (%.0f steps/s)\n",
               static_cast<unsigned long long>(steps), s.time, duration_text(wall_seconds).c_str(),
               wall_seconds > 0 ? static_cast<double>(steps) / wall_seconds : 0.0);
   std::printf("output      %s\n", out.string().c_str());
-  (void)spec;
 }
 
 // The stage cursor travels in the checkpoint's extras (DESIGN §7: the stage and step belong to
@@ -435,8 +481,10 @@ io::AttributeList cursor_attributes(std::size_t stage, const core::StageCursor& 
 constexpr std::size_t k_case_part = 32768;
 
 io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c,
-                                const std::string& resolved_case, bool completed = false) {
+                                const std::string& resolved_case, bool completed = false,
+                                const io::AttributeList& more = {}) {
   io::AttributeList extras = cursor_attributes(stage, c);
+  extras.insert(extras.end(), more.begin(), more.end());
   extras.emplace_back("run_completed", std::int64_t{completed});
   extras.emplace_back(
       "case_resolved_parts",
@@ -471,6 +519,55 @@ std::optional<std::string> saved_case(const io::AttributeList& extras, const std
 bool saved_completed(const io::AttributeList& extras) {
   const auto* v = extra(extras, "run_completed");
   return v && std::holds_alternative<std::int64_t>(*v) && std::get<std::int64_t>(*v) != 0;
+}
+
+// The fracture cell's state a resume needs (issue 11): the pre-load faces and the levels
+// measured so far, so that a run resumed past the first stage reports what the uninterrupted
+// run does. The attributes of a group come back sorted by name, so the measure names travel
+// as one list and the values by index.
+io::AttributeList fracture_extras(const core::FractureMonitor& f,
+                                  const std::vector<core::NamedValues>& levels) {
+  io::AttributeList a = f.reference_attributes();
+  a.emplace_back("fracture_levels", static_cast<std::int64_t>(levels.size()));
+  for (std::size_t k = 0; k < levels.size(); ++k) {
+    std::string names;
+    for (const auto& [name, v] : levels[k]) names += (names.empty() ? "" : ",") + name;
+    a.emplace_back("fracture_level_" + std::to_string(k) + "_names", names);
+    for (std::size_t m = 0; m < levels[k].size(); ++m)
+      a.emplace_back("fracture_level_" + std::to_string(k) + "_" + std::to_string(m),
+                     levels[k][m].second);
+  }
+  return a;
+}
+
+std::vector<core::NamedValues> saved_levels(const io::AttributeList& extras,
+                                            const std::string& path) {
+  auto refuse = [&](const std::string& key, const std::string& why) {
+    return core::InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
+  };
+  std::vector<core::NamedValues> levels;
+  const auto* n = extra(extras, "fracture_levels");
+  if (!n) return levels;
+  if (!std::holds_alternative<std::int64_t>(*n) || std::get<std::int64_t>(*n) < 0 ||
+      std::get<std::int64_t>(*n) > 1'000'000)
+    throw refuse("fracture_levels", "expected a level count in [0, 1000000]");
+  for (std::int64_t k = 0; k < std::get<std::int64_t>(*n); ++k) {
+    const std::string key = "fracture_level_" + std::to_string(k);
+    const auto* names = extra(extras, key + "_names");
+    if (!names || !std::holds_alternative<std::string>(*names))
+      throw refuse(key + "_names", "missing or not a string; the file is damaged");
+    core::NamedValues level;
+    std::stringstream list(std::get<std::string>(*names));
+    for (std::string name; std::getline(list, name, ',');) {
+      const std::string vk = key + "_" + std::to_string(level.size());
+      const auto* v = extra(extras, vk);
+      if (!v || !std::holds_alternative<double>(*v))
+        throw refuse(vk, "missing or not a floating-point number; the file is damaged");
+      level.emplace_back(name, std::get<double>(*v));
+    }
+    levels.push_back(std::move(level));
+  }
+  return levels;
 }
 
 // ---------------------------------------------------------------- signals
@@ -716,6 +813,18 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
           "(a resume may add stages)");
     for (std::size_t k = 0; k <= r.stage; ++k) core::apply_stage(s, spec.stages[k]);
     io::read_checkpoint(resume_path, s);
+    if (fracture) {
+      fracture->restore_reference(extras, resume_path);
+      levels = saved_levels(extras, resume_path);
+      // Past the first stage the faces of its end are the reference; a checkpoint that lacks
+      // them (an older version wrote it) would measure every level against nothing.
+      const bool past_first = r.stage > 0 || saved_completed(extras);
+      if (past_first && !fracture->has_reference())
+        throw core::InputError("--resume " + resume_path +
+                               ": the checkpoint keeps no fracture reference (/extras/"
+                               "fracture_ref_bins; an older version wrote it), so the levels "
+                               "after it could not be measured against the pre-load faces");
+    }
     // A final checkpoint's cursor is a fresh one (the next stage starts from it): nothing to fit.
     if (!saved_completed(extras)) check_cursor_fits(r, s, spec, resume_path);
     // A completed run's checkpoint resumes with the next stage, from its start.
@@ -773,6 +882,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     row.insert(row.end(), extra.begin(), extra.end());
     result.append_series(row);
   };
+  auto more_extras = [&]() {
+    return fracture ? fracture_extras(*fracture, levels) : io::AttributeList{};
+  };
   Series series;
   // Both series (result.h5 and series.csv) get the same rows, with the specimen curve's columns.
   auto record_rows = [&](std::size_t stage) {
@@ -802,7 +914,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
           char name[40];
           std::snprintf(name, sizeof name, "checkpoint_%010llu.h5",
                         static_cast<unsigned long long>(sys.step));
-          io::write_checkpoint(out / name, sys, cursor_extras(k, p.cursor, spec.resolved_text));
+          io::write_checkpoint(
+              out / name, sys,
+              cursor_extras(k, p.cursor, spec.resolved_text, false, more_extras()));
         }
         if (sys.step % spec.output.series_interval == 0) record_rows(k);
         if (spec.output.frame_interval > 0 && sys.step % spec.output.frame_interval == 0)
@@ -817,6 +931,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
       } else if (fracture) {
         levels.push_back(fracture->measure(s));
         levels.back().emplace_back("stage", static_cast<double>(k));
+        for (const auto& w : s.walls)
+          if (w.name == spec.measure.fracture_platen)
+            levels.back().emplace_back("closure_stress_target_Pa", w.target_stress);
         levels.back().emplace_back("quasi_static", results.back().end_reason == "quasi-static");
       }
       if (!terminal)
@@ -848,7 +965,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     partial.kinetic_energy = s.energy.kinetic;
     results.push_back(partial);
     io::write_checkpoint(out / "checkpoint_final.h5", s,
-                         cursor_extras(e.stage(), c, spec.resolved_text));
+                         cursor_extras(e.stage(), c, spec.resolved_text, false, more_extras()));
     std::fprintf(stderr,
                  "fracdem: %s at step %llu (stage %zu '%s', step %llu of it); to continue, run "
                  "the same case with the same --set options and --resume %s\n",
@@ -857,8 +974,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
                  (out / "checkpoint_final.h5").string().c_str());
   }
   if (spec.checkpoint.at_end && exit_code == 0)
-    io::write_checkpoint(out / "checkpoint_final.h5", s,
-                         cursor_extras(stage_now, core::StageCursor{}, spec.resolved_text, true));
+    io::write_checkpoint(
+        out / "checkpoint_final.h5", s,
+        cursor_extras(stage_now, core::StageCursor{}, spec.resolved_text, true, more_extras()));
   s.update_energy();
   record_rows(stage_now);
   result.write_frame(s);
@@ -887,7 +1005,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
   write_atomically(
       out / "summary.json",
       summary_json(spec, rep, s, results, wall, progress.total_steps(), status, measured, levels));
-  print_summary(spec, s, results, wall, progress.total_steps(), out, measured);
+  print_summary(spec, s, results, wall, progress.total_steps(), out, measured, levels);
   if (monitor) plot_specimen(out);
   return exit_code;
 }
@@ -1273,7 +1391,8 @@ int command_info() {
 int main(int argc, char** argv) {
   CLI::App app{"fracdem: DEM simulation of shale-proppant interaction"};
   app.require_subcommand(1);
-  std::string case_path = "profiles/default.toml", out_dir;
+  // The fracture cell is what fracdem is for (issue 11): its profile is the default run.
+  std::string case_path = std::string(FRACDEM_SOURCE_DIR) + "/profiles/embedment.toml", out_dir;
   int threads = 0;
   std::vector<std::string> sets;
 

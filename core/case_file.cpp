@@ -524,7 +524,10 @@ void read_radii(Reader& r, GenerateSpec& g) {
         sieve_opening(coarse) == 0.0 || sieve_opening(fine) == 0.0 || coarse >= fine)
       r.fail(
           "sieve", n,
-          "a mesh range \"coarse/fine\" such as \"20/40\" of US standard sieves (" + meshes + ")");
+          "a mesh range \"coarse/fine\" of two US standard sieves, the coarser first: the "
+          "proppant sizes 12/20, 16/30, 20/40, 30/50, 40/70, 40/80 (API RP 19C / ISO 13503-2) or "
+          "any pair of the meshes " +
+              meshes);
     if (rmin || rmax || radius) r.fail("sieve", n, "either sieve or radius bounds, not both");
     rmax = 0.5 * sieve_opening(coarse);
     rmin = 0.5 * sieve_opening(fine);
@@ -805,8 +808,13 @@ std::string wall_name(Reader& r, std::string_view key, const std::vector<std::st
   return *s;
 }
 
-StageSpec read_stage(Reader& r, std::size_t index, const std::vector<std::string>& walls) {
+// `closure_keys`: the entry is a loading-path template (closure_stress); its own keys are read
+// by read_closure_path, so they are known here.
+StageSpec read_stage(Reader& r, std::size_t index, const std::vector<std::string>& walls,
+                     bool closure_keys = false) {
   StageSpec s;
+  if (closure_keys)
+    for (const char* k : {"closure_stress", "unload", "closure_wall"}) r.node(k);
   s.line = r.line();
   s.name = name_key(r, "name", "the stage's label in the outputs")
                .value_or("stage " + std::to_string(index + 1));
@@ -859,6 +867,101 @@ StageSpec read_stage(Reader& r, std::size_t index, const std::vector<std::string
                    "steps or time: the upper bound that ends the stage if nothing else does");
   r.finish();
   return s;
+}
+
+// A loading path (issue 11): a [[stage]] with closure_stress = [levels] stands for one stage
+// per level, each setting the servo target of the closure wall to the level and ending when
+// quasi-static — the servo ramps the platen (at most max_speed) and the quasi-static test
+// requires it to hold its target, so each stage is the ramp and the hold of one level. With
+// unload, stages stepping back down follow: true retraces the loading levels below the last
+// one, an array gives the levels.
+struct ClosurePath {
+  std::vector<double> load, unload;  // [Pa]
+  std::string wall;
+};
+
+// `default_wall`: [measure] fracture_platen when it names a wall, else "".
+std::string mpa(double pa) {
+  std::ostringstream os;
+  os << pa / 1e6 << " MPa";
+  return os.str();
+}
+
+ClosurePath read_closure_path(Reader& r, const std::vector<std::string>& walls,
+                              const std::string& default_wall) {
+  ClosurePath p;
+  const char* example = "array of closure stresses, e.g. [\"10 MPa\", \"20 MPa\", \"40 MPa\"]";
+  const toml::node& n = *r.node("closure_stress");
+  const toml::array* a = n.as_array();
+  if (!a || a->empty()) r.fail("closure_stress", n, std::string("a non-empty ") + example);
+  auto levels = [&](const char* key, const toml::array& arr, bool increasing) {
+    std::vector<double> out;
+    for (std::size_t k = 0; k < arr.size(); ++k) {
+      const toml::node& e = *arr.get(k);
+      const std::string element = "element " + std::to_string(k + 1) + " to be ";
+      const double v = r.number_of(key, e, dim::stress, k_non_negative, element);
+      const double before = out.empty() ? (increasing ? -1.0 : p.load.back()) : out.back();
+      if (increasing ? !(v > before) : !(v < before))
+        r.fail(key, e,
+               element + (increasing ? "greater" : "less") + " than " +
+                   (out.empty() ? "the last loading level " : "the level before it, ") +
+                   mpa(before) +
+                   (increasing ? " (the loading levels must increase; unload = true or a "
+                                 "decreasing array steps back down)"
+                               : " (the unloading levels must decrease)"));
+      out.push_back(v);
+    }
+    return out;
+  };
+  p.load = levels("closure_stress", *a, true);
+  if (const toml::node* u = r.node("unload")) {
+    if (u->is_boolean()) {
+      if (u->as_boolean()->get()) {
+        if (p.load.size() < 2)
+          r.fail("unload", *u,
+                 "an array of unloading levels: with one closure_stress level, true has no lower "
+                 "level to step back to");
+        p.unload.assign(p.load.rbegin() + 1, p.load.rend());
+      }
+    } else if (const toml::array* ua = u->as_array(); ua && !ua->empty()) {
+      p.unload = levels("unload", *ua, false);
+    } else {
+      r.fail("unload", *u,
+             "true (step back down through the loading levels), false, or a non-empty array of "
+             "decreasing closure stresses below the last loading level");
+    }
+  }
+  if (const auto w = r.string("closure_wall")) {
+    if (std::find(walls.begin(), walls.end(), *w) == walls.end())
+      r.fail("closure_wall", *r.node("closure_wall"),
+             "the name of a [[wall]] (" + (walls.empty() ? "none" : join(walls)) + ")" +
+                 did_you_mean(*w, walls));
+    p.wall = *w;
+  } else if (!default_wall.empty()) {
+    p.wall = default_wall;
+  } else {
+    r.fail_missing("closure_wall",
+                   "the servo wall whose target stress each level sets, or [measure] "
+                   "fracture_platen");
+  }
+  if (const toml::table* ws = r.table("walls"))
+    if (const toml::node* wn = ws->get(p.wall); wn && wn->is_table()) {
+      const toml::table& wt = *wn->as_table();
+      if (const toml::node* t = wt.get("target_stress"))
+        r.fail("walls." + p.wall + ".target_stress", *t,
+               "no target_stress for the closure wall: closure_stress sets it per level");
+      if (const toml::node* m = wt.get("motion");
+          m && m->is_string() && m->as_string()->get() != "servo")
+        r.fail("walls." + p.wall + ".motion", *m,
+               "\"servo\" (or nothing) for the closure wall: each level is a servo target");
+    }
+  return p;
+}
+
+// The stage name of one level: "10 MPa" (or "<name> 10 MPa"), "unload 20 MPa".
+std::string level_name(const std::optional<std::string>& base, bool unloading, double pa) {
+  const std::string s = unloading ? "unload " + mpa(pa) : mpa(pa);
+  return base ? *base + " " + s : s;
 }
 
 OutputSpec read_output(Reader& r) {
@@ -1170,15 +1273,12 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
                      ": TOML syntax error: " + std::string(e.description()));
   }
   for (const auto& o : overrides) apply_override(root, o);
-  std::ostringstream resolved;
-  resolved << toml::toml_formatter{root};
 
   const Context ctx{file};
   CaseSpec spec;
   spec.file = file;
   spec.text = std::string(text);
   spec.overrides = overrides;
-  spec.resolved_text = resolved.str();
   Reader top(ctx, root, "case");
 
   const toml::table empty;
@@ -1245,10 +1345,81 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
   if (stages.empty())
     throw InputError(file +
                      ": the case has no [[stage]]; at least one is required (with steps or time)");
+  // [measure] fracture_platen is the closure wall of a loading path unless it names its own.
+  std::string platen;
+  bool fracture = false;
+  if (const toml::table* m = root.get_as<toml::table>("measure")) {
+    if (const auto* w = m->get_as<std::string>("fracture_platen");
+        w && std::find(wall_names.begin(), wall_names.end(), w->get()) != wall_names.end())
+      platen = w->get();
+    if (const auto* f = m->get_as<bool>("fracture")) fracture = f->get();
+  }
+  // A loading-path entry is expanded here, into the spec and into the resolved text, so that
+  // the stage indices of checkpoints, --resume and `fracdem check` are those of the stages that
+  // run. --set paths address the entries as written (before the expansion).
+  toml::array expanded;
+  bool any_path = false;
   for (std::size_t k = 0; k < stages.size(); ++k) {
     Reader r(ctx, *stages[k], entry_name("stage", k, peek_name(*stages[k])));
-    spec.stages.push_back(read_stage(r, k, wall_names));
+    const bool path = stages[k]->contains("closure_stress");
+    if (!path) {
+      for (const char* key : {"unload", "closure_wall"})
+        if (const toml::node* n = stages[k]->get(key))
+          r.fail(key, *n, "closure_stress in the same [[stage]] (a loading path)");
+      spec.stages.push_back(read_stage(r, spec.stages.size(), wall_names));
+      expanded.push_back(*stages[k]);
+      continue;
+    }
+    any_path = true;
+    if (k == 0 && fracture)
+      r.fail("closure_stress", *stages[k]->get("closure_stress"),
+             "a seating stage before the loading path: with [measure] fracture = true the end of "
+             "the first stage is the pre-load reference of the faces");
+    const StageSpec tmpl = read_stage(r, spec.stages.size(), wall_names, true);
+    const ClosurePath p = read_closure_path(r, wall_names, platen);
+    const auto base = stages[k]->get_as<std::string>("name");
+    const std::optional<std::string> base_name =
+        base ? std::optional<std::string>(base->get()) : std::nullopt;
+    const bool qs_given = stages[k]->contains("quasi_static");
+    std::vector<std::pair<double, bool>> levels;
+    for (double v : p.load) levels.emplace_back(v, false);
+    for (double v : p.unload) levels.emplace_back(v, true);
+    for (const auto& [v, unloading] : levels) {
+      StageSpec st = tmpl;
+      st.name = level_name(base_name, unloading, v);
+      if (!valid_name(st.name))
+        r.fail("name", *stages[k]->get("name"),
+               "a name short enough for '" + st.name +
+                   "' (the level's stage name) to have at most 64 characters");
+      if (!qs_given) st.quasi_static = true;
+      auto it = std::find_if(st.walls.begin(), st.walls.end(),
+                             [&](const WallChange& c) { return c.wall == p.wall; });
+      if (it == st.walls.end()) {
+        st.walls.push_back(WallChange{});
+        it = st.walls.end() - 1;
+        it->wall = p.wall;
+        it->line = st.line;
+      }
+      it->motion = WallMotion::servo;
+      it->target_stress = v;
+      spec.stages.push_back(st);
+      // The same stage as TOML: what case.toml (with --set), checkpoints and resumes compare.
+      toml::table t = *stages[k];
+      t.erase("closure_stress");
+      t.erase("unload");
+      t.erase("closure_wall");
+      t.insert_or_assign("name", st.name);
+      if (!qs_given) t.insert_or_assign("quasi_static", true);
+      toml::table* walls_t = t.get_as<toml::table>("walls");
+      if (!walls_t) walls_t = t.insert_or_assign("walls", toml::table{}).first->second.as_table();
+      toml::table* w = walls_t->get_as<toml::table>(p.wall);
+      if (!w) w = walls_t->insert_or_assign(p.wall, toml::table{}).first->second.as_table();
+      w->insert_or_assign("motion", "servo");
+      w->insert_or_assign("target_stress", v);
+      expanded.push_back(std::move(t));
+    }
   }
+  if (any_path) root.insert_or_assign("stage", std::move(expanded));
   {
     Reader r(ctx, section("output"), "[output]");
     spec.output = read_output(r);
@@ -1263,6 +1434,10 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
   }
   top.finish(" at the top level");
   if (spec.simulation.dt > 0) check_step_bounds(spec, spec.simulation.dt);
+  // After the loading paths were expanded: the resolved text holds the stages that run.
+  std::ostringstream resolved;
+  resolved << toml::toml_formatter{root};
+  spec.resolved_text = resolved.str();
   return spec;
 }
 

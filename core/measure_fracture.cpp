@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/input_error.hpp"
+
 namespace fracdem::core {
 
 namespace {
@@ -194,6 +196,59 @@ FractureMonitor::FractureMonitor(const System& s, int bins, const std::string& p
 void FractureMonitor::set_reference(const System& s) {
   const FractureView f = fracture_grains(s, role_by_id_);
   ref_ = aperture_map(f.view, grid_);
+  has_ref_ = true;
+}
+
+io::AttributeList FractureMonitor::reference_attributes() const {
+  io::AttributeList a;
+  if (!has_ref_) return a;
+  a.emplace_back("fracture_ref_bins", static_cast<std::int64_t>(ref_.width.size()));
+  // Bins without a face are NaN (HDF5 keeps NaN as it is).
+  for (std::size_t b = 0; b < ref_.width.size(); ++b) {
+    a.emplace_back("fracture_ref_lower_" + std::to_string(b), ref_.lower[b]);
+    a.emplace_back("fracture_ref_upper_" + std::to_string(b), ref_.upper[b]);
+  }
+  return a;
+}
+
+void FractureMonitor::restore_reference(const io::AttributeList& extras, const std::string& path) {
+  auto find = [&](const std::string& key) -> const io::AttributeValue* {
+    for (const auto& [k, v] : extras)
+      if (k == key) return &v;
+    return nullptr;
+  };
+  auto refuse = [&](const std::string& key, const std::string& why) {
+    return InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
+  };
+  const auto* bins = find("fracture_ref_bins");
+  if (!bins) return;  // taken before the reference was: the first stage sets it
+  const std::size_t nb = static_cast<std::size_t>(grid_.nx * grid_.ny);
+  if (!std::holds_alternative<std::int64_t>(*bins) ||
+      std::get<std::int64_t>(*bins) != static_cast<std::int64_t>(nb))
+    throw refuse("fracture_ref_bins",
+                 "expected the integer " + std::to_string(nb) + " (bins of the aperture map, " +
+                     "[measure] fracture_bins squared); a resume may not change fracture_bins "
+                     "once the reference is taken");
+  ApertureMap m;
+  m.grid = grid_;
+  m.lower.resize(nb);
+  m.upper.resize(nb);
+  m.width.resize(nb);
+  for (std::size_t b = 0; b < nb; ++b) {
+    for (auto [name, out] : {std::pair{"fracture_ref_lower_", &m.lower[b]},
+                             std::pair{"fracture_ref_upper_", &m.upper[b]}}) {
+      const std::string key = name + std::to_string(b);
+      const auto* v = find(key);
+      if (!v || !std::holds_alternative<double>(*v))
+        throw refuse(key, "missing or not a floating-point number; the file is damaged");
+      const double x = std::get<double>(*v);
+      if (std::isinf(x)) throw refuse(key, "infinite; expected a face height [m] or NaN");
+      *out = x;
+    }
+    m.width[b] = m.upper[b] - m.lower[b];
+  }
+  m.stats = stats_of(m.width);
+  ref_ = std::move(m);
   has_ref_ = true;
 }
 

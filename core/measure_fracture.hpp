@@ -8,6 +8,7 @@
 #include <span>
 #include <vector>
 
+#include "core/attribute_list.hpp"
 #include "core/measure.hpp"  // NamedValues
 #include "core/system.hpp"
 #include "core/yield_flag.hpp"
@@ -104,6 +105,12 @@ class FractureMonitor {
   // permeability_m2, conductivity_m3 (DESIGN §5); NaN before the reference for what needs it.
   NamedValues measure(const System& s) const;
   const ApertureMap& reference() const { return ref_; }
+  // The reference as checkpoint extras (fracture_ref_bins, fracture_ref_lower_<b>,
+  // fracture_ref_upper_<b>; empty before set_reference), and back: a run resumed past the
+  // first stage measures against the faces of its uninterrupted self. restore() throws
+  // InputError naming `path` and the attribute when the extras do not fit this cell.
+  io::AttributeList reference_attributes() const;
+  void restore_reference(const io::AttributeList& extras, const std::string& path);
   std::span<const CellRole> roles() const { return role_by_id_; }
 
  private:

@@ -691,6 +691,31 @@ GenerateSpec with_concentration(const CaseSpec& spec, const GenerateSpec& g, dou
   const double area = (g.hi[0] - g.lo[0]) * (g.hi[1] - g.lo[1]);
   const double height = g.hi[2] - g.lo[2];
   out.solid_fraction = g.concentration / (density * height);
+  // The grains the mass takes, against what the builder can hold: a packing is limited to
+  // 2 million grains (packed_spheres), any entry to half the machine's memory.
+  const double grains =
+      g.concentration * area / (density * 4.0 / 3.0 * std::numbers::pi * mean_cube(g));
+  const std::size_t memory = physical_memory();
+  double most = g.kind == GenerateKind::packing ? 2e6 : 1e9;
+  std::string why = g.kind == GenerateKind::packing ? "the radius-expansion packing's limit"
+                                                    : "the random builder's limit";
+  if (memory > 0) {
+    // estimate_memory is linear in the counts: the grains half the memory holds.
+    const double per_grain = static_cast<double>(estimate_memory(1000, 6000, 0)) / 1000.0;
+    const double fit = 0.5 * static_cast<double>(memory) / per_grain;
+    if (fit < most) {
+      most = fit;
+      why = "half the machine's " + fmt(static_cast<double>(memory) / 1e9) + " GB of memory";
+    }
+  }
+  if (grains > most)
+    fail_build(spec, g.line, generate_where(g),
+               "concentration " + fmt(g.concentration) + " kg/m^2 over the region's " + fmt(area) +
+                   " m^2 needs about " + fmt(grains) + " grains; expected at most " + fmt(most) +
+                   " (" + why + "), i.e. a concentration up to " +
+                   fmt(g.concentration * most / grains) +
+                   " kg/m^2 for this region and size: lower it, use larger grains or a smaller "
+                   "cell");
   const double limit = g.kind == GenerateKind::random ? 0.5 : 0.64;
   if (out.solid_fraction > limit)
     fail_build(spec, g.line, generate_where(g),

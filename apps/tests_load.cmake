@@ -1,0 +1,11 @@
+# CLI tests of the fracture cell's loading path and default run (issue 11 items 2 and 6,
+# tests/cli_load.sh): check lists the expanded levels; a bad level list is refused (exit 1,
+# file, line, key) leaving no run folder; `fracdem run` defaults to profiles/embedment.toml; a
+# run resumed past the first stage reports the levels of the uninterrupted run.
+# Included from apps/CMakeLists.txt inside its BUILD_TESTING block (cli_runs set).
+foreach(mode check bad default resume)
+  add_test(NAME fracdem_cli.load_${mode}
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli_load.sh $<TARGET_FILE:fracdem>
+                   ${PROJECT_SOURCE_DIR}/tests/data ${cli_runs}/load_${mode} ${mode})
+  set_tests_properties(fracdem_cli.load_${mode} PROPERTIES TIMEOUT 300)
+endforeach()
