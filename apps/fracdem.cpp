@@ -420,7 +420,7 @@ void print_summary(const core::CaseSpec& spec, const core::System& s,
   for (const auto& [name, v] : results) std::printf("%-30s %.5g\n", name.c_str(), v);
   if (!levels.empty()) {
     // The fracture cell per level (DESIGN §5), in the units of the field: conductivity also in
-    // mD·ft (1 mD·ft = 9.869233e-16 m^2 x 0.3048 m).
+    // mD·ft (1 mD·ft = 9.869233e-16 m^2 x 0.3048 m). ASCII headers: printf pads by bytes.
     auto get = [](const core::NamedValues& v, const char* name) {
       for (const auto& [k, x] : v)
         if (k == name) return x;
@@ -430,10 +430,10 @@ void print_summary(const core::CaseSpec& spec, const core::System& s,
                 get(levels.front(), "aperture_initial_m") * 1e3);
     std::printf("%-16s %8s %9s %9s %9s %9s %8s %8s %9s %8s %10s %10s %9s\n", "stage", "closure",
                 "aperture", "ap. min", "embed.", "emb. max", "plastic", "plastic", "pz depth",
-                "pack", "k", "k·w", "k·w");
+                "pack", "k", "k*w", "k*w");
     std::printf("%-16s %8s %9s %9s %9s %9s %8s %8s %9s %8s %10s %10s %9s\n", "", "[MPa]", "[mm]",
                 "[mm]", "[um]", "[um]", "grains", "fraction", "max [um]", "porosity", "[m^2]",
-                "[m^3]", "[mD·ft]");
+                "[m^3]", "[mD*ft]");
     for (const auto& l : levels) {
       const double st = get(l, "stage");
       const std::string name =
@@ -475,8 +475,9 @@ io::AttributeList cursor_attributes(std::size_t stage, const core::StageCursor& 
           {"stage_stress0", c.stress0}};
 }
 
-// run_completed = 1 marks the checkpoint written after the last stage ended: resuming it starts
-// the stage after `stage`, never reruns it. The resolved case text (after --set) lets a resume
+// run_completed = 1 marks a checkpoint written when stage `stage` had ended (after the last
+// stage, or a periodic one at a stage's last step): resuming it starts the stage after
+// `stage`, never reruns it. The resolved case text (after --set) lets a resume
 // see which keys changed; it is cut into parts because an HDF5 attribute holds at most 64 KiB.
 constexpr std::size_t k_case_part = 32768;
 
@@ -910,13 +911,28 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
       stage_now = k;
       const auto observe = [&](const core::System& sys, const core::StageProgress& p) {
         progress.update(sys, p);
+        // The stage's last step: its measures are taken before a checkpoint of this step, which
+        // then is one of a finished stage (resumed, the next stage starts; a resume that ran
+        // this stage on from its cursor would step past where the run ended it).
+        if (p.ends && fracture && k == 0) {
+          fracture->set_reference(sys);
+        } else if (p.ends && fracture) {
+          levels.push_back(fracture->measure(sys));
+          levels.back().emplace_back("stage", static_cast<double>(k));
+          for (const auto& w : sys.walls)
+            if (w.name == spec.measure.fracture_platen)
+              levels.back().emplace_back("closure_stress_target_Pa", w.target_stress);
+          levels.back().emplace_back("quasi_static", p.end_reason == "quasi-static");
+        }
         if (spec.checkpoint.interval > 0 && sys.step % spec.checkpoint.interval == 0) {
           char name[40];
           std::snprintf(name, sizeof name, "checkpoint_%010llu.h5",
                         static_cast<unsigned long long>(sys.step));
           io::write_checkpoint(
               out / name, sys,
-              cursor_extras(k, p.cursor, spec.resolved_text, false, more_extras()));
+              p.ends
+                  ? cursor_extras(k, core::StageCursor{}, spec.resolved_text, true, more_extras())
+                  : cursor_extras(k, p.cursor, spec.resolved_text, false, more_extras()));
         }
         if (sys.step % spec.output.series_interval == 0) record_rows(k);
         if (spec.output.frame_interval > 0 && sys.step % spec.output.frame_interval == 0)
@@ -926,16 +942,6 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
           k == first_stage && resume_cursor ? &*resume_cursor : nullptr;
       results.push_back(core::run_stage(s, spec, k, observe, resume));
       progress.end_line();
-      if (fracture && k == 0) {
-        fracture->set_reference(s);
-      } else if (fracture) {
-        levels.push_back(fracture->measure(s));
-        levels.back().emplace_back("stage", static_cast<double>(k));
-        for (const auto& w : s.walls)
-          if (w.name == spec.measure.fracture_platen)
-            levels.back().emplace_back("closure_stress_target_Pa", w.target_stress);
-        levels.back().emplace_back("quasi_static", results.back().end_reason == "quasi-static");
-      }
       if (!terminal)
         std::printf("stage %zu '%s' ended by %s after %llu steps\n", k + 1,
                     results.back().name.c_str(), results.back().end_reason.c_str(),

@@ -342,6 +342,8 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
     prog.cursor.ke_before = ke_before;
     if (!reason.empty()) {
       prog.fraction = 1.0;
+      prog.ends = true;
+      prog.end_reason = reason;
       if (observe) observe(s, prog);
       res.end_reason = reason;
       break;

@@ -82,6 +82,10 @@ struct StageProgress {
   std::uint64_t stage_step = 0;  // steps done in this stage
   std::uint64_t step_bound = 0;  // the steps bound, or time / dt, of this stage
   double fraction = 0.0;         // furthest progress towards any end condition, in [0, 1]
+  // The stage ends with this step (the observer's last call for it), by `end_reason`. A
+  // checkpoint taken now is one of the stage's end: resumed, the next stage starts from it.
+  bool ends = false;
+  std::string end_reason;
 };
 
 struct StageResult {

@@ -5,8 +5,8 @@
 #   bad      a closure-stress list that does not increase: exit 1, file, line, key and what was
 #            expected; no run folder is made
 #   default  `fracdem run` without a case runs profiles/embedment.toml (its --help default)
-#   resume   a run resumed from a checkpoint taken past the first level reports the same levels
-#            (every measure, bit for bit) as the uninterrupted run, and the same top-level ones
+#   resume   runs resumed from checkpoints in the seat, at a stage's last step and in a late
+#            level report the same levels (every measure, bit for bit) as the uninterrupted run
 set -euo pipefail
 fracdem=$1 data=$2 dir=$3 mode=$4
 case_file="$data/loading_path.toml"
@@ -50,32 +50,56 @@ case "$mode" in
     grep -q "profiles/embedment.toml" "$dir/out" || fail "default case: $(cat "$dir/out")"
     ;;
   resume)
-    # Checkpoints every 2000 steps; the last one before the end lies in one of the last levels,
-    # past stage 1 (the seat), at whose end the reference faces were taken.
+    # Three resumes against the uninterrupted run: from a checkpoint inside the seat (stage 1,
+    # before the reference faces exist), from one at the very step the second stage ended
+    # (written by that resumed run: [checkpoint] may change on a resume), and from the last
+    # periodic one inside a later level. Each must report the levels of the uninterrupted run,
+    # every measure bit for bit (the continuation is bitwise).
     "$fracdem" run "$case_file" --out "$dir/full" --set checkpoint.interval=2000 \
       >"$dir/full.out" 2>"$dir/full.err" || fail "uninterrupted run: exit $? $(cat "$dir/full.err")"
     grep -q "fracture cell per level" "$dir/full.out" || fail "no level table: $(cat "$dir/full.out")"
-    cp=$(find "$dir/full" -name 'checkpoint_0*.h5' | sort | tail -n 1)
-    [ -n "$cp" ] || fail "no periodic checkpoint"
-    "$fracdem" run "$case_file" --out "$dir/resumed" --resume "$cp" --set checkpoint.interval=2000 \
-      >"$dir/resumed.out" 2>"$dir/resumed.err" || fail "resumed run: exit $? $(cat "$dir/resumed.err")"
-    /usr/bin/python3 - "$dir/full/summary.json" "$dir/resumed/summary.json" "$cp" <<'EOF'
+    read -r seat_end second_end total < <(/usr/bin/python3 -c '
+import json, sys
+s = json.load(open(sys.argv[1]))["stages"]
+print(s[0]["steps"], s[0]["steps"] + s[1]["steps"], sum(x["steps"] for x in s))' "$dir/full/summary.json")
+    step_of() { basename "$1" .h5 | sed 's/checkpoint_0*//'; }
+    in_seat="" late=""
+    for cp in $(find "$dir/full" -name 'checkpoint_0*.h5' | sort); do
+      n=$(step_of "$cp")
+      [ "$n" -lt "$seat_end" ] && in_seat=$cp
+      [ "$n" -gt "$second_end" ] && [ "$n" -lt "$total" ] && late=$cp
+    done
+    [ -n "$in_seat" ] && [ -n "$late" ] || fail "no checkpoints in the seat and a late level"
+    "$fracdem" run "$case_file" --out "$dir/from_seat" --resume "$in_seat" \
+      --set checkpoint.interval="$second_end" >"$dir/seat.out" 2>"$dir/seat.err" ||
+      fail "resume from $in_seat: exit $? $(cat "$dir/seat.err")"
+    at_end=$(printf '%s/from_seat/checkpoint_%010d.h5' "$dir" "$second_end")
+    [ -f "$at_end" ] || fail "no checkpoint at the end of stage 2 (step $second_end)"
+    "$fracdem" run "$case_file" --out "$dir/from_end" --resume "$at_end" \
+      >"$dir/end.out" 2>"$dir/end.err" || fail "resume from $at_end: exit $? $(cat "$dir/end.err")"
+    grep -q "^stage 3 '20 MPa' ended" "$dir/end.out" ||
+      fail "the resume from a stage's end did not start the next stage: $(cat "$dir/end.out")"
+    "$fracdem" run "$case_file" --out "$dir/from_late" --resume "$late" \
+      >"$dir/late.out" 2>"$dir/late.err" || fail "resume from $late: exit $? $(cat "$dir/late.err")"
+    for run in from_seat from_end from_late; do
+      /usr/bin/python3 - "$dir/full/summary.json" "$dir/$run/summary.json" "$run" <<'EOF'
 import json, math, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])
 assert len(a["levels"]) == 5, a["levels"]
 # The levels before the checkpoint's stage come back from it, the later ones are measured
-# after the resume against the restored reference: all equal the uninterrupted run's, bit for bit.
+# after the resume against the restored reference.
 if a["levels"] != b["levels"]:
     for k, (x, y) in enumerate(zip(a["levels"], b["levels"])):
         for key in x:
             if x[key] != y.get(key):
                 print(f"level {k} {key}: {x[key]} uninterrupted, {y.get(key)} resumed", file=sys.stderr)
-    sys.exit(f"levels differ (resumed from {sys.argv[3]}; {len(b['levels'])} levels)")
+    sys.exit(f"{sys.argv[3]}: levels differ ({len(b['levels'])} levels)")
 for key in ("aperture_initial_m", "aperture_mean_m", "embedment_mean_m", "embedment_max_m",
             "plastic_zone_count", "plastic_zone_depth_max_m", "conductivity_m3"):
     if a[key] != b[key] or a[key] is None or (isinstance(a[key], float) and math.isnan(a[key])):
-        sys.exit(f"{key}: {a[key]} uninterrupted, {b[key]} resumed")
+        sys.exit(f"{sys.argv[3]}: {key}: {a[key]} uninterrupted, {b[key]} resumed")
 EOF
+    done
     ;;
   *) fail "unknown mode $mode" ;;
 esac
