@@ -13,8 +13,8 @@
 #include <cstdlib>
 #include <map>
 #include <memory>
-#include <random>
 
+#include "bench/scene.hpp"
 #include "core/parallel.hpp"
 #include "core/system.hpp"
 
@@ -28,59 +28,12 @@ const int k_side = [] {
   const char* e = std::getenv("FRACDEM_BENCH_SIDE");
   return e ? std::max(4, std::atoi(e)) : 46;
 }();
-constexpr double k_r = 0.25e-3;
 
 // Bytes a contact update streams per pair (double, friction + periodic, no plasticity), as the
 // report's bandwidth bound counts them: reads i, j (8), image shifts (2), shear history (24)
 // and the contact flag (1); writes the force (24), both torques (48), the history (24) and the
 // flag (1). Particle data is gathered, mostly from cache, and not counted.
 constexpr double k_contact_bytes_per_pair = 8 + 2 + 24 + 1 + 24 + 48 + 24 + 1;
-
-core::System make_scene(bool bonded, const std::string& kernel, kernels::Precision prec) {
-  core::System s;
-  core::Material m;
-  m.name = "shale";
-  m.youngs_modulus = 10e9;
-  m.stiffness_ratio = 2.5;
-  m.friction = 0.5;
-  m.damping = bonded ? 0.7 : 0.0;
-  s.materials.materials = {m};
-  const double a = 2 * k_r * 0.995;
-  s.domain.lo = {0, 0, 0};
-  s.domain.hi = {k_side * a, k_side * a, k_side * a};
-  s.domain.periodic_x = s.domain.periodic_y = true;
-  if (bonded) {
-    core::BondModel b;
-    b.bond_modulus = 10e9;
-    b.stiffness_ratio = 2.5;
-    b.gap_tolerance = 0.02;
-    b.tensile_strength = 1e12;  // the benchmark measures the loop, not a collapse
-    b.cohesion = 1e12;
-    s.materials.bond_models = {b};
-  }
-  s.neighbors = core::NeighborSearch({0.1 * k_r, core::ReorderPolicy::every, 1});
-  std::mt19937_64 rng(1);
-  std::uniform_real_distribution<double> u(-1, 1);
-  for (int iz = 0; iz < k_side; ++iz)
-    for (int iy = 0; iy < k_side; ++iy)
-      for (int ix = 0; ix < k_side; ++ix) {
-        const std::size_t k = s.particles.add((ix + 0.5) * a + 1e-3 * k_r * u(rng),
-                                              (iy + 0.5) * a + 1e-3 * k_r * u(rng),
-                                              (iz + 0.5) * a + 1e-3 * k_r * u(rng), k_r, 2650, 0);
-        s.particles.vx[k] = 1e-3 * u(rng);
-        s.particles.vy[k] = 1e-3 * u(rng);
-        s.particles.vz[k] = 1e-3 * u(rng);
-        s.particles.wz[k] = 1.0 * u(rng);
-      }
-  if (bonded) core::install_bonds(s);
-  s.kernel_request = kernel;
-  s.precision = prec;
-  s.track_energy = false;
-  s.prepare();
-  s.dt = 0.2 * core::critical_time_step(s);
-  for (int k = 0; k < 5; ++k) s.advance();  // histories and bonds loaded
-  return s;
-}
 
 struct KernelArg {
   const char* isa;
@@ -99,7 +52,7 @@ core::System& scene(bool bonded, const KernelArg& k) {
   static std::map<std::string, std::unique_ptr<core::System>> cache;
   const std::string key = std::string(bonded ? "b/" : "g/") + k.label;
   auto& slot = cache[key];
-  if (!slot) slot = std::make_unique<core::System>(make_scene(bonded, k.isa, k.prec));
+  if (!slot) slot = std::make_unique<core::System>(bench::make_scene(bonded, k.isa, k.prec, k_side));
   return *slot;
 }
 

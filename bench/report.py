@@ -7,15 +7,28 @@ Rates are medians over the repetitions. A ratio is the median of per-repetition 
 --benchmark_enable_random_interleaving every repetition round runs each benchmark once, so
 the two rates of a ratio come from the same minutes of a shared machine whose speed drifts.
 
-usage: /usr/bin/python3 bench/report.py bench/results/latest.json
+Also: LAMMPS side by side (fracdem's step over `lammps/granular/threads:1` of the same rounds,
+and the bonded step over the issue's LAMMPS BPM figure, quoted), the scaling table of the
+`step/.../n:<count>` benchmarks, and each step benchmark's roofline position (bench/dataflow.py
+holds the bytes and flops per stage). --write adds these to the JSON file under
+"fracdem_summary".
+
+usage: /usr/bin/python3 bench/report.py [--write] bench/results/latest.json
 """
 import json
+import os
 import re
 import statistics
 import sys
 
-RATE_KEYS = ("contacts/s", "bonds/s", "particle-steps/s", "particles/s", "bytes/s")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import dataflow  # noqa: E402
+
+RATE_KEYS = ("contacts/s", "bonds/s", "particle-steps/s", "particles/s", "bytes/s", "flops/s")
 ISSUE_STREAM_BOUND = 300e6  # pair updates/s per core the issue quotes (120 B at 36 GB/s)
+# LAMMPS BPM (bpm/rotational, 100k spheres, 330k bonds), per core, as issue 12 quotes it (LAMMPS
+# 29 Aug 2024 -O3 -march=native on this machine kind); Debian's LAMMPS has no BPM to run here.
+LAMMPS_BPM_QUOTED = (1.14e6, 1.31e6)
 
 
 class Rate:
@@ -42,7 +55,10 @@ def rates(path):
         key = next((k for k in RATE_KEYS if k in b), None)
         if key is None:
             continue
-        name = b.get("run_name", b["name"])
+        # Options such as Iterations() or UseManualTime() append to the name; the stable name
+        # is without them.
+        name = re.sub(r"/(iterations:\d+|repetitions:\d+|min_time:[\d.]+|manual_time|real_time|"
+                      r"process_time)", "", b.get("run_name", b["name"]))
         r = out.setdefault(name, Rate(key))
         r.by_rep[b.get("repetition_index", len(r.by_rep))] = float(b[key])
         r.counters = b
@@ -51,12 +67,12 @@ def rates(path):
 
 def reference_of(name):
     """The benchmark a ratio is taken against, or None."""
-    m = re.match(r"^(contacts|bonds|step/\w+)/([\w-]+)/threads:(\d+)$", name)
+    m = re.match(r"^(contacts|bonds|step/\w+)/([\w-]+)/threads:(\d+)(/n:\d+)?$", name)
     if m:
-        family, kernel, threads = m.groups()
+        family, kernel, threads, size = m.groups()
         if kernel == "scalar":
             return None
-        return f"{family}/scalar/threads:{threads}"
+        return f"{family}/scalar/threads:{threads}{size or ''}"
     m = re.match(r"^contacts-features/(\w+)/(.+)$", name)
     if m:
         return f"contacts-features/{m.group(1)}/friction+plasticity+periodic"
@@ -83,7 +99,7 @@ def ratios(r):
     return out
 
 
-def main(path):
+def main(path, write=False):
     r, ctx = rates(path)
     q = ratios(r)
     reps = max((len(v.by_rep) for v in r.values()), default=0)
@@ -116,7 +132,121 @@ def main(path):
                   f"streaming bound ({bound / 1e6:.0f} M/s at {stream.rate / 1e9:.1f} GB/s, "
                   f"{per_pair:.0f} B/pair), {v.rate / ISSUE_STREAM_BOUND:.0%} of the issue's "
                   f"300 M/s")
+    summary = {"ratios_vs_reference": q}
+    summary["side_by_side"] = side_by_side(r)
+    summary["scaling"] = scaling(r)
+    summary["roofline"] = roofline(r)
+    if write:
+        with open(path) as f:
+            data = json.load(f)
+        data["fracdem_summary"] = summary
+        with open(path + ".tmp", "w") as f:
+            json.dump(data, f, indent=1)
+        os.replace(path + ".tmp", path)
+
+
+def side_by_side(r):
+    """fracdem's step over LAMMPS on the same granular scene (median of per-round ratios), and the
+    bonded step over the quoted BPM figure; printed and returned."""
+    out = {}
+    lmp = r.get("lammps/granular/threads:1")
+    if lmp:
+        c = lmp.counters
+        print(f"\nLAMMPS side by side: {c.get('label', '')}, {c['particles']:.0f} spheres, "
+              f"{lmp.rate / 1e6:.2f} M particle-steps/s (median of {len(lmp.by_rep)}), "
+              f"{c['rebuilds_per_step'] * 1000:.1f} rebuilds per 1000 steps, "
+              f"{c['pairs_per_particle']:.2f} neighbours per sphere, dt {c['dt']:.3g} s")
+        out["lammps_granular"] = {"rate": lmp.rate, "by_round": lmp.by_rep,
+                                  "rebuilds_per_step": c["rebuilds_per_step"]}
+        for name, v in r.items():
+            m = re.match(r"^step/granular/([\w-]+)/threads:1/n:\d+$", name)
+            if m and v.counters.get("particles") == c["particles"]:
+                q = ratio(v, lmp)
+                print(f"  {name:44s} {v.rate / 1e6:7.2f} M/s = {q:.2f}x LAMMPS "
+                      f"(median of per-round ratios; {v.counters['rebuilds_per_step'] * 1000:.1f} "
+                      f"rebuilds per 1000 steps, dt {v.counters['dt']:.3g} s)")
+                out[f"{name} / lammps"] = q
+    lo, hi = LAMMPS_BPM_QUOTED
+    for name, v in r.items():
+        if re.match(r"^step/bonded/[\w-]+/threads:1(/n:100000)?$", name):
+            print(f"  {name:44s} {v.rate / 1e6:7.2f} M/s = {v.rate / hi:.2f}-{v.rate / lo:.2f}x "
+                  f"the quoted LAMMPS BPM {lo / 1e6:.2f}-{hi / 1e6:.2f} M/s (not run here)")
+            out[f"{name} / lammps_bpm_quoted"] = [v.rate / hi, v.rate / lo]
+    return out
+
+
+def scaling(r):
+    """Cost per particle-step against the particle count, per scene and kernel."""
+    groups = {}
+    for name, v in r.items():
+        m = re.match(r"^(step/\w+/[\w-]+/threads:\d+)/n:(\d+)$", name)
+        if m:
+            groups.setdefault(m.group(1), []).append((int(m.group(2)), v))
+    out = {}
+    if groups:
+        print(f"\n{'scaling':36s} {'particles':>9s} {'M p-s/s':>8s} {'ns/p-s':>7s} "
+              f"{'vs 100k':>7s} {'rebuild/1k':>10s} {'B/particle':>10s}")
+    for g, rows in groups.items():
+        rows.sort(key=lambda t: t[0])
+        ref = next((v for n, v in rows if n == 100000), None)
+        out[g] = {}
+        for n, v in rows:
+            c = v.counters
+            rel = ratio(ref, v) if ref else float("nan")  # cost(n) / cost(100k)
+            print(f"{g + '/n:' + str(n):36s} {c['particles']:9.0f} {v.rate / 1e6:8.2f} "
+                  f"{1e9 / v.rate:7.1f} {rel:7.2f} {c['rebuilds_per_step'] * 1000:10.1f} "
+                  f"{c['bytes_per_particle']:10.0f}")
+            out[g][n] = {"particles": c["particles"], "rate": v.rate, "ns_per_particle_step":
+                         1e9 / v.rate, "cost_vs_100k": rel, "rebuilds_per_step":
+                         c["rebuilds_per_step"], "bytes_per_particle": c["bytes_per_particle"]}
+        big = [1e9 / v.rate for n, v in rows if n >= 100000]
+        if len(big) > 1:
+            spread = max(big) / min(big) - 1
+            print(f"  {g}: cost per particle-step from 100k up varies by {spread:.0%} "
+                  f"(target: flat within 20 %)")
+            out[g]["spread_100k_up"] = spread
+    return out
+
+
+def roofline(r):
+    """Each step benchmark against min(STREAM / bytes, peak / flops) per particle-step."""
+    out = {}
+    peak = {isa: r[f"compute/fma/{isa}/threads:1"].rate for isa in ("avx512", "avx2")
+            if f"compute/fma/{isa}/threads:1" in r}
+    if not peak:
+        return out
+    lanes = {"avx512": 8, "avx2": 4}
+    widest = max(peak, key=lambda k: lanes[k])
+    scalar_peak = peak[widest] / lanes[widest]  # the same FMA ports, one lane
+    print(f"\nroofline: bytes and flops per particle-step from bench/dataflow.py; peak "
+          + ", ".join(f"{k} {v / 1e9:.1f} GFLOP/s" for k, v in peak.items())
+          + f", scalar {scalar_peak / 1e9:.1f} (one lane)")
+    print(f"{'benchmark':44s} {'B/p-s':>6s} {'fl/p-s':>6s} {'GB/s':>5s} {'bound':>11s} "
+          f"{'rate':>6s} {'of bound':>8s}")
+    for name, v in r.items():
+        m = re.match(r"^step/(granular|bonded)/([\w-]+)/threads:(\d+)(/n:\d+)?$", name)
+        if not m or "pairs_per_particle" not in v.counters:
+            continue
+        scene, kernel, threads = m.group(1), m.group(2), int(m.group(3))
+        stream = r.get(f"memory/stream/threads:{threads}")
+        if not stream:
+            continue
+        b, f = dataflow.per_particle_step(scene, v.counters["pairs_per_particle"],
+                                          v.counters.get("bonds_per_particle", 0.0))
+        p = (peak.get(kernel.removesuffix("-f32"), scalar_peak) if kernel != "scalar"
+             else scalar_peak) * threads
+        mem_bound, flop_bound = stream.rate / b, p / f
+        bound = min(mem_bound, flop_bound)
+        which = "memory" if mem_bound <= flop_bound else "flops"
+        print(f"{name:44s} {b:6.0f} {f:6.0f} {stream.rate / 1e9:5.1f} {bound / 1e6:6.1f} M/s "
+              f"{which[:3]} {v.rate / 1e6:6.2f} {v.rate / bound:8.0%}")
+        out[name] = {"bytes_per_particle_step": b, "flops_per_particle_step": f,
+                     "stream_bytes_per_s": stream.rate, "peak_flops_per_s": p,
+                     "memory_bound": mem_bound, "flop_bound": flop_bound, "rate": v.rate,
+                     "fraction_of_bound": v.rate / bound, "limited_by": which}
+    return out
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    args = sys.argv[1:]
+    main(args[-1], write="--write" in args)

@@ -1,0 +1,82 @@
+"""Bytes and flops one time step moves and computes, per stage of the force pipeline, counted from
+the kernels' data flow; bench/report.py turns them into each step benchmark's roofline bound
+(bytes against the measured STREAM triad, flops against the measured FMA peak).
+
+THE ONE PLACE TO UPDATE when the pipeline changes (kernels/, core/system.cpp): edit the rows of
+STAGES. Each row is (scene, stage, unit, bytes read, bytes written, flops, what is streamed):
+  scene  "granular" or "bonded": the stages each step benchmark scene runs ("bonded" runs the
+         granular rows too, plus its own);
+  unit   "particle", "pair" or "bond": multiplied by 1, pairs_per_particle or bonds_per_particle
+         (the benchmarks' counters) to give per particle-step figures.
+Counting conventions, so that the bound is consistent with the STREAM figure it divides:
+  * a column element streamed once per stage counts once (a read-modify-write counts in both
+    columns); write-allocate reads are not counted (STREAM's triad does not count them either);
+  * particle columns that the force kernels gather through i and j are counted once per particle
+    (the Morton order keeps a particle's lines in cache across its ~6 items); the j-side reads
+    of the gather are counted once per item (24 B force + 24 B torque per side);
+  * flops: + - * and FMA halves as 1 each, sqrt and division as 1 (their latency is not flops);
+  * the neighbour rebuild (every ~50-70 steps) is not in the table: it is the gap between the
+    bound and the rate that rebuilds_per_step explains.
+Counted for the pipeline of main at 50a3026 (per-item outputs gathered through the CSR index):
+double precision, friction + periodic, no plasticity (the benchmark scenes' features).
+"""
+
+# fmt: off
+STAGES = [
+    # --- both scenes -------------------------------------------------------------------------
+    # kick_drift_block: half-kick v += h f/m, w += h t/I; drift x += dt v; skin test against the
+    # positions at the last build. In: v w f t (96) 1/m 1/I (16) flags (4) x (24) x0 (24).
+    ("granular", "kick + drift + skin test", "particle", 164, 72, 32,
+     "v,w,f,t,1/m,1/I,flags,x,x0 in; v,w,x out"),
+    # contact kernel, particle side: x v w (72) radius (8) material (4) of i and j.
+    ("granular", "contact kernel: particle gathers", "particle", 84, 0, 0,
+     "x,v,w,R,material through i,j"),
+    # contact kernel, pair side: i j (8) image shifts (2) shear history (24) active (1) in;
+    # history (24) plastic overlap (8, written even without plasticity) active (1) force (24)
+    # both torques (48) out, with streaming stores. contact_law: ~180 flops.
+    ("granular", "contact kernel: pair columns", "pair", 35, 105, 180,
+     "i,j,sx,sy,fs,active in; fs,u_p,active,f,ti,tj out"),
+    # gather_range over the pair CSR index: two entries per pair (8), each side reads the force
+    # (24) and its torque (24); 6 adds per side.
+    ("granular", "contact gather: items", "pair", 104, 0, 12,
+     "2 CSR entries, f twice, ti and tj"),
+    ("granular", "contact gather: particles", "particle", 4, 48, 0,
+     "csr_start in; f,t out"),
+    # kick_block (no damping): v w f t 1/m 1/I flags in, v w out.
+    ("granular", "second half-kick", "particle", 116, 48, 18,
+     "v,w,f,t,1/m,1/I,flags in; v,w out"),
+    # --- bonded scene only --------------------------------------------------------------------
+    # bond kernel: i j (8) shifts (2) model (4) rbar (8) N S T B state (64) in; state (64)
+    # broken flag (1) force (24) moments (48) out. bond_law: ~220 flops.
+    ("bonded", "bond kernel: bond columns", "bond", 86, 137, 220,
+     "i,j,sx,sy,model,rbar,N,S,T,B in; N,S,T,B,broken,f,mi,mj out"),
+    # the bond gather accumulates into the contact gather's totals: read-modify-write.
+    ("bonded", "bond gather: items", "bond", 104, 0, 12, "2 CSR entries, f twice, mi and mj"),
+    ("bonded", "bond gather: particles", "particle", 52, 48, 6, "csr_start, f,t in; f,t out"),
+    # damp_batch inside damp_kick_block: material (4) for the damping table; f t rewritten,
+    # the damping forces (48) kept for the energy account. v w f t are the kick's (counted).
+    ("bonded", "local damping", "particle", 4, 96, 30, "material in; f,t and df,dt out"),
+]
+# fmt: on
+
+
+def per_particle_step(scene, pairs_per_particle, bonds_per_particle):
+    """(bytes, flops) per particle-step of a step benchmark on `scene`."""
+    mult = {"particle": 1.0, "pair": pairs_per_particle, "bond": bonds_per_particle}
+    scenes = {"granular": ("granular",), "bonded": ("granular", "bonded")}[scene]
+    b = f = 0.0
+    for sc, _, unit, rd, wr, fl, _ in STAGES:
+        if sc in scenes:
+            b += mult[unit] * (rd + wr)
+            f += mult[unit] * fl
+    return b, f
+
+
+if __name__ == "__main__":
+    print(f"{'scene':9s} {'stage':36s} {'unit':8s} {'read':>5s} {'write':>5s} {'flops':>5s}")
+    for row in STAGES:
+        print(f"{row[0]:9s} {row[1]:36s} {row[2]:8s} {row[3]:5d} {row[4]:5d} {row[5]:5d}")
+    for scene, pairs, bonds in (("granular", 3.0, 0.0), ("bonded", 3.0, 3.0)):
+        b, f = per_particle_step(scene, pairs, bonds)
+        print(f"{scene}: {b:.0f} B and {f:.0f} flops per particle-step at {pairs} pairs "
+              f"and {bonds} bonds per particle")
