@@ -184,8 +184,8 @@ def scaling(r):
             groups.setdefault(m.group(1), []).append((int(m.group(2)), v))
     out = {}
     if groups:
-        print(f"\n{'scaling':36s} {'particles':>9s} {'M p-s/s':>8s} {'ns/p-s':>7s} "
-              f"{'vs 100k':>7s} {'rebuild/1k':>10s} {'B/particle':>10s}")
+        print(f"\n{'scaling':40s} {'particles':>9s} {'M p-s/s':>8s} {'ns/p-s':>7s} "
+              f"{'vs 100k':>7s} {'rebuild/1k':>10s} {'pairs/p':>7s} {'B/particle':>10s}")
     for g, rows in groups.items():
         rows.sort(key=lambda t: t[0])
         ref = next((v for n, v in rows if n == 100000), None)
@@ -193,9 +193,9 @@ def scaling(r):
         for n, v in rows:
             c = v.counters
             rel = ratio(ref, v) if ref else float("nan")  # cost(n) / cost(100k)
-            print(f"{g + '/n:' + str(n):36s} {c['particles']:9.0f} {v.rate / 1e6:8.2f} "
+            print(f"{g + '/n:' + str(n):40s} {c['particles']:9.0f} {v.rate / 1e6:8.2f} "
                   f"{1e9 / v.rate:7.1f} {rel:7.2f} {c['rebuilds_per_step'] * 1000:10.1f} "
-                  f"{c['bytes_per_particle']:10.0f}")
+                  f"{c['pairs_per_particle']:7.2f} {c['bytes_per_particle']:10.0f}")
             out[g][n] = {"particles": c["particles"], "rate": v.rate, "ns_per_particle_step":
                          1e9 / v.rate, "cost_vs_100k": rel, "rebuilds_per_step":
                          c["rebuilds_per_step"], "bytes_per_particle": c["bytes_per_particle"]}
@@ -221,6 +221,7 @@ def roofline(r):
     print(f"\nroofline: bytes and flops per particle-step from bench/dataflow.py; peak "
           + ", ".join(f"{k} {v / 1e9:.1f} GFLOP/s" for k, v in peak.items())
           + f", scalar {scalar_peak / 1e9:.1f} (one lane)")
+    print("(above 100 %: the scene's state fits in cache, the STREAM figure bounds DRAM traffic)")
     print(f"{'benchmark':44s} {'B/p-s':>6s} {'fl/p-s':>6s} {'GB/s':>5s} {'bound':>11s} "
           f"{'rate':>6s} {'of bound':>8s}")
     for name, v in r.items():
