@@ -52,7 +52,8 @@ core::System& scene(bool bonded, const KernelArg& k) {
   static std::map<std::string, std::unique_ptr<core::System>> cache;
   const std::string key = std::string(bonded ? "b/" : "g/") + k.label;
   auto& slot = cache[key];
-  if (!slot) slot = std::make_unique<core::System>(bench::make_scene(bonded, k.isa, k.prec, k_side));
+  if (!slot)
+    slot = std::make_unique<core::System>(bench::make_scene(bonded, k.isa, k.prec, k_side));
   return *slot;
 }
 

@@ -95,8 +95,8 @@ void step(benchmark::State& state, bool bonded, const char* kernel, int threads,
   const double np = double(s.particles.size()), steps = double(k) * double(state.iterations());
   state.counters["particle-steps/s"] = benchmark::Counter(np * steps, benchmark::Counter::kIsRate);
   // Seconds per particle-step (the inverse rate), the figure that should stay flat with n.
-  state.counters["s_per_particle_step"] = benchmark::Counter(
-      np * steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["s_per_particle_step"] =
+      benchmark::Counter(np * steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   state.counters["steps"] = steps;
   state.counters["particles"] = np;
   state.counters["rebuilds_per_step"] = double(s.neighbors.rebuild_count() - builds0) / steps;
