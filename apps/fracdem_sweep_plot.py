@@ -8,7 +8,9 @@ figure per study and swept key, trend_<study>_<key>.png: one panel per headline 
 number of summary.json outside its arrays: aperture_mean_m, energy.kinetic) that varies within
 the study. In a
 study of several keys, each combination of the other keys is its own line. Only completed cases
-are drawn. Each PNG is written under a temporary name and renamed.
+are drawn. When the cases' summaries have `levels` (the fracture cell: one per closure stress),
+levels_<study>.png draws each level result against the closure stress, one line per case.
+Each PNG is written under a temporary name and renamed.
 """
 import csv
 import json
@@ -123,7 +125,65 @@ def main(folder):
             save(fig, path)
             plt.close(fig)
             written += 1
+    written += level_plots(folder, manifest, header, rows)
     print(f"plots       {written} trend figure{'s' if written != 1 else ''} in {folder}")
+
+
+LEVEL = re.compile(r"^levels\[([^\]]+)\]\.([^\[]+)$")
+
+
+def level_plots(folder, manifest, header, rows):
+    """levels_<study>.png: each level result (summary.json `levels`, one per closure stress)
+    against the level's closure stress, one line per case of the study."""
+    fields, labels = [], []
+    for c in header:
+        m = LEVEL.match(c)
+        if m:
+            if m.group(2) not in fields:
+                fields.append(m.group(2))
+            if m.group(1) not in labels:
+                labels.append(m.group(1))
+    if "closure_stress_Pa" not in fields:
+        return 0
+    written = 0
+    for study in manifest["studies"]:
+        keys = [a["key"] for a in study["axes"]]
+        done = [r for r in rows if r["study"] == study["name"] and r["status"] == "completed"]
+        panels = []
+        for f in fields:
+            if f in ("closure_stress_Pa", "stage", "quasi_static"):
+                continue
+            vals = {number(r.get(f"levels[{lb}].{f}", "")) for r in done for lb in labels}
+            if len({v for v in vals if math.isfinite(v)}) > 1:
+                panels.append(f)
+        panels = panels[:MAX_PANELS]
+        if not done or not panels:
+            continue
+        ncol = min(4, len(panels))
+        nrow = (len(panels) + ncol - 1) // ncol
+        fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 2.9 * nrow), squeeze=False)
+        for ax, f in zip(axes.flat, panels):
+            for r in done:
+                pts = [(number(r.get(f"levels[{lb}].closure_stress_Pa", "")) / 1e6,
+                        number(r.get(f"levels[{lb}].{f}", ""))) for lb in labels]
+                pts = [p for p in pts if math.isfinite(p[0]) and math.isfinite(p[1])]
+                label = ", ".join(f"{k.split('.')[-1]}={r[k]}" for k in keys)
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=label)
+            ax.set_title(f, fontsize=9)
+            ax.grid(True, alpha=0.3)
+            if len(done) > 1:
+                ax.legend(fontsize=6)
+        for ax in list(axes.flat)[len(panels):]:
+            ax.set_visible(False)
+        for ax in axes[-1]:
+            ax.set_xlabel("closure stress [MPa]", fontsize=8)
+        fig.suptitle(f"sweep {manifest['name']}, study {study['name']}: levels against closure "
+                     "stress")
+        fig.tight_layout()
+        save(fig, os.path.join(folder, f"levels_{safe(study['name'])}.png"))
+        plt.close(fig)
+        written += 1
+    return written
 
 
 if __name__ == "__main__":

@@ -779,6 +779,75 @@ std::string table(const SweepSpec& spec, const std::vector<SweepCaseResult>& res
   return out;
 }
 
+// The level entries of a flattened summary ("levels[<label>].<field>", fields outside further
+// arrays), in their order: a closure-stress study is the levels of one run, not extra cases.
+std::vector<std::pair<std::string, std::vector<std::pair<std::string, double>>>> level_entries(
+    const SweepCaseResult& r) {
+  std::vector<std::pair<std::string, std::vector<std::pair<std::string, double>>>> out;
+  const std::string_view prefix = "levels[";
+  for (const auto& [name, v] : r.numbers) {
+    if (name.compare(0, prefix.size(), prefix) != 0) continue;
+    const auto close = name.find("].", prefix.size());
+    if (close == std::string::npos) continue;
+    const std::string label = name.substr(prefix.size(), close - prefix.size());
+    const std::string field = name.substr(close + 2);
+    if (!is_headline_column(field)) continue;
+    if (out.empty() || out.back().first != label) out.push_back({label, {}});
+    out.back().second.emplace_back(field, v);
+  }
+  return out;
+}
+
+// sweep.md's "Per level" table: one line per row and level of its case (completed cases only).
+template <class Cell>
+std::string levels_table(const SweepSpec& spec, const std::vector<SweepCaseResult>& results,
+                         Cell cell) {
+  std::vector<std::string> fields;
+  std::set<std::string> seen;
+  for (const auto& r : results)
+    for (const auto& [label, values] : level_entries(r))
+      for (const auto& [f, v] : values)
+        if (seen.insert(f).second) fields.push_back(f);
+  if (fields.empty()) return "";
+  const auto keys = swept_keys(spec);
+  std::vector<std::string> head{"study", "case"};
+  head.insert(head.end(), keys.begin(), keys.end());
+  head.push_back("level");
+  head.insert(head.end(), fields.begin(), fields.end());
+  std::string out =
+      "\n## Per level\n\nThe `levels` of each completed case's summary.json (one per loading "
+      "level, in order): every case is also a study over its levels.\n\n";
+  auto line = [&](const std::vector<std::string>& cells) {
+    out += "| ";
+    for (std::size_t k = 0; k < cells.size(); ++k) out += (k ? " | " : "") + cell(cells[k]);
+    out += " |\n";
+  };
+  line(head);
+  line(std::vector<std::string>(head.size(), "---"));
+  for (const auto& row : spec.rows) {
+    const SweepCaseResult& r = results[row.case_index];
+    if (!r.completed) continue;
+    for (const auto& [label, values] : level_entries(r)) {
+      std::vector<std::string> cells{spec.studies[row.study].name, spec.cases[row.case_index].name};
+      for (const auto& k : keys) {
+        std::string v;
+        for (const auto& [rk, rv] : row.values)
+          if (rk == k) v = plain(rv);
+        cells.push_back(v);
+      }
+      cells.push_back(label);
+      for (const auto& f : fields) {
+        std::string v;
+        for (const auto& [fk, fv] : values)
+          if (fk == f) v = number_text(fv);
+        cells.push_back(v);
+      }
+      line(cells);
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 bool is_headline_column(std::string_view name) { return name.find('[') == std::string_view::npos; }
@@ -800,7 +869,8 @@ std::string sweep_markdown(const SweepSpec& spec, const std::vector<SweepCaseRes
                     " completed), " + std::to_string(spec.rows.size()) + " rows in " +
                     std::to_string(spec.studies.size()) +
                     " studies. Every number per case: sweep.csv.\n\n";
-  return out + table(spec, results, true, cell, " | ", "| ", " |", true);
+  out += table(spec, results, true, cell, " | ", "| ", " |", true);
+  return out + levels_table(spec, results, cell);
 }
 
 // ---------------------------------------------------------------- SLURM

@@ -114,7 +114,9 @@ SweepCaseResult read_sweep_case(const std::filesystem::path& case_dir, const Swe
 
 // The table of rows: study, case, every swept key, status, then every number found in any case
 // (csv) or the headline ones (md and plots: those outside arrays, e.g. aperture_mean_m,
-// energy.kinetic, results.x; not walls[top].stress).
+// energy.kinetic, results.x; not walls[top].stress). When cases have `levels` (the fracture
+// cell: one per closure stress), sweep.md adds a "Per level" table, one line per row and level
+// of a completed case: a closure-stress study read off the levels instead of extra cases.
 std::string sweep_csv(const SweepSpec& spec, const std::vector<SweepCaseResult>& results);
 std::string sweep_markdown(const SweepSpec& spec, const std::vector<SweepCaseResult>& results);
 bool is_headline_column(std::string_view name);

@@ -19,6 +19,8 @@ add_executable(fracdem_tests
   test_specimen.cpp
   test_checkpoint.cpp
   test_sweep.cpp
+  test_sweep_levels.cpp
+  test_hertz_embedment.cpp
   test_yield_flag.cpp
   test_measure_fracture.cpp
   test_fracture_cell.cpp

@@ -1,0 +1,137 @@
+// Hertz check of proppant embedment (issue 11 item 7): a monolayer of equal sand grains pressed
+// at low closure stress into a bonded block of the calibrated oil shale (profiles/
+// hertz_embedment.toml), the embedment increment of each level against the Hertz sphere on a
+// half-space, delta = (9 F^2 / (16 R E*^2))^(1/3), 1/E* = (1 - nu_r^2)/E_r + (1 - nu_p^2)/E_p,
+// with the rock's measured E_r = 16.79 GPa and nu_r = 0.293 (ucs_oil_shale.toml's calibration,
+// same grains, radius ratio and porosity) and the quartz E_p = 95 GPa, nu_p = 0.074.
+//
+// What is compared: the mean sinking of the grains since the seated reference, minus the
+// uniform compression of the laterally confined block, (sigma - sigma_ref) H / M (M the
+// oedometric modulus of E_r, nu_r), against delta(F) - delta(F_ref), F = sigma x area / grains.
+// The printed table is the README's "Hertz check".
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "core/case_file.hpp"
+#include "core/measure_fracture.hpp"
+#include "core/stage_runner.hpp"
+
+using namespace fracdem;
+
+namespace {
+
+const std::string k_profile = std::string(FRACDEM_SOURCE_DIR) + "/profiles/hertz_embedment.toml";
+
+constexpr double k_E_rock = 16.79e9, k_nu_rock = 0.293;  // ucs_oil_shale.toml, measured
+constexpr double k_E_sand = 95e9, k_nu_sand = 0.074;     // quartz, as the profile
+
+double value(const core::NamedValues& v, const std::string& name) {
+  for (const auto& [k, x] : v)
+    if (k == name) return x;
+  ADD_FAILURE() << "no measure '" << name << "'";
+  return NAN;
+}
+
+struct Level {
+  double stress = 0, force = 0, sinking = 0, bulk = 0, embedment = 0, hertz = 0, hertz_rock = 0;
+  double design_embedment = 0;
+};
+
+TEST(HertzEmbedment, MonolayerOnBondedShaleAgainstHertz) {
+  const core::CaseSpec spec = core::read_case_file(k_profile, {});
+  core::System s;
+  core::build_system(spec, s);
+  core::FractureMonitor mon(s, spec.measure.fracture_bins, spec.measure.fracture_platen);
+  const auto roles = mon.roles();
+  std::size_t top = 0;
+  for (std::size_t w = 0; w < s.walls.size(); ++w)
+    if (s.walls[w].name == "top") top = w;
+  const double area = s.walls[top].area;
+
+  const double c_r = (1 - k_nu_rock * k_nu_rock) / k_E_rock;
+  const double c_p = (1 - k_nu_sand * k_nu_sand) / k_E_sand;
+  const double e_star = 1 / (c_r + c_p);
+  const double M = k_E_rock * (1 - k_nu_rock) / ((1 + k_nu_rock) * (1 - 2 * k_nu_rock));
+
+  std::vector<double> z_ref;  // by particle id
+  double sigma_ref = 0, radius = 0, thickness = 0, design_ref = 0;
+  std::size_t grains = 0;
+  std::vector<Level> levels;
+  auto hertz = [&](double F) { return std::cbrt(9 * F * F / (16 * radius * e_star * e_star)); };
+  for (std::size_t k = 0; k < spec.stages.size(); ++k) {
+    const core::StageResult r = core::run_stage(s, spec, k, {});
+    EXPECT_EQ(r.end_reason, "quasi-static") << r.name;
+    std::printf("[measured] stage '%s': %llu steps, ended by %s, top stress %.4g MPa\n",
+                r.name.c_str(), static_cast<unsigned long long>(r.steps), r.end_reason.c_str(),
+                s.walls[top].stress / 1e6);
+    const core::ParticleStore& p = s.particles;
+    if (k == 0) {
+      mon.set_reference(s);
+      z_ref.assign(p.next_id(), NAN);
+      double zlo = INFINITY;
+      for (std::size_t q = 0; q < p.size(); ++q) {
+        if (roles[p.id[q]] == core::CellRole::proppant) {
+          z_ref[p.id[q]] = p.z[q];
+          radius = p.radius[q];
+          ++grains;
+        } else {
+          zlo = std::min(zlo, p.z[q] - p.radius[q]);
+        }
+      }
+      const auto& faces = mon.reference().lower;
+      double sum = 0;
+      for (double f : faces) sum += f;
+      thickness = sum / static_cast<double>(faces.size()) - zlo;
+      sigma_ref = s.walls[top].stress;
+      design_ref = value(mon.measure(s), "embedment_mean_m");
+      continue;
+    }
+    Level L;
+    L.stress = s.walls[top].stress;
+    L.force = L.stress * area / static_cast<double>(grains);
+    for (std::size_t q = 0; q < p.size(); ++q)
+      if (roles[p.id[q]] == core::CellRole::proppant) L.sinking += z_ref[p.id[q]] - p.z[q];
+    L.sinking /= static_cast<double>(grains);
+    L.bulk = (L.stress - sigma_ref) * thickness / M;
+    L.embedment = L.sinking - L.bulk;
+    L.hertz = hertz(L.force) - hertz(sigma_ref * area / static_cast<double>(grains));
+    L.hertz_rock = L.hertz * c_r / (c_r + c_p);
+    L.design_embedment = value(mon.measure(s), "embedment_mean_m");
+    levels.push_back(L);
+  }
+  ASSERT_EQ(grains, 9u);
+  ASSERT_EQ(levels.size(), spec.stages.size() - 1);
+
+  std::size_t yielded = 0;
+  for (std::size_t q = 0; q < s.particles.size(); ++q)
+    yielded += (s.particles.flags[q] & core::k_yielded) != 0;
+  std::printf(
+      "[measured] Hertz check: %zu grains R %.3g mm, block H %.3g mm, E* %.4g GPa, M %.4g GPa, "
+      "reference %.4g MPa (DESIGN embedment at the reference %.3g um); %zu yielded, %zu bonds "
+      "broken\n",
+      grains, radius * 1e3, thickness * 1e3, e_star / 1e9, M / 1e9, sigma_ref / 1e6,
+      design_ref * 1e6, yielded, s.bonds_broken);
+  std::printf(
+      "[measured] | sigma MPa | F N | sinking um | bulk um | embedment um | Hertz um | rock share "
+      "um | embedment/Hertz | DESIGN embedment_mean um |\n");
+  for (const Level& L : levels)
+    std::printf("[measured] | %.3g | %.3g | %.4g | %.3g | %.4g | %.4g | %.4g | %.3g | %.4g |\n",
+                L.stress / 1e6, L.force, L.sinking * 1e6, L.bulk * 1e6, L.embedment * 1e6,
+                L.hertz * 1e6, L.hertz_rock * 1e6, L.embedment / L.hertz, L.design_embedment * 1e6);
+  const Level &a = levels.front(), &b = levels.back();
+  const double n_dem = std::log(b.embedment / a.embedment) / std::log((b.force - 0) / a.force);
+  std::printf("[measured] exponent of embedment increment vs F (first to last level): %.3f\n",
+              n_dem);
+
+  // Elastic: the check is meaningless once anything yields or breaks.
+  EXPECT_EQ(yielded, 0u);
+  EXPECT_EQ(s.bonds_broken, 0u);
+  for (std::size_t k = 1; k < levels.size(); ++k)
+    EXPECT_GT(levels[k].embedment, levels[k - 1].embedment);
+}
+
+}  // namespace
