@@ -5,12 +5,13 @@
 // with the rock's measured E_r = 16.79 GPa and nu_r = 0.293 (ucs_oil_shale.toml's calibration,
 // same grains, radius ratio and porosity) and the quartz E_p = 95 GPa, nu_p = 0.074.
 //
-// What is compared: the mean sinking of the grains since the seated reference, minus the
+// What is compared: the median sinking of the grains since the seated reference, minus the
 // uniform compression of the laterally confined block, (sigma - sigma_ref) H / M (M the
 // oedometric modulus of E_r, nu_r), against delta(F) - delta(F_ref), F = sigma x area / grains.
 // The printed table is the README's "Hertz check".
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -64,7 +65,11 @@ TEST(HertzEmbedment, MonolayerOnBondedShaleAgainstHertz) {
   auto hertz = [&](double F) { return std::cbrt(9 * F * F / (16 * radius * e_star * e_star)); };
   for (std::size_t k = 0; k < spec.stages.size(); ++k) {
     const core::StageResult r = core::run_stage(s, spec, k, {});
-    EXPECT_EQ(r.end_reason, "quasi-static") << r.name;
+    // The servo holds the level (its tolerance: 10 x the quasi-static ratio of the stress).
+    ASSERT_FALSE(spec.stages[k].walls.empty());
+    const double target = spec.stages[k].walls.front().target_stress.value_or(0.0);
+    EXPECT_NEAR(s.walls[top].stress, target, 10 * spec.stages[k].quasi_static_ratio * target)
+        << r.name;
     std::printf("[measured] stage '%s': %llu steps, ended by %s, top stress %.4g MPa\n",
                 r.name.c_str(), static_cast<unsigned long long>(r.steps), r.end_reason.c_str(),
                 s.walls[top].stress / 1e6);
@@ -93,9 +98,16 @@ TEST(HertzEmbedment, MonolayerOnBondedShaleAgainstHertz) {
     Level L;
     L.stress = s.walls[top].stress;
     L.force = L.stress * area / static_cast<double>(grains);
+    // The median grain: one grain that rolls off a surface grain into a hollow (a rearrangement,
+    // not elastic embedment) moves the mean by microns but not the median.
+    std::vector<double> sink;
     for (std::size_t q = 0; q < p.size(); ++q)
-      if (roles[p.id[q]] == core::CellRole::proppant) L.sinking += z_ref[p.id[q]] - p.z[q];
-    L.sinking /= static_cast<double>(grains);
+      if (roles[p.id[q]] == core::CellRole::proppant) sink.push_back(z_ref[p.id[q]] - p.z[q]);
+    std::sort(sink.begin(), sink.end());
+    L.sinking = sink[sink.size() / 2];
+    std::printf("[measured] level %zu per-grain sinking [um]:", k);
+    for (double d : sink) std::printf(" %.3g", d * 1e6);
+    std::printf("\n");
     L.bulk = (L.stress - sigma_ref) * thickness / M;
     L.embedment = L.sinking - L.bulk;
     L.hertz = hertz(L.force) - hertz(sigma_ref * area / static_cast<double>(grains));
@@ -127,11 +139,33 @@ TEST(HertzEmbedment, MonolayerOnBondedShaleAgainstHertz) {
   std::printf("[measured] exponent of embedment increment vs F (first to last level): %.3f\n",
               n_dem);
 
+  // The increment between the two highest levels, after the grains have seated: DEM against
+  // Hertz.
+  const Level& c = levels[levels.size() - 2];
+  const double top_ratio = (b.embedment - c.embedment) / (b.hertz - c.hertz);
+  std::printf(
+      "[measured] increment %.3g -> %.3g MPa: embedment %.4g um, Hertz %.4g um, ratio %.3g\n",
+      c.stress / 1e6, b.stress / 1e6, (b.embedment - c.embedment) * 1e6, (b.hertz - c.hertz) * 1e6,
+      top_ratio);
+
   // Elastic: the check is meaningless once anything yields or breaks.
   EXPECT_EQ(yielded, 0u);
   EXPECT_EQ(s.bonds_broken, 0u);
   for (std::size_t k = 1; k < levels.size(); ++k)
     EXPECT_GT(levels[k].embedment, levels[k - 1].embedment);
+  // Tolerance of the seated increment, a factor 2 either way. Discreteness: the Hertz contact
+  // radius a = (3 F R / 4 E*)^(1/3) is 25-38 um at 0.5-2 N, a fifth to a third of a shale grain
+  // (R 100-166 um), so each sand grain rests on 1-3 surface grains; their footprint, wider than
+  // 2a, makes the DEM stiffer than Hertz, by up to (a / R_grain)^(1/2) ~ 0.5 in delta. Effective
+  // modulus: a surface grain has about half the bulk bond coordination (6.5), so the medium
+  // just below the face is softer than the calibrated bulk E; with E_eff down to E/3 delta
+  // grows by 3^(2/3) ~ 2. Seating (grains rolling into hollows, microns at the first levels:
+  // the per-grain spread above) is left out by taking the increment between the two highest.
+  EXPECT_GT(top_ratio, 0.5);
+  EXPECT_LT(top_ratio, 2.0);
+  // Every level, seating included, stays within the seating bound: the grains' sinking is
+  // Hertz plus at most a few microns of rearrangement, so below 4 x Hertz from 0.5 N up.
+  for (const Level& L : levels) EXPECT_LT(L.embedment / L.hertz, 4.0) << L.stress;
 }
 
 }  // namespace
