@@ -154,11 +154,11 @@ TEST(HertzEmbedment, MonolayerOnBondedShaleAgainstHertz) {
   for (std::size_t k = 1; k < levels.size(); ++k)
     EXPECT_GT(levels[k].embedment, levels[k - 1].embedment);
   // Tolerance of the seated increment, a factor 2 either way. Discreteness: the Hertz contact
-  // radius a = (3 F R / 4 E*)^(1/3) is 25-38 um at 0.5-2 N, a fifth to a third of a shale grain
+  // radius a = (3 F R / 4 E*)^(1/3) is 19-31 um at 0.5-2 N, a tenth to a third of a shale grain
   // (R 100-166 um), so each sand grain rests on 1-3 surface grains; their footprint, wider than
-  // 2a, makes the DEM stiffer than Hertz, by up to (a / R_grain)^(1/2) ~ 0.5 in delta. Effective
-  // modulus: a surface grain has about half the bulk bond coordination (6.5), so the medium
-  // just below the face is softer than the calibrated bulk E; with E_eff down to E/3 delta
+  // 2a, makes the DEM stiffer than Hertz, by up to (a / R_grain)^(1/2), 0.3-0.55 here. Effective
+  // modulus: a free surface takes about half the bonded neighbours of a grain (bulk: 6.5), so the
+  // medium just below the face is softer than the calibrated bulk E; with E_eff down to E/3 delta
   // grows by 3^(2/3) ~ 2. Seating (grains rolling into hollows, microns at the first levels:
   // the per-grain spread above) is left out by taking the increment between the two highest.
   EXPECT_GT(top_ratio, 0.5);
