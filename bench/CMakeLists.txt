@@ -3,3 +3,4 @@ target_link_libraries(fracdem_bench_neighbors PRIVATE fracdem::core benchmark::b
 
 add_executable(fracdem_bench_kernels bench_kernels.cpp)
 target_link_libraries(fracdem_bench_kernels PRIVATE fracdem::core benchmark::benchmark fracdem_warnings)
+add_subdirectory(stability)

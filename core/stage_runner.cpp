@@ -91,13 +91,22 @@ void guard_state(const System& s, const CaseSpec& spec, const std::string& stage
     const double dy = p.y[j] + pl.sy[k] * d.length(1) - p.y[i], dz = p.z[j] - p.z[i];
     const double un = p.radius[i] + p.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
     const double rmin = std::min(p.radius[i], p.radius[j]);
-    if (un > k_max_overlap * rmin)
+    if (un > k_max_overlap * rmin) {
+      const std::string& mi = s.materials.materials[p.material[i]].name;
+      const std::string& mj = s.materials.materials[p.material[j]].name;
+      const std::string mats =
+          mi == mj ? "material '" + mi + "'" : "materials '" + mi + "' and '" + mj + "'";
       throw RunFailure("stage '" + stage + "', step " + std::to_string(s.step) +
                        ", t = " + fmt(s.time) + " s: particles " + std::to_string(p.id[i]) +
-                       " and " + std::to_string(p.id[j]) + " overlap by " + fmt(100.0 * un / rmin) +
+                       " and " + std::to_string(p.id[j]) + " (" + mats + ") overlap by " +
+                       fmt(100.0 * un / rmin) +
                        " % of the smaller radius (limit 50 %): the contacts are too soft for "
-                       "the load or the step too long" +
+                       "the load (stiffen the " +
+                       mats +
+                       ": youngs_modulus or kn; or lower the wall stress or speed) or the "
+                       "step too long" +
                        hint(spec));
+    }
   }
 }
 

@@ -23,6 +23,7 @@ add_executable(fracdem_tests
   test_measure_fracture.cpp
   test_fracture_cell.cpp
   test_calibrate.cpp
+  test_stability.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 target_compile_definitions(fracdem_tests PRIVATE FRACDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

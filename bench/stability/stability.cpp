@@ -1,0 +1,357 @@
+// Stability stress runs too long for the test suite (issue 13, item 2): the Δt sweep per scene
+// against the Δt_crit estimate, stiffness and size contrast, closure stress to 100 MPa, a bonded
+// block failing past its peak, 1e6-step energy drift of an undamped pack at three Δt, and the
+// growth of 1e-12 perturbations. Writes <out>.csv (experiment, scene, metric, value, unit) and
+// <out>.md (the tables). usage: fracdem_stability OUT_PREFIX [experiment...]
+// (experiments: sweep contrast closure failure drift perturb; default all).
+#include <oneapi/tbb/global_control.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/case_file.hpp"
+#include "core/stage_runner.hpp"
+#include "tests/test_stability_scenes.hpp"
+
+using namespace fracdem;
+using namespace fracdem::stability;
+
+namespace {
+
+const std::string k_profiles = std::string(FRACDEM_SOURCE_DIR) + "/profiles/";
+
+struct Out {
+  std::ofstream csv, md;
+  void row(const std::string& exp, const std::string& scene, const std::string& metric, double v,
+           const std::string& unit) {
+    csv << exp << ',' << scene << ',' << metric << ',' << v << ',' << unit << '\n';
+    csv.flush();
+  }
+};
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::string num(double v, int prec = 3) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*g", prec, v);
+  return b;
+}
+
+core::System built(const core::CaseSpec& spec) {
+  core::System s;
+  core::build_system(spec, s);
+  return s;
+}
+
+// The linear regime of tests/test_stability.cpp: walls stopped, undamped, random velocities of
+// 1e-7 R per Δt_crit on every degree of freedom.
+void linearize(core::System& s, std::uint64_t seed) {
+  freeze_walls_undamped(s);
+  random_velocities(s, 1e-7 * mean_radius(s) / core::critical_time_step(s), seed);
+}
+
+core::CaseSpec small_cell(const std::string& stress, const std::vector<std::string>& extra = {}) {
+  std::vector<std::string> sets{"domain.hi=[\"1.6 mm\", \"1.6 mm\", \"5.3 mm\"]",
+                                "generate.0.hi=[\"1.6 mm\", \"1.6 mm\", \"0.6 mm\"]",
+                                "generate.1.lo=[0, 0, \"0.6 mm\"]",
+                                "generate.1.hi=[\"1.6 mm\", \"1.6 mm\", \"3.8 mm\"]",
+                                "generate.2.lo=[0, 0, \"3.8 mm\"]",
+                                "generate.2.hi=[\"1.6 mm\", \"1.6 mm\", \"4.4 mm\"]",
+                                "wall.0.area=\"2.56 mm^2\"",
+                                "wall.1.area=\"2.56 mm^2\"",
+                                "wall.1.point=[0, 0, \"4.4 mm\"]",
+                                "stage.1.walls.top.target_stress=\"" + stress + "\"",
+                                "stage.1.name=\"closure\""};
+  sets.insert(sets.end(), extra.begin(), extra.end());
+  core::CaseSpec spec = core::read_case_file(k_profiles + "embedment.toml", sets);
+  spec.stages.resize(2);
+  return spec;
+}
+
+struct SweepRow {
+  std::string scene;
+  std::size_t particles;
+  Sweep w;
+  double seconds;
+};
+
+std::vector<SweepRow> g_sweeps;
+
+void sweep_scene(Out& out, const std::string& scene, const core::System& base,
+                 const core::CaseSpec& spec, std::uint64_t steps, double duration = 0.0) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Sweep w = largest_stable(base, spec, steps, 0.01, 32.0, duration > 0 ? 1 : 10, duration);
+  const double sec = seconds_since(t0);
+  std::printf("sweep %s: dt_crit %.4e s, stable %.3f, unstable %.3f (%d trials, %.1f s)\n  %s\n",
+              scene.c_str(), w.dt_crit, w.factor, w.unstable, w.trials, sec, w.failure.c_str());
+  out.row("sweep", scene, "particles", static_cast<double>(base.particles.size()), "");
+  out.row("sweep", scene, "dt_crit", w.dt_crit, "s");
+  out.row("sweep", scene, "largest_stable_factor", w.factor, "");
+  out.row("sweep", scene, "unstable_factor", w.unstable, "");
+  out.row("sweep", scene, "steps_per_trial", static_cast<double>(steps), "");
+  g_sweeps.push_back({scene, base.particles.size(), w, sec});
+}
+
+void run_sweep(Out& out) {
+  {
+    const core::CaseSpec spec = core::read_case_file(k_profiles + "impact.toml");
+    const core::System s = built(spec);
+    sweep_scene(out, "impact (profile)", s, spec, 0, 0.4e-3);
+  }
+  {
+    const core::CaseSpec spec = spec_of(pack_case(2.5, 0.5), "pack.toml");
+    core::System s = built(spec);
+    linearize(s, 17);
+    sweep_scene(out, "granular pack", s, spec, 5000);
+  }
+  {
+    const core::CaseSpec spec = core::read_case_file(k_profiles + "bonded_block.toml");
+    core::System s = built(spec);
+    linearize(s, 17);
+    sweep_scene(out, "bonded block (profile)", s, spec, 5000);
+  }
+  {
+    // Seated at 1 MPa: sand on the shale faces, both materials in contact.
+    const core::CaseSpec spec = small_cell("10 MPa");
+    core::System s = built(spec);
+    core::run_stage(s, spec, 0, nullptr);
+    linearize(s, 17);
+    sweep_scene(out, "fracture cell (1.6 mm, seated)", s, spec, 5000);
+  }
+}
+
+void run_contrast(Out& out) {
+  for (const double contrast : {10.0, 30.0, 50.0})
+    for (const bool small_stiff : {true, false}) {
+      const core::CaseSpec spec = spec_of(contrast_case(contrast), "contrast.toml");
+      core::System s = built(spec);
+      const std::size_t mixed = assign_proppant(s, small_stiff);
+      linearize(s, 5);
+      sweep_scene(out,
+                  "pack R 0.1-0.5 mm, proppant " + num(contrast) + "x stiffer on the " +
+                      (small_stiff ? "small" : "large") + " grains (" + std::to_string(mixed) +
+                      " mixed contacts)",
+                  s, spec, 5000);
+    }
+}
+
+std::vector<std::string> g_stress_rows;  // markdown rows of the stress tests
+
+void run_closure(Out& out) {
+  for (const std::string& sand : {std::string("95 GPa"), std::string("0.3 GPa")}) {
+    const core::CaseSpec spec = small_cell(
+        "100 MPa", {"material.sand.youngs_modulus=\"" + sand + "\"", "stage.1.steps=100000"});
+    core::System s = built(spec);
+    Overlaps worst;
+    auto observe = [&](const core::System& q, const core::StageProgress& pr) {
+      if (pr.stage_step % 100) return;
+      const Overlaps o = max_overlaps(q);
+      worst.pair = std::max(worst.pair, o.pair);
+      worst.wall = std::max(worst.wall, o.wall);
+    };
+    std::string outcome;
+    try {
+      core::run_stage(s, spec, 0, observe);
+      const core::StageResult r = core::run_stage(s, spec, 1, observe);
+      outcome = "reached " + num(s.walls[1].stress / 1e6) + " MPa (" + r.end_reason + ")";
+    } catch (const core::RunFailure& e) {
+      outcome = std::string("stopped (exit 3): ") + e.what();
+    }
+    std::printf("closure, sand E %s: max overlap %.2f %% (pairs) %.2f %% (walls); %s\n",
+                sand.c_str(), 100 * worst.pair, 100 * worst.wall, outcome.c_str());
+    const std::string scene = "cell 100 MPa, sand E " + sand;
+    out.row("closure", scene, "max_pair_overlap_over_rmin", worst.pair, "");
+    out.row("closure", scene, "max_wall_overlap_over_r", worst.wall, "");
+    g_stress_rows.push_back("| closure 100 MPa, sand E = " + sand + " | max overlap " +
+                            num(100 * worst.pair) + " % of R_min (pairs), " +
+                            num(100 * worst.wall) + " % of R (walls); limit 50 % | " + outcome +
+                            " |");
+  }
+}
+
+void run_failure(Out& out) {
+  for (const char* damping : {"0", "0.7"}) {
+    const core::CaseSpec spec = core::read_case_file(
+        k_profiles + "bonded_block.toml",
+        {std::string("material.shale.damping=") + damping, "stage.1.broken_bonds=0",
+         "stage.1.strain=0.05", "stage.1.steps=400000", "stage.1.peak_drop=0.3",
+         "stage.1.peak_drop_wall=\"top\"", "stage.1.check_interval=100",
+         "stage.1.walls.top.velocity=[0, 0, \"-1 m/s\"]"});
+    core::System s = built(spec);
+    core::run_stage(s, spec, 0, nullptr);
+    s.update_energy();
+    const double e0 = s.energy.total() - s.energy.work_in();
+    double worst = 0.0, peak = 0.0, ke = 0.0;
+    std::size_t at_peak = 0, b0 = s.bonds_broken;
+    auto observe = [&](const core::System& q, const core::StageProgress& pr) {
+      if (pr.stage_step % 100) return;
+      const core::Energy& e = q.energy;
+      const double put_in = e0 + e.work_in();
+      worst = std::max(worst, std::abs(e0 + e.work_in() - e.total() - e.dissipated()) / put_in);
+      ke = std::max(ke, e.kinetic / put_in);
+      if (q.walls[1].stress > peak) {
+        peak = q.walls[1].stress;
+        at_peak = q.bonds_broken;
+      }
+    };
+    std::string outcome;
+    try {
+      const core::StageResult r = core::run_stage(s, spec, 1, observe);
+      outcome = r.end_reason + " after " + std::to_string(r.steps) + " steps";
+    } catch (const core::RunFailure& e) {
+      outcome = std::string("stopped: ") + e.what();
+    }
+    const std::string scene = std::string("bonded block, damping ") + damping;
+    std::printf(
+        "failure %s: peak %.1f MPa, %zu broken at peak, %zu at end; max |res| %.2e; "
+        "KE max %.3f of put in; %s\n",
+        scene.c_str(), peak / 1e6, at_peak - b0, s.bonds_broken - b0, worst, ke, outcome.c_str());
+    out.row("failure", scene, "peak_stress", peak, "Pa");
+    out.row("failure", scene, "bonds_broken_at_peak", static_cast<double>(at_peak - b0), "");
+    out.row("failure", scene, "bonds_broken_end", static_cast<double>(s.bonds_broken - b0), "");
+    out.row("failure", scene, "max_residual_over_input", worst, "");
+    out.row("failure", scene, "max_kinetic_over_input", ke, "");
+    g_stress_rows.push_back(
+        "| past the peak, " + scene + " (" + std::to_string(s.particles.size()) +
+        " grains) | peak " + num(peak / 1e6) + " MPa at " + std::to_string(at_peak - b0) +
+        " breaks, " + std::to_string(s.bonds_broken - b0) + " at the end; max energy residual " +
+        num(worst, 2) + " of the work in, kinetic energy ≤ " + num(ke, 2) + " of it | " + outcome +
+        " |");
+  }
+}
+
+void run_drift(Out& out, std::uint64_t steps) {
+  const core::CaseSpec spec = spec_of(pack_case(1.5, 0.0), "elastic.toml");
+  core::System s = built(spec);
+  freeze_walls_undamped(s);
+  const double dt_crit = core::critical_time_step(s);
+  random_velocities(s, 1e-3 * mean_radius(s) / dt_crit, 23);
+  std::string cells;
+  double prev = 0.0;
+  for (const double safety : {0.05, 0.1, 0.2}) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const Drift d = energy_drift(s, safety * dt_crit, steps, 1000);
+    const double sec = seconds_since(t0);
+    const std::string scene =
+        "undamped pack " + std::to_string(s.particles.size()) + " grains, safety " + num(safety);
+    std::printf("drift %s, %llu steps: max |dE|/E %.3e, drift %.3e (%.1f s)\n", scene.c_str(),
+                static_cast<unsigned long long>(steps), d.max_rel, d.drift_rel, sec);
+    out.row("drift", scene, "steps", static_cast<double>(steps), "");
+    out.row("drift", scene, "max_rel_energy_error", d.max_rel, "");
+    out.row("drift", scene, "drift_rel", d.drift_rel, "");
+    cells += "| " + num(safety) + " | " + num(d.max_rel, 3) + " | " + num(d.drift_rel, 2) + " | " +
+             (prev > 0 ? num(d.max_rel / prev, 3) : std::string("–")) + " |\n";
+    prev = d.max_rel;
+  }
+  g_stress_rows.push_back("DRIFT\n" + cells);
+}
+
+void run_perturb(Out& out) {
+  std::string cells;
+  for (const std::uint64_t seed : {31u, 41u, 53u}) {
+    const core::CaseSpec spec = spec_of(gas_case(200), "gas.toml");
+    core::System s = built(spec);
+    random_velocities(s, 1.0, seed);
+    const double dt = 0.2 * core::critical_time_step(s);
+    const Growth g = perturbation_growth(s, dt, 60000, 200, 1e-12, seed + 6);
+    std::printf(
+        "perturb seed %llu: nu %.1f /s, l %.3f mm, lambda %.1f /s, nu ln(l/R) %.1f, "
+        "ratio %.2f\n",
+        static_cast<unsigned long long>(seed), g.collision_rate, 1e3 * g.free_path, g.exponent,
+        g.predicted, g.exponent / g.predicted);
+    const std::string scene = "elastic gas 200 grains, seed " + std::to_string(seed);
+    out.row("perturb", scene, "collision_rate", g.collision_rate, "1/s");
+    out.row("perturb", scene, "free_path", g.free_path, "m");
+    out.row("perturb", scene, "exponent", g.exponent, "1/s");
+    out.row("perturb", scene, "predicted_nu_ln_l_over_R", g.predicted, "1/s");
+    cells += "| " + std::to_string(seed) + " | " + num(g.collision_rate) + " | " +
+             num(g.free_path / mean_radius(s)) + " | " + num(g.exponent) + " | " +
+             num(g.predicted) + " | " + num(g.exponent / g.predicted) + " |\n";
+  }
+  g_stress_rows.push_back("PERTURB\n" + cells);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::cerr << "usage: fracdem_stability OUT_PREFIX [sweep contrast closure failure drift "
+                 "perturb] [--drift-steps N]\n";
+    return 1;
+  }
+  // One thread: the runs share the machine, and results do not depend on the thread count.
+  const tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  const std::string prefix = argv[1];
+  std::set<std::string> want;
+  std::uint64_t drift_steps = 1000000;
+  for (int k = 2; k < argc; ++k) {
+    const std::string a = argv[k];
+    if (a == "--drift-steps" && k + 1 < argc)
+      drift_steps = std::stoull(argv[++k]);
+    else
+      want.insert(a);
+  }
+  auto on = [&](const char* e) { return want.empty() || want.count(e); };
+  Out out;
+  out.csv.open(prefix + ".csv");
+  out.csv << "experiment,scene,metric,value,unit\n";
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    if (on("sweep")) run_sweep(out);
+    if (on("contrast")) run_contrast(out);
+    if (on("closure")) run_closure(out);
+    if (on("failure")) run_failure(out);
+    if (on("drift")) run_drift(out, drift_steps);
+    if (on("perturb")) run_perturb(out);
+  } catch (const std::exception& e) {
+    std::cerr << "fracdem_stability: " << e.what() << '\n';
+    return 4;
+  }
+  out.md.open(prefix + ".md");
+  auto& md = out.md;
+  md << "# Stability stress runs (bench/stability/run)\n\n";
+  if (!g_sweeps.empty()) {
+    md << "Largest stable Δt found by bisection (1 % bracket) against the Δt_crit estimate "
+          "(DESIGN §3.7), undamped, walls stopped, every mode excited by random velocities of "
+          "1e-7 R per Δt_crit (impact: the profile's head-on collision). Stable: no runtime guard "
+          "stop and the energy below twice the energy put in over the trial.\n\n"
+          "| scene | grains | Δt_crit estimate | largest stable Δt | margin (largest stable / "
+          "estimate) | first unstable |\n| --- | --- | --- | --- | --- | --- |\n";
+    for (const SweepRow& r : g_sweeps)
+      md << "| " << r.scene << " | " << r.particles << " | " << num(r.w.dt_crit) << " s | "
+         << num(r.w.factor * r.w.dt_crit) << " s | " << num(r.w.factor) << " | "
+         << num(r.w.unstable) << " |\n";
+    md << "\n";
+  }
+  bool header = false;
+  for (const std::string& r : g_stress_rows) {
+    if (r.rfind("DRIFT\n", 0) == 0) {
+      md << "\nEnergy error of an undamped frictionless pack over " << drift_steps
+         << " steps (sampled every 1000):\n\n| safety (Δt / Δt_crit) | max \\|E − E0\\|/E0 | "
+            "drift (last − first tenth) / E0 | ratio to the previous row |\n| --- | --- | --- | "
+            "--- |\n"
+         << r.substr(6) << "\n";
+    } else if (r.rfind("PERTURB\n", 0) == 0) {
+      md << "\nGrowth of 1e-12 perturbations (positions and velocities) in an elastic gas:\n\n"
+            "| seed | collisions /s per grain | free path / R | measured exponent [1/s] | ν "
+            "ln(ℓ/R) [1/s] | ratio |\n| --- | --- | --- | --- | --- | --- |\n"
+         << r.substr(8) << "\n";
+    } else {
+      if (!header) md << "\n| stress test | measured | outcome |\n| --- | --- | --- |\n";
+      header = true;
+      md << r << "\n";
+    }
+  }
+  md << "\nTotal " << num(seconds_since(t0)) << " s.\n";
+  std::printf("wrote %s.csv and %s.md (%.0f s)\n", prefix.c_str(), prefix.c_str(),
+              seconds_since(t0));
+  return 0;
+}
