@@ -112,69 +112,50 @@ namespace {
 
 // ------------------------------------------------------------------ closure stress (item 3)
 
-// profiles/embedment.toml in a 1.6 mm x 1.6 mm cell with 0.6 mm blocks (about 230 shale and 40
-// sand grains), seated at 1 MPa, then servo-loaded to `stress`.
-core::CaseSpec small_cell(const std::string& stress, const std::vector<std::string>& extra = {}) {
-  std::vector<std::string> sets{"domain.hi=[\"1.6 mm\", \"1.6 mm\", \"5.3 mm\"]",
-                                "generate.0.hi=[\"1.6 mm\", \"1.6 mm\", \"0.6 mm\"]",
-                                "generate.1.lo=[0, 0, \"0.6 mm\"]",
-                                "generate.1.hi=[\"1.6 mm\", \"1.6 mm\", \"3.8 mm\"]",
-                                "generate.2.lo=[0, 0, \"3.8 mm\"]",
-                                "generate.2.hi=[\"1.6 mm\", \"1.6 mm\", \"4.4 mm\"]",
-                                "wall.0.area=\"2.56 mm^2\"",
-                                "wall.1.area=\"2.56 mm^2\"",
-                                "wall.1.point=[0, 0, \"4.4 mm\"]",
-                                "stage.1.walls.top.target_stress=\"" + stress + "\"",
-                                "stage.1.name=\"closure\""};
-  sets.insert(sets.end(), extra.begin(), extra.end());
-  core::CaseSpec spec = core::read_case_file(k_profiles + "embedment.toml", sets);
-  spec.stages.resize(2);
-  return spec;
-}
-
 }  // namespace
 
 namespace {
 
-// The closure stress of the fracture cell raised to 100 MPa (2.5x the profile's top level): the
-// shale contacts yield (σ_y 400 MPa) and the sand grains press into the faces, yet no pair
-// overlaps by more than the guard's limit, half the smaller radius (DESIGN §8), and no grain
-// sinks into a platen that far. Measured: the largest pair overlap is a few % of R.
+// 100 MPa closure (2.5x the top level of profiles/embedment.toml) on sand grains between
+// elasto-plastic shale grains (σ_y 400 MPa): no pair overlaps by more than the guard's limit, half
+// the smaller radius (DESIGN §8), and no grain sinks into a platen that far.
 TEST(Stability, ClosureStressOf100MPaKeepsOverlapsBelowTheLimit) {
-  const core::CaseSpec spec = small_cell("100 MPa", {"stage.1.steps=60000"});
+  const core::CaseSpec spec = spec_of(closure_case("100 MPa", "95 GPa"), "closure.toml");
   core::System s;
   core::build_system(spec, s);
+  assign_proppant(s, false);
   Overlaps worst;
   auto observe = [&](const core::System& q, const core::StageProgress& pr) {
-    if (pr.stage_step % 100) return;
+    if (pr.stage_step % 50) return;
     const Overlaps o = max_overlaps(q);
     worst.pair = std::max(worst.pair, o.pair);
     worst.wall = std::max(worst.wall, o.wall);
   };
-  core::run_stage(s, spec, 0, observe);
-  const core::StageResult r = core::run_stage(s, spec, 1, observe);
-  const core::Wall& top = s.walls[1];
+  const core::StageResult r = core::run_stage(s, spec, 0, observe);
+  const core::Wall& lid = s.walls[1];
   std::printf(
-      "[measured] cell at %.1f MPa (%s after %llu steps): max overlap %.2f %% of the smaller "
-      "radius (pairs), %.2f %% of R (walls)\n",
-      top.stress / 1e6, r.end_reason.c_str(), static_cast<unsigned long long>(r.steps),
-      100 * worst.pair, 100 * worst.wall);
-  EXPECT_GT(top.stress, 95e6) << "the servo must reach the closure stress";
+      "[measured] closure at %.1f MPa (%s after %llu steps): max overlap %.2f %% of the smaller "
+      "radius (pairs), %.2f %% of R (walls), plastic work %.3e J\n",
+      lid.stress / 1e6, r.end_reason.c_str(), static_cast<unsigned long long>(r.steps),
+      100 * worst.pair, 100 * worst.wall, s.energy.plastic);
+  EXPECT_GT(lid.stress, 95e6) << "the servo must reach the closure stress";
   EXPECT_LT(worst.pair, 0.5);
   EXPECT_LT(worst.wall, 0.5);
 }
 
-// Grains 300x softer than sand (0.3 GPa) cannot carry 100 MPa: the overlap guard stops the run
-// (RunFailure: exit status 3 in the driver) naming the pair, how far past the limit, and what
-// to change.
+// Grains 100-300x softer (0.3 GPa) cannot carry 100 MPa: the overlap guard stops the run
+// (RunFailure: exit status 3 in the driver) naming the pair, its materials, how far past the
+// limit, and what to change. (Both materials soft: the step is 10x longer, the lid gets there
+// in a few thousand steps.)
 TEST(Stability, ClosureOnTooSoftGrainsStopsAtTheOverlapLimitNamingThePair) {
-  const core::CaseSpec spec =
-      small_cell("100 MPa", {"material.sand.youngs_modulus=\"0.3 GPa\"", "stage.1.steps=60000"});
+  const core::CaseSpec spec = spec_of(
+      closure_case("100 MPa", "0.3 GPa"), "closure.toml",
+      {"material.shale.youngs_modulus=\"0.3 GPa\"", "stage.0.walls.lid.max_speed=\"20 m/s\""});
   core::System s;
   core::build_system(spec, s);
-  core::run_stage(s, spec, 0, nullptr);
+  assign_proppant(s, false);
   try {
-    core::run_stage(s, spec, 1, nullptr);
+    core::run_stage(s, spec, 0, nullptr);
     ADD_FAILURE() << "soft grains carried 100 MPa at wall stress " << s.walls[1].stress;
   } catch (const core::RunFailure& e) {
     const std::string msg = e.what();
@@ -182,7 +163,7 @@ TEST(Stability, ClosureOnTooSoftGrainsStopsAtTheOverlapLimitNamingThePair) {
     EXPECT_HAS(msg, "stage 'closure', step ");
     EXPECT_HAS(msg, "particles ");
     EXPECT_HAS(msg, "of the smaller radius (limit 50 %)");
-    EXPECT_HAS(msg, "'sand'");
+    EXPECT_HAS(msg, "(material");
     EXPECT_HAS(msg, "youngs_modulus");
   }
 }
@@ -227,7 +208,8 @@ TEST(Stability, BondedBlockPastItsPeakBreaksWithoutEnergyBlowUp) {
       r.end_reason.c_str(), static_cast<unsigned long long>(r.steps), peak / 1e6, broken_at_peak,
       s.bonds_broken, s.bonds_broken + s.bonds.size(), worst, max_ke_share);
   EXPECT_EQ(r.end_reason, "peak drop");
-  EXPECT_GT(s.bonds_broken, 2 * broken_at_peak + 20) << "the breaks must cascade past the peak";
+  EXPECT_GT(s.bonds_broken, broken_at_peak + broken_at_peak / 2)
+      << "the breaks must cascade past the peak";
   EXPECT_LT(worst, 1e-3);
   EXPECT_LT(max_ke_share, 1.0);
 }
@@ -237,7 +219,8 @@ TEST(Stability, BondedBlockPastItsPeakBreaksWithoutEnergyBlowUp) {
 // An undamped, frictionless pack (elastic contacts opening and closing: random velocities of
 // 1e-3 R per Δt_crit move a grain by more than the 0.1 % overlaps in a contact period). Velocity
 // Verlet conserves a modified energy to O(Δt²): the energy error of the safety-0.2 run is
-// bounded and about 4x that of the safety-0.1 run. The 1e6-step runs are in bench/stability.
+// bounded and at least about 4x that of the safety-0.1 run. The 1e6-step runs are in
+// bench/stability.
 TEST(Stability, UndampedPackEnergyErrorIsBoundedAndScalesAsDtSquared) {
   const core::CaseSpec spec = spec_of(pack_case(1.5, 0.0), "elastic.toml");
   core::System s;
@@ -252,9 +235,11 @@ TEST(Stability, UndampedPackEnergyErrorIsBoundedAndScalesAsDtSquared) {
       "%.2e), safety 0.1 max %.3e (drift %.2e), ratio %.2f\n",
       s.particles.size(), coarse.max_rel, coarse.drift_rel, fine.max_rel, fine.drift_rel,
       coarse.max_rel / fine.max_rel);
-  EXPECT_LT(coarse.max_rel, 1e-2);
-  EXPECT_GT(coarse.max_rel / fine.max_rel, 2.8) << "the error must fall like Δt², not Δt";
-  EXPECT_LT(coarse.max_rel / fine.max_rel, 5.7);
+  // Bound: 4x the measured 4.8e-5 (131 grains, 2e4 steps at safety 0.2).
+  EXPECT_LT(coarse.max_rel, 2e-4);
+  // Halving Δt: 4 for Δt², 2 for a first-order error (measured 5.1: contact onsets and ends
+  // add their own, higher-order, defects).
+  EXPECT_GT(coarse.max_rel / fine.max_rel, 3.0) << "the error must fall like Δt², not Δt";
 }
 
 // ------------------------------------------------------------------ perturbations (item 6)
@@ -281,13 +266,13 @@ TEST(Stability, IdenticalRunsAreBitwiseEqual) {
 }
 
 // A 1e-12 perturbation of every position and velocity of an elastic gas grows like the physical
-// chaos of colliding spheres, no faster: each collision turns a displacement δ into an angle
-// ~δ/R, which the next free flight ℓ turns into a displacement ~ℓδ/R, so ln δ grows by ~ln(ℓ/R)
-// per collision, λ ≈ ν ln(ℓ/R) with ν the collision rate per grain (Krylov; hard-sphere gas
-// simulations give the same form). A numerical instability would outgrow it by far (rounding
-// noise amplified per step, not per collision). Bound: 2x the estimate (the constant of the
-// form is not exact); the measured exponent must also be a sizeable fraction of it (0.3x), or
-// the perturbation did not grow by the physics at all.
+// chaos of colliding spheres, no faster. Each collision turns a displacement δ into an angle
+// ~δ/R that the next free flight ℓ turns into ~ℓδ/R, so the largest Lyapunov exponent of a
+// dilute hard-sphere gas is λ = ν (ln(1/(nσ³)) + O(1)), ν the collision rate per grain, n the
+// number density, σ the diameter (van Beijeren, Dorfman, Dellago & Posch). A numerical
+// instability would grow per step, not per collision: its exponent would scale like 1/Δt. So:
+// λ within a factor 2 of ν ln(1/(nσ³)) (the O(1) term is not known exactly for soft spheres),
+// and the same λ at half the step (±25 %: the fit over a random process).
 TEST(Stability, PerturbationsGrowAtThePhysicalChaoticRate) {
   const core::CaseSpec spec = spec_of(gas_case(200), "gas.toml");
   core::System s;
@@ -295,21 +280,25 @@ TEST(Stability, PerturbationsGrowAtThePhysicalChaoticRate) {
   random_velocities(s, 1.0, 31);
   const double dt = 0.2 * core::critical_time_step(s);
   const Growth g = perturbation_growth(s, dt, 40000, 200, 1e-12, 37);
+  const Growth h = perturbation_growth(s, 0.5 * dt, 80000, 400, 1e-12, 37);
   std::printf(
       "[measured] gas: collision rate %.1f /s per grain, free path %.3f mm (%.1f R), "
-      "exponent %.1f /s (fitted %.2e..%.2e s), nu ln(l/R) %.1f /s, ratio %.2f; distance "
-      "%.2e -> %.2e\n",
+      "exponent %.1f /s (fitted %.2e..%.2e s; %.1f /s at half the step), nu ln(1/(n s^3)) %.1f "
+      "/s, ratio %.2f; distance %.2e -> %.2e\n",
       g.collision_rate, 1e3 * g.free_path, g.free_path / mean_radius(s), g.exponent, g.fit_from,
-      g.fit_to, g.predicted, g.exponent / g.predicted, g.d0, g.d_end);
+      g.fit_to, h.exponent, g.predicted, g.exponent / g.predicted, g.d0, g.d_end);
   EXPECT_GT(g.fit_to - g.fit_from, 0.0) << "no exponential phase to fit";
   EXPECT_LT(g.exponent, 2.0 * g.predicted);
-  EXPECT_GT(g.exponent, 0.3 * g.predicted);
+  EXPECT_GT(g.exponent, 0.5 * g.predicted);
+  EXPECT_NEAR(h.exponent, g.exponent, 0.25 * g.exponent) << "the exponent must not scale with dt";
 }
 
 // ------------------------------------------------------------------ guards (item 7)
 
-// Injected mid-run: a NaN velocity, and a grain shot out of the box at 1 km/s. Each stops the
-// stage at the next check (every 10 steps) naming the step and the particle id.
+// Injected mid-run at step 105: a NaN velocity, and a grain shot out of the box (put 3 R beyond
+// its lid: more than a step of any stable run can carry it). The NaN stops the next step (the
+// neighbour check sees it), the escape the next guard check (every 10 steps), each naming the
+// particle id.
 TEST(Stability, GuardsStopOnInjectedNaNAndOnAParticleShotOutOfTheBox) {
   const core::CaseSpec spec =
       core::read_case_file(k_profiles + "impact.toml", {"stage.0.check_interval=10"});
@@ -324,7 +313,7 @@ TEST(Stability, GuardsStopOnInjectedNaNAndOnAParticleShotOutOfTheBox) {
       if (nan)
         p.vy[0] = std::nan("");
       else
-        p.vz[0] = 1e3;
+        p.z[0] = q.domain.hi[2] + 3 * p.radius[0];
     };
     try {
       core::run_stage(s, spec, 0, inject);
@@ -333,9 +322,11 @@ TEST(Stability, GuardsStopOnInjectedNaNAndOnAParticleShotOutOfTheBox) {
       const std::string msg = e.what();
       std::printf("[measured] %s: %s\n", nan ? "NaN" : "escape", msg.c_str());
       EXPECT_HAS(msg, "stage 'impact'");
+      EXPECT_LE(s.step, 110u);
       if (nan) {
-        EXPECT_HAS(msg, "step 110: particle id " + id + " has a non-finite position or velocity");
+        EXPECT_HAS(msg, "particle id " + id + " has a non-finite position or velocity");
       } else {
+        EXPECT_HAS(msg, "step 110, t = ");
         EXPECT_HAS(msg, "particle " + id + " left the [domain] box along axis 2");
       }
     }

@@ -179,6 +179,75 @@ steps = 1
 )";
 }
 
+// Closure stress on the grains of a fracture cell without its bulk: the contrast pack (radii
+// 0.1-0.5 mm, periodic laterally) of embedment.toml's materials, elasto-plastic shale grains
+// (27.5 GPa, σ_y 400 MPa) and quartz sand (`sand_modulus`, 95 GPa in the profile) on the large
+// grains (assign_proppant(s, false)), damped (α 0.7), the lid servo-loaded to `stress`.
+inline std::string closure_case(const std::string& stress, const std::string& sand_modulus) {
+  return R"([simulation]
+name = "stability_closure"
+seed = 11
+
+[[material]]
+name = "shale"
+density = "2075 kg/m^3"
+youngs_modulus = "27.5 GPa"
+stiffness_ratio = 4.0
+friction = 0.5
+damping = 0.7
+yield_stress = "400 MPa"
+hardening = 0.1
+
+[[material]]
+name = "sand"
+density = "2650 kg/m^3"
+youngs_modulus = ")" +
+         sand_modulus + R"("
+stiffness_ratio = 2.5
+friction = 0.5
+damping = 0.7
+
+[domain]
+lo = [0, 0, 0]
+hi = ["3.4 mm", "3.4 mm", "3.4 mm"]
+periodic_x = true
+periodic_y = true
+
+[[generate]]
+kind = "packing"
+material = "shale"
+radius_min = "0.1 mm"
+radius_max = "0.5 mm"
+porosity = 0.40
+lo = [0, 0, 0]
+hi = ["3.4 mm", "3.4 mm", "3.4 mm"]
+
+[[wall]]
+name = "floor"
+point = [0, 0, 0]
+normal = [0, 0, 1]
+area = "11.56 mm^2"
+
+[[wall]]
+name = "lid"
+point = [0, 0, "3.4 mm"]
+normal = [0, 0, -1]
+area = "11.56 mm^2"
+
+[[stage]]
+name = "closure"
+quasi_static = true
+quasi_static_ratio = 1e-2
+check_interval = 50
+steps = 30000
+[stage.walls.lid]
+motion = "servo"
+target_stress = ")" +
+         stress + R"("
+max_speed = "2 m/s"
+)";
+}
+
 // The built contrast pack with the proppant material on the small (or large) grains, masses and
 // inertias of its density, forces recomputed. Returns the count of mixed contacts.
 inline std::size_t assign_proppant(core::System& s, bool small_stiff) {
@@ -459,7 +528,7 @@ struct Growth {
   double exponent = 0.0;        // fitted d ln(distance) / dt [1/s] over the exponential phase
   double collision_rate = 0.0;  // collisions per particle per second
   double free_path = 0.0;       // mean free path [m], from the collision rate and mean speed
-  double predicted = 0.0;       // ν ln(ℓ / R) [1/s], the hard-sphere gas estimate
+  double predicted = 0.0;       // ν ln(1 / (n σ³)) [1/s], the dilute hard-sphere gas's form
   double d0 = 0.0, d_end = 0.0;
   double fit_from = 0.0, fit_to = 0.0;            // times of the fitted window [s]
   std::vector<std::pair<double, double>> series;  // (t, distance)
@@ -470,7 +539,7 @@ struct Growth {
 // ln d(t) while d stays between 1e3 d0 and 1e-2 R (past the first collisions, before the copies'
 // histories part altogether). The collision rate is the mean contact count over the contact
 // duration π √(m*/K) of the linear spring (m* = m/2 for equal grains), per particle: ν = 2 C /
-// (N t_c); the free path ℓ = v_mean / ν.
+// (N t_c); the free path ℓ = v_mean / ν; n the number density, σ = 2R.
 inline Growth perturbation_growth(const core::System& base, double dt, std::uint64_t steps,
                                   std::uint64_t sample, double eps, std::uint64_t seed) {
   core::System a = base, b = base;
@@ -517,7 +586,9 @@ inline Growth perturbation_growth(const core::System& base, double dt, std::uint
   g.collision_rate =
       2.0 * contacts / static_cast<double>(samples) / (static_cast<double>(p.size()) * tc);
   g.free_path = vmean / g.collision_rate;
-  g.predicted = g.collision_rate * std::log(g.free_path / r);
+  const double n_density = static_cast<double>(p.size()) /
+                           (base.domain.length(0) * base.domain.length(1) * base.domain.length(2));
+  g.predicted = g.collision_rate * std::log(1.0 / (n_density * 8.0 * r * r * r));
   double sx = 0, sy = 0, sxx = 0, sxy = 0;
   int n = 0;
   for (const auto& [t, d] : g.series) {
@@ -534,6 +605,28 @@ inline Growth perturbation_growth(const core::System& base, double dt, std::uint
   g.exponent = n >= 3 ? (n * sxy - sx * sy) / (n * sxx - sx * sx) : 0.0;
   g.d_end = g.series.back().second;
   return g;
+}
+
+// profiles/embedment.toml (in `profiles`) in a 2.8 mm x 2.8 mm cell (three neighbour cells
+// of the largest sand grain) with 0.4 mm blocks (about 400 shale and 130 sand grains), seated at 1
+// MPa, then servo-loaded to `stress` in a stage named "closure".
+inline core::CaseSpec small_cell(const std::string& profiles, const std::string& stress,
+                                 const std::vector<std::string>& extra = {}) {
+  std::vector<std::string> sets{"domain.hi=[\"2.8 mm\", \"2.8 mm\", \"4.9 mm\"]",
+                                "generate.0.hi=[\"2.8 mm\", \"2.8 mm\", \"0.4 mm\"]",
+                                "generate.1.lo=[0, 0, \"0.4 mm\"]",
+                                "generate.1.hi=[\"2.8 mm\", \"2.8 mm\", \"3.6 mm\"]",
+                                "generate.2.lo=[0, 0, \"3.6 mm\"]",
+                                "generate.2.hi=[\"2.8 mm\", \"2.8 mm\", \"4.0 mm\"]",
+                                "wall.0.area=\"7.84 mm^2\"",
+                                "wall.1.area=\"7.84 mm^2\"",
+                                "wall.1.point=[0, 0, \"4.0 mm\"]",
+                                "stage.1.walls.top.target_stress=\"" + stress + "\"",
+                                "stage.1.name=\"closure\""};
+  sets.insert(sets.end(), extra.begin(), extra.end());
+  core::CaseSpec spec = core::read_case_file(profiles + "embedment.toml", sets);
+  spec.stages.resize(2);
+  return spec;
 }
 
 // Builds a System from case text (with --set style overrides).

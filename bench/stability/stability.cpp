@@ -58,24 +58,6 @@ void linearize(core::System& s, std::uint64_t seed) {
   random_velocities(s, 1e-7 * mean_radius(s) / core::critical_time_step(s), seed);
 }
 
-core::CaseSpec small_cell(const std::string& stress, const std::vector<std::string>& extra = {}) {
-  std::vector<std::string> sets{"domain.hi=[\"1.6 mm\", \"1.6 mm\", \"5.3 mm\"]",
-                                "generate.0.hi=[\"1.6 mm\", \"1.6 mm\", \"0.6 mm\"]",
-                                "generate.1.lo=[0, 0, \"0.6 mm\"]",
-                                "generate.1.hi=[\"1.6 mm\", \"1.6 mm\", \"3.8 mm\"]",
-                                "generate.2.lo=[0, 0, \"3.8 mm\"]",
-                                "generate.2.hi=[\"1.6 mm\", \"1.6 mm\", \"4.4 mm\"]",
-                                "wall.0.area=\"2.56 mm^2\"",
-                                "wall.1.area=\"2.56 mm^2\"",
-                                "wall.1.point=[0, 0, \"4.4 mm\"]",
-                                "stage.1.walls.top.target_stress=\"" + stress + "\"",
-                                "stage.1.name=\"closure\""};
-  sets.insert(sets.end(), extra.begin(), extra.end());
-  core::CaseSpec spec = core::read_case_file(k_profiles + "embedment.toml", sets);
-  spec.stages.resize(2);
-  return spec;
-}
-
 struct SweepRow {
   std::string scene;
   std::size_t particles;
@@ -120,11 +102,11 @@ void run_sweep(Out& out) {
   }
   {
     // Seated at 1 MPa: sand on the shale faces, both materials in contact.
-    const core::CaseSpec spec = small_cell("10 MPa");
+    const core::CaseSpec spec = small_cell(k_profiles, "10 MPa", {"stage.0.steps=20000"});
     core::System s = built(spec);
     core::run_stage(s, spec, 0, nullptr);
     linearize(s, 17);
-    sweep_scene(out, "fracture cell (1.6 mm, seated)", s, spec, 5000);
+    sweep_scene(out, "fracture cell (2.8 mm, seated)", s, spec, 5000);
   }
 }
 
@@ -145,35 +127,52 @@ void run_contrast(Out& out) {
 
 std::vector<std::string> g_stress_rows;  // markdown rows of the stress tests
 
+void closure_row(Out& out, const std::string& scene, core::System& s, const core::CaseSpec& spec,
+                 std::size_t first_stage, std::size_t lid) {
+  Overlaps worst;
+  auto observe = [&](const core::System& q, const core::StageProgress& pr) {
+    if (pr.stage_step % 50) return;
+    const Overlaps o = max_overlaps(q);
+    worst.pair = std::max(worst.pair, o.pair);
+    worst.wall = std::max(worst.wall, o.wall);
+  };
+  std::string outcome;
+  try {
+    core::StageResult r;
+    for (std::size_t k = first_stage; k < spec.stages.size(); ++k)
+      r = core::run_stage(s, spec, k, observe);
+    outcome = "reached " + num(s.walls[lid].stress / 1e6) + " MPa (" + r.end_reason + ")";
+  } catch (const core::RunFailure& e) {
+    outcome = std::string("stopped (exit 3): ") + e.what();
+  }
+  std::printf("closure %s: max overlap %.2f %% (pairs) %.2f %% (walls); %s\n", scene.c_str(),
+              100 * worst.pair, 100 * worst.wall, outcome.c_str());
+  out.row("closure", scene, "max_pair_overlap_over_rmin", worst.pair, "");
+  out.row("closure", scene, "max_wall_overlap_over_r", worst.wall, "");
+  g_stress_rows.push_back("| closure 100 MPa, " + scene + " | max overlap " +
+                          num(100 * worst.pair) + " % of R_min (pairs), " + num(100 * worst.wall) +
+                          " % of R (walls); limit 50 % | " + outcome + " |");
+}
+
 void run_closure(Out& out) {
-  for (const std::string& sand : {std::string("95 GPa"), std::string("0.3 GPa")}) {
-    const core::CaseSpec spec = small_cell(
-        "100 MPa", {"material.sand.youngs_modulus=\"" + sand + "\"", "stage.1.steps=100000"});
+  for (const char* soft : {"", "0.3 GPa"}) {
+    const std::string e = *soft ? soft : "95 GPa";
+    std::vector<std::string> sets;
+    if (*soft)
+      sets = {"material.shale.youngs_modulus=\"0.3 GPa\"",
+              "stage.0.walls.lid.max_speed=\"20 m/s\""};
+    const core::CaseSpec spec = spec_of(closure_case("100 MPa", e), "closure.toml", sets);
     core::System s = built(spec);
-    Overlaps worst;
-    auto observe = [&](const core::System& q, const core::StageProgress& pr) {
-      if (pr.stage_step % 100) return;
-      const Overlaps o = max_overlaps(q);
-      worst.pair = std::max(worst.pair, o.pair);
-      worst.wall = std::max(worst.wall, o.wall);
-    };
-    std::string outcome;
-    try {
-      core::run_stage(s, spec, 0, observe);
-      const core::StageResult r = core::run_stage(s, spec, 1, observe);
-      outcome = "reached " + num(s.walls[1].stress / 1e6) + " MPa (" + r.end_reason + ")";
-    } catch (const core::RunFailure& e) {
-      outcome = std::string("stopped (exit 3): ") + e.what();
-    }
-    std::printf("closure, sand E %s: max overlap %.2f %% (pairs) %.2f %% (walls); %s\n",
-                sand.c_str(), 100 * worst.pair, 100 * worst.wall, outcome.c_str());
-    const std::string scene = "cell 100 MPa, sand E " + sand;
-    out.row("closure", scene, "max_pair_overlap_over_rmin", worst.pair, "");
-    out.row("closure", scene, "max_wall_overlap_over_r", worst.wall, "");
-    g_stress_rows.push_back("| closure 100 MPa, sand E = " + sand + " | max overlap " +
-                            num(100 * worst.pair) + " % of R_min (pairs), " +
-                            num(100 * worst.wall) + " % of R (walls); limit 50 % | " + outcome +
-                            " |");
+    assign_proppant(s, false);
+    closure_row(out, std::string("grain pack, sand E ") + e + (*soft ? ", shale E 0.3 GPa" : ""), s,
+                spec, 0, 1);
+  }
+  {
+    const core::CaseSpec spec = small_cell(
+        k_profiles, "100 MPa",
+        {"stage.0.steps=40000", "stage.1.steps=100000", "stage.1.walls.top.max_speed=\"2 m/s\""});
+    core::System s = built(spec);
+    closure_row(out, "fracture cell 2.8 mm (embedment.toml materials)", s, spec, 0, 1);
   }
 }
 
@@ -263,7 +262,7 @@ void run_perturb(Out& out) {
     const double dt = 0.2 * core::critical_time_step(s);
     const Growth g = perturbation_growth(s, dt, 60000, 200, 1e-12, seed + 6);
     std::printf(
-        "perturb seed %llu: nu %.1f /s, l %.3f mm, lambda %.1f /s, nu ln(l/R) %.1f, "
+        "perturb seed %llu: nu %.1f /s, l %.3f mm, lambda %.1f /s, nu ln(1/(n s^3)) %.1f, "
         "ratio %.2f\n",
         static_cast<unsigned long long>(seed), g.collision_rate, 1e3 * g.free_path, g.exponent,
         g.predicted, g.exponent / g.predicted);
@@ -271,7 +270,7 @@ void run_perturb(Out& out) {
     out.row("perturb", scene, "collision_rate", g.collision_rate, "1/s");
     out.row("perturb", scene, "free_path", g.free_path, "m");
     out.row("perturb", scene, "exponent", g.exponent, "1/s");
-    out.row("perturb", scene, "predicted_nu_ln_l_over_R", g.predicted, "1/s");
+    out.row("perturb", scene, "predicted_nu_ln_1_over_n_sigma3", g.predicted, "1/s");
     cells += "| " + std::to_string(seed) + " | " + num(g.collision_rate) + " | " +
              num(g.free_path / mean_radius(s)) + " | " + num(g.exponent) + " | " +
              num(g.predicted) + " | " + num(g.exponent / g.predicted) + " |\n";
@@ -342,7 +341,7 @@ int main(int argc, char** argv) {
     } else if (r.rfind("PERTURB\n", 0) == 0) {
       md << "\nGrowth of 1e-12 perturbations (positions and velocities) in an elastic gas:\n\n"
             "| seed | collisions /s per grain | free path / R | measured exponent [1/s] | ν "
-            "ln(ℓ/R) [1/s] | ratio |\n| --- | --- | --- | --- | --- | --- |\n"
+            "ln(1/(nσ³)) [1/s] | ratio |\n| --- | --- | --- | --- | --- | --- |\n"
          << r.substr(8) << "\n";
     } else {
       if (!header) md << "\n| stress test | measured | outcome |\n| --- | --- | --- |\n";
