@@ -3,11 +3,12 @@
 # from apps/CMakeLists.txt inside if(BUILD_TESTING), where cli_expect and cli_runs are set.
 set(stab_impact ${PROJECT_SOURCE_DIR}/profiles/impact.toml)
 set(stab_block ${PROJECT_SOURCE_DIR}/profiles/bonded_block.toml)
-# A NaN from the command line is bad input (status 1), refused before the run, naming the key.
+# A NaN from the command line is bad input (status 1), refused before the run, naming the
+# override, the entry and the key.
 add_test(NAME fracdem_cli.stability_nan_velocity
          COMMAND ${CMAKE_COMMAND}
                  "-DCMD=$<TARGET_FILE:fracdem>;run;${stab_impact};--out;${cli_runs}/stab_nan;--set;generate.0.velocity=[nan, 0, 0]"
-                 -DEXPECT_RC=1 "-DSTDERR_REGEX=impact\\.toml:[0-9]+:.*key 'velocity'.*nan"
+                 -DEXPECT_RC=1 "-DSTDERR_REGEX=--set generate.0.velocity=\\[nan, 0, 0\\]: \\[\\[generate\\]\\] #1: key 'velocity' = nan: expected component 0 to be a value a number, finite"
                  -DABSENT_FILE=${cli_runs}/stab_nan/summary.json -P ${cli_expect})
 add_test(NAME fracdem_cli.stability_nan_dt
          COMMAND ${CMAKE_COMMAND}
@@ -27,7 +28,7 @@ add_test(NAME fracdem_cli.stability_absurd_dt
 add_test(NAME fracdem_cli.stability_absurd_safety
          COMMAND ${CMAKE_COMMAND}
                  "-DCMD=$<TARGET_FILE:fracdem>;check;${stab_block};--set;simulation.safety=5"
-                 -DEXPECT_RC=1 "-DSTDERR_REGEX=bonded_block\\.toml.*key 'safety'" -P ${cli_expect})
+                 -DEXPECT_RC=1 "-DSTDERR_REGEX=--set simulation.safety=5: \\[simulation\\]: key 'safety' = 5: expected a value in \\(0, 1\\]" -P ${cli_expect})
 # A grain shot upwards at 1 km/s leaves the open box: status 3, naming the particle, the axis
 # and the remedy.
 add_test(NAME fracdem_cli.stability_shot_out_of_the_box
