@@ -67,10 +67,11 @@ TEST(Stability, DtSweepBondedBlock) {
 }
 
 // The head-on impact has one contact and no rotation: only the normal mode is excited, whose
-// exact limit is √2 √(m/K) = 3.28 µs (2.92 µs the estimate, which also bounds the shear-rotation
-// modes a glancing contact would excite: k_s = k_n here). A single collision is a few steps at
-// most near the limit, so "unstable" means the bounce gained energy beyond twice its own or a
-// guard stopped it; the run covers the approach, contact and separation at every step tried.
+// exact limit √2 √(m/K) = 6.66 µs is 2.02x the estimate (3.30 µs), which also bounds the
+// shear-rotation modes a glancing contact would excite (k_s = k_n here). A single collision
+// lasts a few steps near the limit, so "unstable" means the bounce came out with more than twice
+// its energy, or a guard stopped it (measured: from 1.68x); every trial covers the approach,
+// contact and separation.
 TEST(Stability, DtSweepImpact) {
   const core::CaseSpec spec = core::read_case_file(k_profiles + "impact.toml");
   core::System base;

@@ -30,7 +30,7 @@ struct Out {
   std::ofstream csv, md;
   void row(const std::string& exp, const std::string& scene, const std::string& metric, double v,
            const std::string& unit) {
-    csv << exp << ',' << scene << ',' << metric << ',' << v << ',' << unit << '\n';
+    csv << exp << ",\"" << scene << "\"," << metric << ',' << v << ',' << unit << '\n';
     csv.flush();
   }
 };
@@ -180,14 +180,15 @@ void run_failure(Out& out) {
   for (const char* damping : {"0", "0.7"}) {
     const core::CaseSpec spec = core::read_case_file(
         k_profiles + "bonded_block.toml",
-        {std::string("material.shale.damping=") + damping, "stage.1.broken_bonds=0",
+        {std::string("material.shale.damping=") + damping, "stage.1.broken_bonds=1000000",
          "stage.1.strain=0.05", "stage.1.steps=400000", "stage.1.peak_drop=0.3",
          "stage.1.peak_drop_wall=\"top\"", "stage.1.check_interval=100",
          "stage.1.walls.top.velocity=[0, 0, \"-1 m/s\"]"});
     core::System s = built(spec);
     core::run_stage(s, spec, 0, nullptr);
     s.update_energy();
-    const double e0 = s.energy.total() - s.energy.work_in();
+    // The account of the seating stage carries on: what it dissipated is on the books.
+    const double e0 = s.energy.total() + s.energy.dissipated() - s.energy.work_in();
     double worst = 0.0, peak = 0.0, ke = 0.0;
     std::size_t at_peak = 0, b0 = s.bonds_broken;
     auto observe = [&](const core::System& q, const core::StageProgress& pr) {
@@ -288,6 +289,7 @@ int main(int argc, char** argv) {
   }
   // One thread: the runs share the machine, and results do not depend on the thread count.
   const tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   const std::string prefix = argv[1];
   std::set<std::string> want;
   std::uint64_t drift_steps = 1000000;
@@ -303,17 +305,24 @@ int main(int argc, char** argv) {
   out.csv.open(prefix + ".csv");
   out.csv << "experiment,scene,metric,value,unit\n";
   const auto t0 = std::chrono::steady_clock::now();
-  try {
-    if (on("sweep")) run_sweep(out);
-    if (on("contrast")) run_contrast(out);
-    if (on("closure")) run_closure(out);
-    if (on("failure")) run_failure(out);
-    if (on("drift")) run_drift(out, drift_steps);
-    if (on("perturb")) run_perturb(out);
-  } catch (const std::exception& e) {
-    std::cerr << "fracdem_stability: " << e.what() << '\n';
-    return 4;
-  }
+  int status = 0;
+  // One experiment that cannot run (bad scene, I/O) must not cost the others' results.
+  auto guarded = [&](const char* name, auto&& f) {
+    if (!on(name)) return;
+    try {
+      f();
+    } catch (const std::exception& e) {
+      std::cerr << "fracdem_stability: " << name << ": " << e.what() << '\n';
+      g_stress_rows.push_back(std::string("| ") + name + " | – | not run: " + e.what() + " |");
+      status = 4;
+    }
+  };
+  guarded("sweep", [&] { run_sweep(out); });
+  guarded("contrast", [&] { run_contrast(out); });
+  guarded("closure", [&] { run_closure(out); });
+  guarded("failure", [&] { run_failure(out); });
+  guarded("drift", [&] { run_drift(out, drift_steps); });
+  guarded("perturb", [&] { run_perturb(out); });
   out.md.open(prefix + ".md");
   auto& md = out.md;
   md << "# Stability stress runs (bench/stability/run)\n\n";
@@ -352,5 +361,5 @@ int main(int argc, char** argv) {
   md << "\nTotal " << num(seconds_since(t0)) << " s.\n";
   std::printf("wrote %s.csv and %s.md (%.0f s)\n", prefix.c_str(), prefix.c_str(),
               seconds_since(t0));
-  return 0;
+  return status;
 }
