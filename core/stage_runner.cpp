@@ -53,7 +53,8 @@ RunFailure unstable(const InstabilityError& e, const System& s, const CaseSpec& 
   return RunFailure("stage '" + stage + "', t = " + fmt(s.time) + " s: " + e.what() + hint(spec));
 }
 
-// NaN/Inf, leaving the box and overlaps beyond the limit, the first offender in storage order.
+// NaN/Inf, leaving the box and overlaps beyond the limit (pairs, then walls), the first offender
+// in storage order.
 void guard_state(const System& s, const CaseSpec& spec, const std::string& stage) {
   const ParticleStore& p = s.particles;
   const Domain& d = s.domain;
@@ -108,6 +109,21 @@ void guard_state(const System& s, const CaseSpec& spec, const std::string& stage
                        hint(spec));
     }
   }
+  // The same limit against a wall: a grain pressed half its radius into a platen (or through it)
+  // is as far outside the linear contact law as a pair.
+  for (const Wall& w : s.walls)
+    for (const std::uint32_t k : w.idx) {
+      const double un = p.radius[k] - w.distance(p.x[k], p.y[k], p.z[k]);
+      if (!(un > k_max_overlap * p.radius[k])) continue;
+      const std::string& m = s.materials.materials[p.material[k]].name;
+      throw RunFailure("stage '" + stage + "', step " + std::to_string(s.step) + ", t = " +
+                       fmt(s.time) + " s: particle " + std::to_string(p.id[k]) + " (material '" +
+                       m + "') overlaps wall '" + w.name + "' by " + fmt(100.0 * un / p.radius[k]) +
+                       " % of its radius (limit 50 %): the contact is too soft for the load "
+                       "(stiffen the material '" +
+                       m + "': youngs_modulus or kn, or the wall's kn; or lower the wall stress " +
+                       "or speed) or the step too long" + hint(spec));
+    }
 }
 
 // A non-finite entry of the energy account means the forces overflowed somewhere even though

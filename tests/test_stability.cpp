@@ -169,6 +169,66 @@ TEST(Stability, ClosureOnTooSoftGrainsStopsAtTheOverlapLimitNamingThePair) {
   }
 }
 
+// One soft grain squeezed between the floor and a servo lid at 2 MPa: no pair exists, only the
+// two wall contacts, each needing an overlap of R (F = σA = 2 N on k_n = 1e3 N/m, the walls adding
+// no compliance). The wall check of the overlap guard stops it at half the radius, naming the
+// grain, the wall and what to stiffen. Without it the grain was pushed through the floor and only
+// the box guard caught it, 440 steps later, as "left the [domain] box".
+TEST(Stability, GrainPressedIntoAWallStopsAtTheOverlapLimit) {
+  const std::string text = R"([simulation]
+name = "squeeze"
+
+[[material]]
+name = "soft"
+kn = "1e3 N/m"
+damping = 0.7
+
+[domain]
+lo = ["-3 mm", "-3 mm", "-1 mm"]
+hi = ["3 mm", "3 mm", "3 mm"]
+
+[[generate]]
+kind = "sphere"
+material = "soft"
+radius = "1 mm"
+position = [0, 0, "1 mm"]
+
+[[wall]]
+name = "floor"
+point = [0, 0, 0]
+normal = [0, 0, 1]
+
+[[wall]]
+name = "lid"
+point = [0, 0, "2 mm"]
+normal = [0, 0, -1]
+area = "1 mm^2"
+
+[[stage]]
+name = "squeeze"
+steps = 200000
+check_interval = 10
+[stage.walls.lid]
+motion = "servo"
+target_stress = "2 MPa"
+max_speed = "1 m/s"
+)";
+  const core::CaseSpec spec = spec_of(text, "squeeze.toml");
+  core::System s;
+  core::build_system(spec, s);
+  try {
+    core::run_stage(s, spec, 0, nullptr);
+    ADD_FAILURE() << "the grain was squeezed to lid stress " << s.walls[1].stress;
+  } catch (const core::RunFailure& e) {
+    const std::string msg = e.what();
+    std::printf("[measured] squeezed grain: %s\n", msg.c_str());
+    EXPECT_HAS(msg, "stage 'squeeze', step ");
+    EXPECT_HAS(msg, "particle 0 (material 'soft') overlaps wall '");
+    EXPECT_HAS(msg, "% of its radius (limit 50 %)");
+    EXPECT_HAS(msg, "youngs_modulus or kn");
+  }
+}
+
 // ------------------------------------------------------------------ sudden failure (item 4)
 
 // The bonded block, undamped and brittle, crushed at 1 m/s until its stress has dropped to half
