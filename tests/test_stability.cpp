@@ -79,6 +79,7 @@ TEST(Stability, DtSweepImpact) {
   const Sweep w = largest_stable(base, spec, 0, 0.02, 16.0, 1, 0.4e-3);
   report("impact", w);
   EXPECT_GE(w.factor, 1.0) << w.failure;
+  EXPECT_LE(w.factor, 3.0) << "the estimate is more than 3x too cautious";
 }
 
 // ------------------------------------------------------------------ stiffness contrast (item 2)
