@@ -6,3 +6,4 @@ target_link_libraries(fracdem_bench_kernels PRIVATE fracdem::core benchmark::ben
 
 add_executable(fracdem_bench_scaling bench_scaling.cpp)
 target_link_libraries(fracdem_bench_scaling PRIVATE fracdem::core benchmark::benchmark fracdem_warnings)
+add_subdirectory(stability)
