@@ -854,6 +854,8 @@ StageSpec read_stage(Reader& r, std::size_t index, const std::vector<std::string
     r.fail_missing("stress", "the wall stress that ends the stage, since stress_wall is given");
   s.quasi_static = r.boolean("quasi_static").value_or(false);
   s.quasi_static_ratio = r.quantity_or("quasi_static_ratio", dim::dimensionless, 1e-3, k_positive);
+  s.servo_tolerance =
+      r.quantity_or("servo_tolerance", dim::dimensionless, 1e-2, {0.0, 1.0, true, false});
   s.check_interval = static_cast<std::uint64_t>(r.integer("check_interval", 1).value_or(100));
   s.broken_bonds = static_cast<std::uint64_t>(r.integer("broken_bonds", 1).value_or(0));
   s.peak_drop = r.quantity_or("peak_drop", dim::dimensionless, 0.0, {0.0, 1.0, true, true});

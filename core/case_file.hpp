@@ -124,6 +124,7 @@ struct StageSpec {
   double stress = 0.0;         // [Pa], ends when the wall stress reaches it
   bool quasi_static = false;
   double quasi_static_ratio = 1e-3;  // bound on unbalanced/contact force and kinetic/elastic energy
+  double servo_tolerance = 1e-2;     // a servo wall holds |stress - target| <= this * |target|
   std::uint64_t check_interval = 100;  // steps between quasi-static and guard checks
   std::uint64_t broken_bonds = 0;      // 0: not a condition
   std::string peak_drop_wall;          // with peak_drop > 0

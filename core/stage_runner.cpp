@@ -340,13 +340,13 @@ StageResult run_stage(System& s, const CaseSpec& spec, std::size_t index,
         const double ke = e.kinetic;
         const double stored = e.elastic_contact + e.elastic_bond + e.elastic_wall;
         // A servo wall still on its way to its target is not at rest either, however slowly
-        // the particles follow it: it must hold its target to the same ratio (a fracture
-        // cell's level is the closure stress reached, not the one asked for).
+        // the particles follow it: it must hold its target to servo_tolerance (a fracture
+        // cell's level is the closure stress reached, and a user asking for 40 MPa reads
+        // their answer at 40 MPa, not at 37).
         bool servo_held = true;
         for (const Wall& w : s.walls)
-          if (w.motion == WallMotion::servo &&
-              std::abs(w.stress - w.target_stress) >
-                  10 * st.quasi_static_ratio * std::abs(w.target_stress))
+          if (w.motion == WallMotion::servo && std::abs(w.stress - w.target_stress) >
+                                                   st.servo_tolerance * std::abs(w.target_stress))
             servo_held = false;
         const bool low = unbalanced_force_ratio(s) <= st.quasi_static_ratio &&
                          ke <= st.quasi_static_ratio * stored && servo_held;

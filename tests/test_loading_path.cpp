@@ -239,9 +239,10 @@ TEST(LoadingPath, SmallCellAlongItsPath) {
         value(l, "embedment_mean_m") * 1e6, value(l, "embedment_max_m") * 1e6,
         value(l, "plastic_zone_count"), value(l, "plastic_zone_depth_max_m") * 1e6,
         value(l, "pack_porosity"), value(l, "conductivity_m3"));
-    // Each level holds its target to 10 x the quasi-static ratio (stage_runner's servo test).
+    // Each level holds its target to servo_tolerance (stage_runner's servo test; the default
+    // 1 %): a level asked for at 40 MPa is measured at 40 MPa, not 10 % short of it.
     EXPECT_NEAR(value(l, "closure_stress_Pa"), target(spec.stages[k + 1], "top"),
-                10 * 1e-2 * target(spec.stages[k + 1], "top"));
+                spec.stages[k + 1].servo_tolerance * target(spec.stages[k + 1], "top"));
     if (k == 0) continue;
     // The flag is sticky: the plastic zone never shrinks, not even on unloading.
     EXPECT_GE(value(l, "plastic_zone_count"), value(levels[k - 1], "plastic_zone_count"));
