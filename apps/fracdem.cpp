@@ -900,6 +900,8 @@ struct CalibrateOptions {
   double tolerance = 0.03;
   int threads = 0;
   std::vector<std::string> sets, brazilian_sets;
+  bool tolerance_given = false, max_iterations_given = false;  // on the command line
+  std::string targets_from;  // "--target", "--curve", "[calibrate]" (set by the command)
 };
 
 std::string json_parameters(const core::MicroParameters& p) {
@@ -936,6 +938,7 @@ std::string calibration_json(const CalibrateOptions& o, const core::CalibrationC
   j << "  \"targets\": {\"young_modulus_Pa\": " << json_number(t.young_modulus)
     << ", \"poisson_ratio\": " << json_number(t.poisson_ratio)
     << ", \"ucs_Pa\": " << json_number(t.ucs) << ", \"bts_Pa\": " << json_number(t.bts) << "},\n";
+  j << "  \"targets_from\": " << json_string(o.targets_from) << ",\n";
   j << "  \"tolerance\": " << json_number(o.tolerance) << ",\n";
   j << "  \"max_iterations\": " << o.max_iterations << ",\n";
   j << "  \"status\": " << json_string(status) << ",\n";
@@ -982,34 +985,68 @@ std::string pa_text(double v) {
   return v >= 1e9 ? fmt(v / 1e9, 4) + " GPa" : fmt(v / 1e6, 4) + " MPa";
 }
 
-int command_calibrate(const CalibrateOptions& o) {
+int command_calibrate(const CalibrateOptions& given) {
   const auto start_time = std::chrono::steady_clock::now();
-  // Every input is checked before the first trial: targets, curve, cases.
+  // Every input is checked before the first trial: the case, targets, curve, cases. The case's
+  // [calibrate] section gives what the command line leaves out: --target or --curve replace its
+  // targets and curve together (one source of targets, never a mix), --tolerance,
+  // --max-iterations and --brazilian their own key.
+  CalibrateOptions o = given;
+  const core::CalibrateSpec section =
+      core::calibrate_section(core::read_case_file(o.case_path, o.sets));
+  const bool cli_targets = !o.target.empty() || !o.curve.empty();
+  const bool use_section = !cli_targets && (section.has_targets() || !section.curve.empty());
+  if (!o.tolerance_given && section.tolerance) o.tolerance = *section.tolerance;
+  if (!o.max_iterations_given && section.max_trials) o.max_iterations = *section.max_trials;
+  if (use_section) o.curve = section.curve;
+  o.targets_from = use_section ? "[calibrate]" : !o.target.empty() ? "--target" : "--curve";
+  // Where a target comes from, for the messages about it.
+  const std::string curve_src = use_section ? section.curve_origin : "--curve " + o.curve;
+
   core::CalibrationTargets t;
-  if (!o.target.empty()) t = core::parse_targets(o.target, "--target", o.curve.empty());
+  if (use_section) {
+    t.young_modulus = section.young_modulus;
+    t.poisson_ratio = section.poisson_ratio;
+    t.ucs = section.ucs;
+    t.bts = section.bts;
+  } else if (!o.target.empty()) {
+    t = core::parse_targets(o.target, "--target", o.curve.empty());
+  }
   std::optional<core::MeasuredCurve> curve;
   if (!o.curve.empty()) {
-    curve = core::read_curve_csv(o.curve);
+    try {
+      curve = core::read_curve_csv(o.curve);
+    } catch (const core::InputError& e) {
+      if (!use_section) throw;
+      throw core::InputError(section.curve_origin + ": " + e.what());
+    }
     const core::CompressionMeasures m = core::measure_curve(*curve);
     auto take = [&](double& slot, double v, const char* name) {
       if (std::isfinite(slot))
-        throw core::InputError("--target " + std::string(name) + " and --curve " + o.curve +
-                               " both give " + name + "; give it once");
+        throw core::InputError((use_section ? section.origin + ": " + name + " = "
+                                            : "--target " + std::string(name) + " and ") +
+                               curve_src + " both give " + name + "; give it once");
       slot = v;
     };
     take(t.young_modulus, m.young_modulus, "E");
     take(t.ucs, m.peak_stress, "ucs");
     if (!curve->lateral_strain.empty()) take(t.poisson_ratio, m.poisson_ratio, "nu");
     if (t.has_bts() && !(t.bts < t.ucs))
-      throw core::InputError("--target bts=" + pa_text(t.bts) + " is not below the curve's UCS " +
-                             pa_text(t.ucs));
-  } else if (o.target.empty()) {
-    throw core::InputError("calibrate needs --target E=...,nu=...,ucs=...[,bts=...] or --curve");
+      throw core::InputError((use_section ? section.bts_origin + ": bts=" : "--target bts=") +
+                             pa_text(t.bts) + " is not below the curve's UCS " + pa_text(t.ucs));
+  } else if (!use_section && o.target.empty()) {
+    throw core::InputError(
+        "calibrate needs --target E=...,nu=...,ucs=...[,bts=...], --curve, or a [calibrate] "
+        "section with E, nu, ucs[, bts] or curve in " +
+        o.case_path + " (profiles/README.md)");
   }
+  if (t.has_bts() && o.brazilian.empty() && use_section) o.brazilian = section.brazilian;
   if (t.has_bts() && o.brazilian.empty())
     throw core::InputError(
-        "--target bts needs a Brazilian disc case: --brazilian CASE (e.g. "
-        "profiles/brazilian_oil_shale.toml)");
+        (use_section ? section.bts_origin + ": bts needs a Brazilian disc case: key 'brazilian' "
+                                            "in [calibrate] or --brazilian CASE"
+                     : std::string("--target bts needs a Brazilian disc case: --brazilian CASE")) +
+        " (e.g. profiles/brazilian_oil_shale.toml)");
   if (!o.brazilian.empty() && !t.has_bts())
     throw core::InputError("--brazilian " + o.brazilian + " is given without a bts target");
   const core::CalibrationCases cases =
@@ -1037,6 +1074,11 @@ int command_calibrate(const CalibrateOptions& o) {
               pa_text(t.young_modulus).c_str(), t.has_nu() ? fmt(t.poisson_ratio, 4).c_str() : "-",
               pa_text(t.ucs).c_str(), pa_text(t.bts).c_str(), 100.0 * o.tolerance,
               curve ? (" from " + o.curve).c_str() : "");
+  if (section.present)
+    std::printf("            %s\n",
+                use_section
+                    ? ("from [calibrate] in " + o.case_path).c_str()
+                    : (o.targets_from + " overrides the case's [calibrate] targets").c_str());
   std::printf("threads     %zu%s\n\n", n_threads,
               o.brazilian.empty() ? "" : " (UCS and Brazilian trials side by side)");
   std::printf("%4s %10s %6s %10s %6s %9s %9s | %10s %7s %9s %9s %7s %7s\n", "iter", "E_grain",
@@ -1311,12 +1353,14 @@ int main(int argc, char** argv) {
   calibrate->add_option("--brazilian", cal.brazilian, "Brazilian disc case for the bts target");
   calibrate->add_option("--out,-o", cal.out,
                         "output folder (default runs/<case name>_calibration/)");
-  calibrate->add_option("--max-iterations", cal.max_iterations, "trial runs at most")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 1000));
-  calibrate->add_option("--tolerance", cal.tolerance, "relative tolerance on every target")
-      ->capture_default_str()
-      ->check(CLI::Range(1e-4, 0.5));
+  CLI::Option* cal_max =
+      calibrate->add_option("--max-iterations", cal.max_iterations, "trial runs at most")
+          ->capture_default_str()
+          ->check(CLI::Range(1, 1000));
+  CLI::Option* cal_tol =
+      calibrate->add_option("--tolerance", cal.tolerance, "relative tolerance on every target")
+          ->capture_default_str()
+          ->check(CLI::Range(1e-4, 0.5));
   calibrate->add_option("--threads,-t", cal.threads, "worker threads (default: all)")
       ->check(CLI::NonNegativeNumber);
   calibrate->add_option("--set", cal.sets, "override a key of both cases")->expected(1)->take_all();
@@ -1365,6 +1409,8 @@ int main(int argc, char** argv) {
     if (check->parsed()) return command_check(case_path, sets);
     if (calibrate->parsed()) {
       cal.sets.insert(cal.sets.begin(), sets.begin(), sets.end());  // --kernel
+      cal.max_iterations_given = cal_max->count() > 0;
+      cal.tolerance_given = cal_tol->count() > 0;
       return command_calibrate(cal);
     }
     if (plot->parsed()) return command_plot(run_dir);

@@ -84,3 +84,36 @@ add_test(NAME fracdem_cli.calibrate_trial_is_run
          COMMAND ${CMAKE_COMMAND} -DFRACDEM=$<TARGET_FILE:fracdem> -DCASE=${calib_case}
                  -DDIR=${cli_runs}/calib_replay "-DSETS=${calib_small}"
                  -P ${PROJECT_SOURCE_DIR}/tests/cli_calib_replay.cmake)
+
+# [calibrate] in the case: a misspelt key is refused at its file:line:column with a did-you-mean,
+# before any trial (no calibration.json).
+add_test(NAME fracdem_cli.calibrate_section_bad_key
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_data}/calib_section_bad_key.toml;--out;${cli_runs}/calib_section_bad"
+                 -DEXPECT_RC=1
+                 "-DSTDERR_REGEX=calib_section_bad_key\\.toml:84:1: \\[calibrate\\]: unknown key 'max_trails' \\(did you mean 'max_trials'\\?\\)"
+                 -DABSENT_FILE=${cli_runs}/calib_section_bad/calibration.json -P ${cli_expect})
+# The section's targets and max_trials = 1 are used without --target: one trial, not converged
+# (exit 3), the section's targets in calibration.json.
+add_test(NAME fracdem_cli.calibrate_section_targets
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_data}/calib_section.toml;--out;${cli_runs}/calib_section;-t;1;${calib_small}"
+                 -DEXPECT_RC=3 -DPRESENT_FILE=${cli_runs}/calib_section/calibration.json
+                 "-DFILE_REGEX=\"targets\": {\"young_modulus_Pa\": 20000000000, \"poisson_ratio\": 0.25, \"ucs_Pa\": 120000000.*\"targets_from\": \"\\[calibrate\\]\".*\"max_iterations\": 1,.*\"trials\": 1,"
+                 -DABSENT_FILE=${cli_runs}/calib_section/calibrated.toml -P ${cli_expect})
+# --target replaces the section's targets (its max_trials still holds).
+add_test(NAME fracdem_cli.calibrate_section_target_overrides
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_data}/calib_section.toml;--target;E=30GPa,ucs=150MPa;--out;${cli_runs}/calib_section_over;-t;1;${calib_small}"
+                 -DEXPECT_RC=3 -DPRESENT_FILE=${cli_runs}/calib_section_over/calibration.json
+                 "-DFILE_REGEX=\"targets\": {\"young_modulus_Pa\": 30000000000, \"poisson_ratio\": null, \"ucs_Pa\": 150000000.*\"targets_from\": \"--target\".*\"max_iterations\": 1,"
+                 -P ${cli_expect})
+# A rock's UCS/BTS = 10 on the small UCS and Brazilian specimens: the strength ratio walks to its
+# bound and the target is refused (exit 1) with the UCS/BTS range the trials found and the
+# parallel-bond reason; calibration.json records it, no calibrated.toml.
+add_test(NAME fracdem_cli.calibrate_bts_unreachable
+         COMMAND ${CMAKE_COMMAND}
+                 "-DCMD=$<TARGET_FILE:fracdem>;calibrate;${calib_case};--brazilian;${calib_data}/calib_brazilian_small.toml;--target;E=10.5GPa,nu=0.18,ucs=71MPa,bts=7.1MPa;--out;${cli_runs}/calib_bts_unreachable;-t;1;${calib_small};--brazilian-set;generate.0.resolution=8;--brazilian-set;stage.1.walls.top.velocity=[0,0,\"-0.5 m/s\"]"
+                 -DEXPECT_RC=1 -DPRESENT_FILE=${cli_runs}/calib_bts_unreachable/calibration.json
+                 "-DFILE_REGEX=\"status\": \"unreachable\".*out of reach: UCS/BTS [0-9.]+ to [0-9.]+ over the explored.*Potyondy & Cundall 2004.*\"unreachable\": {\"target\": \"ucs/bts\""
+                 -DABSENT_FILE=${cli_runs}/calib_bts_unreachable/calibrated.toml -P ${cli_expect})

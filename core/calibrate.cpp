@@ -37,6 +37,16 @@ std::string g(double v, int digits = 6) {
   return buf;
 }
 
+// Why a UCS/BTS above the range found is refused rather than iterated (README, "Automatic
+// calibration": the levers measured on a small specimen).
+constexpr const char* k_ucs_bts_reason =
+    ". Parallel-bonded spheres give UCS/BTS of only about 4-5 (Potyondy & Cundall 2004): "
+    "bonds fail in tension in both tests (the UCS test's cracks are tensile), and once they are "
+    "broken round grains have too little interlock to carry much more compression, so cohesion, "
+    "grain friction and the bond radius hardly move the ratio. Rock's 10 or more needs grain "
+    "interlock, as in the flat-joint model (Potyondy 2012) or clumped grains, which fracdem does "
+    "not have: calibrate E, nu and UCS without bts, or give a BTS in the range found";
+
 }  // namespace
 
 // ---------------------------------------------------------------- targets
@@ -446,7 +456,8 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
                       g(lo, 3) + " to " + g(hi, 3) +
                       " over the explored tensile strength / cohesion " + g(plo, 3) + " to " +
                       g(phi, 3) + " (bounds " + g(settings.strength_ratio_min, 3) + " to " +
-                      g(settings.strength_ratio_max, 3) + ")";
+                      g(settings.strength_ratio_max, 3) + ")" +
+                      (targets.ucs / targets.bts > hi ? k_ucs_bts_reason : "");
         return finish(CalibrationStatus::unreachable, what);
       }
     }

@@ -30,6 +30,7 @@
 #include <filesystem>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,34 @@
 namespace fracdem::core {
 
 inline constexpr double k_nan = std::numeric_limits<double>::quiet_NaN();
+
+// [calibrate] (optional case section): the targets and settings of `fracdem calibrate CASE`, an
+// alternative to its options. --target or --curve on the command line replaces the section's
+// targets and curve as a whole; --tolerance, --max-iterations and --brazilian replace their own
+// key. The case reader validates the section (file:line:column, did-you-mean) and `fracdem run`
+// ignores it; a resume may change it. Paths are resolved against the case file's folder.
+struct CalibrateSpec {
+  bool present = false;
+  std::string origin;  // "file:line:column: [calibrate]" of the header, for later messages
+  double young_modulus = k_nan;  // [Pa] key E
+  double poisson_ratio = k_nan;  // key nu
+  double ucs = k_nan;            // [Pa]
+  double bts = k_nan;            // [Pa]
+  std::string bts_origin;        // "file:line:column: [calibrate]: key 'bts'" when given
+  std::string curve;             // measured stress-strain CSV; "" none
+  std::string curve_origin;
+  std::string brazilian;  // Brazilian disc case for bts; "" none
+  std::optional<double> tolerance;
+  std::optional<int> max_trials;
+  bool has_targets() const {
+    return std::isfinite(young_modulus) || std::isfinite(poisson_ratio) || std::isfinite(ucs) ||
+           std::isfinite(bts);
+  }
+};
+
+// The [calibrate] section of a read case (its text with its --set overrides; defined beside the
+// case reader, which has already refused a bad section when `spec` was read).
+CalibrateSpec calibrate_section(const CaseSpec& spec);
 
 struct CalibrationTargets {
   double young_modulus = k_nan;  // [Pa] required

@@ -17,6 +17,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/calibrate.hpp"
 #include "core/input_error.hpp"
 #include "core/output_h5.hpp"
 #include "core/stage_runner.hpp"
@@ -922,6 +923,70 @@ MeasureSpec read_measure(Reader& r, const std::vector<std::string>& walls) {
   return m;
 }
 
+// [calibrate]: targets as in --target (E, nu, ucs, bts; stresses with their unit), or a measured
+// curve that supplies E, ucs (and nu with a lateral-strain column), plus the calibration's
+// settings. Everything the case alone can check is checked here, at the key's line.
+CalibrateSpec read_calibrate(Reader& r, const toml::table& t, bool present) {
+  CalibrateSpec c;
+  c.present = present;
+  c.origin = location(r.context().file, t.source()) + ": [calibrate]";
+  const Range positive_stress{0.0, k_inf, true, false, false};
+  // A target is a lab value written in MPa or GPa: a bare number (SI elsewhere in a case) would
+  // silently be Pa, so a stress target needs its unit, as in --target.
+  auto target = [&](std::string_view key, const char* example) -> std::optional<double> {
+    const toml::node* n = r.node(key);
+    if (n && !n->is_string())
+      r.fail(key, *n,
+             std::string("a stress with its unit, e.g. ") + example +
+                 " (a bare number would be taken as Pa)");
+    return r.quantity(key, dim::stress, positive_stress);
+  };
+  const auto e = target("E", "\"16.8 GPa\"");
+  const auto nu = r.quantity("nu", dim::dimensionless, {0.0, 0.5, true, true});
+  const auto ucs = target("ucs", "\"80 MPa\"");
+  const auto bts = target("bts", "\"8 MPa\"");
+  auto path_key = [&](std::string_view key, std::string& origin) -> std::string {
+    const auto v = r.string(key);
+    if (!v) return "";
+    const toml::node& n = *r.node(key);
+    if (v->empty()) r.fail(key, n, "a file path relative to the case file");
+    origin =
+        location(r.context().file, n.source()) + ": [calibrate]: key '" + std::string(key) + "'";
+    const std::filesystem::path p(*v);
+    // A path written in the case is relative to the case's folder (as [[generate]] path).
+    return p.is_absolute() ? p.string()
+                           : (std::filesystem::path(r.context().file).parent_path() / p).string();
+  };
+  c.curve = path_key("curve", c.curve_origin);
+  std::string brazilian_origin;
+  c.brazilian = path_key("brazilian", brazilian_origin);
+  if (const auto tol = r.quantity("tolerance", dim::dimensionless, {1e-4, 0.5})) c.tolerance = *tol;
+  if (const auto n = r.integer("max_trials", 1, 1000)) c.max_trials = static_cast<int>(*n);
+  if (e) c.young_modulus = *e;
+  if (nu) c.poisson_ratio = *nu;
+  if (ucs) c.ucs = *ucs;
+  if (bts) {
+    c.bts = *bts;
+    c.bts_origin = location(r.context().file, r.node("bts")->source()) + ": [calibrate]: key 'bts'";
+  }
+  r.finish();  // a misspelt key first: it may be the missing one
+  if (!c.curve.empty()) {
+    for (const char* k : {"E", "ucs"})
+      if (r.has(k))
+        r.fail(k, *r.node(k),
+               "E and ucs from the curve '" + c.curve +
+                   "' only (its elastic fit and peak give them); drop the key or the curve");
+  } else if (e || ucs || nu || bts) {
+    if (!e) r.fail_missing("E", "the target Young's modulus, e.g. \"16.8 GPa\" (or a curve)");
+    if (!ucs) r.fail_missing("ucs", "the target UCS, e.g. \"80 MPa\" (or a curve)");
+    if (!(*ucs < *e)) r.fail("ucs", *r.node("ucs"), "a value below E (a peak strain below 1)");
+  }
+  if (bts && ucs && !(*bts < *ucs))
+    r.fail("bts", *r.node("bts"),
+           "a value below ucs (a rock's tensile strength is a fraction of its UCS)");
+  return c;
+}
+
 // ---------------------------------------------------------------- --set overrides
 
 [[noreturn]] void bad_override(const std::string& o, const std::string& why) {
@@ -1036,7 +1101,9 @@ struct Comparison {
 
   bool free_key(const std::vector<std::string>& path) const {
     if (path.size() == 1)
-      return path[0] == "output" || path[0] == "checkpoint" || path[0] == "measure";
+      // [calibrate] only feeds `fracdem calibrate`: it changes nothing in a run.
+      return path[0] == "output" || path[0] == "checkpoint" || path[0] == "measure" ||
+             path[0] == "calibrate";
     if (path.size() == 2 && path[0] == "simulation")
       return path[1] == "threads" || path[1] == "kernel" || path[1] == "name";
     return false;
@@ -1261,9 +1328,26 @@ CaseSpec read_case_text(std::string_view text, const std::string& file,
     Reader r(ctx, section("measure"), "[measure]");
     spec.measure = read_measure(r, wall_names);
   }
+  {
+    // Checked here like every section; `fracdem calibrate` reads it again (calibrate_section).
+    const toml::table& t = section("calibrate");
+    Reader r(ctx, t, "[calibrate]");
+    read_calibrate(r, t, top.has("calibrate"));
+  }
   top.finish(" at the top level");
   if (spec.simulation.dt > 0) check_step_bounds(spec, spec.simulation.dt);
   return spec;
+}
+
+CalibrateSpec calibrate_section(const CaseSpec& spec) {
+  toml::table root = toml::parse(spec.text, spec.file);
+  for (const auto& o : spec.overrides) apply_override(root, o);
+  const Context ctx{spec.file};
+  const toml::table empty;
+  const toml::node* n = root.get("calibrate");
+  const toml::table& t = n && n->is_table() ? *n->as_table() : empty;
+  Reader r(ctx, t, "[calibrate]");
+  return read_calibrate(r, t, n != nullptr);
 }
 
 CaseSpec read_case_file(const std::filesystem::path& file,

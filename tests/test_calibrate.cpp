@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -138,6 +139,30 @@ TEST(CalibrateSynthetic, UnreachableStrengthRatioIsRefused) {
   EXPECT_EQ(r.unreachable_target, "ucs/bts");
   EXPECT_LT(r.reachable_hi, 60.0);
   EXPECT_GT(r.reachable_hi, r.reachable_lo);
+}
+
+// The shape of the DEM response measured on the shipped bond model (README): UCS/BTS moves only
+// between about 4.0 and 5.3 over the whole strength-ratio range. A rock's UCS/BTS = 10 is refused
+// with that range and the physical reason, in a few trials, not iterated to the limit.
+TEST(CalibrateSynthetic, RockUcsOverBtsIsRefusedWithTheParallelBondRange) {
+  const auto parallel_bond = [](const MicroParameters& p, int) {
+    Response r = synthetic(p);
+    const double ratio = p.tensile_strength / p.cohesion;  // 0.1 .. 4 within the bounds
+    const double s = std::clamp(std::log(4.0 / ratio) / std::log(40.0), 0.0, 1.0);
+    r.bts = r.ucs / (4.0 + 1.3 * s);
+    return r;
+  };
+  CalibrationTargets t = targets_of(synthetic(k_start), true);
+  t.bts = t.ucs / 10.0;
+  const CalibrationResult r = calibrate(k_start, t, CalibrationSettings{}, parallel_bond);
+  ASSERT_EQ(r.status, CalibrationStatus::unreachable) << r.message;
+  EXPECT_EQ(r.unreachable_target, "ucs/bts");
+  EXPECT_GE(r.reachable_lo, 4.0 - 1e-9);
+  EXPECT_LE(r.reachable_hi, 5.3 + 1e-9);
+  EXPECT_LT(r.history.size(), 8u);
+  EXPECT_NE(r.message.find("out of reach: UCS/BTS"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("Potyondy & Cundall 2004"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("flat-joint"), std::string::npos) << r.message;
 }
 
 TEST(CalibrateSynthetic, IterationLimitEndsNotConverged) {
@@ -285,6 +310,98 @@ TEST(CalibrateInput, OverridesAndTomlRoundTrip) {
   EXPECT_NEAR(r.grain_modulus / p.grain_modulus, 1.0, 1e-6);
   EXPECT_NEAR(r.cohesion / p.cohesion, 1.0, 1e-6);
   EXPECT_NEAR(r.bond_stiffness_ratio / p.bond_stiffness_ratio, 1.0, 1e-6);
+}
+
+// ---------------------------------------------------------------- [calibrate] section
+
+namespace {
+
+// The small UCS case with a [calibrate] section appended (the section starts at line `line`).
+std::string small_case_with(const std::string& section, int* line = nullptr) {
+  std::ifstream in(k_data + "calib_ucs_small.toml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (line) *line = static_cast<int>(std::count(text.begin(), text.end(), '\n')) + 2;
+  return text + "\n[calibrate]\n" + section;
+}
+
+}  // namespace
+
+TEST(CalibrateSection, ReadsTargetsWithUnitsAndSettings) {
+  const CaseSpec none = read_case_file(k_data + "calib_ucs_small.toml");
+  EXPECT_FALSE(calibrate_section(none).present);
+  EXPECT_FALSE(calibrate_section(none).has_targets());
+  const CaseSpec spec = read_case_text(small_case_with("E = \"16.8 GPa\"\nnu = 0.30\n"
+                                                       "ucs = \"80 MPa\"\nbts = \"8 MPa\"\n"
+                                                       "brazilian = \"disc.toml\"\n"
+                                                       "tolerance = \"2 %\"\nmax_trials = 9\n"),
+                                       "/cases/rock/ucs.toml");
+  const CalibrateSpec c = calibrate_section(spec);
+  EXPECT_TRUE(c.present);
+  EXPECT_TRUE(c.has_targets());
+  EXPECT_DOUBLE_EQ(c.young_modulus, 16.8e9);
+  EXPECT_DOUBLE_EQ(c.poisson_ratio, 0.30);
+  EXPECT_DOUBLE_EQ(c.ucs, 80e6);
+  EXPECT_DOUBLE_EQ(c.bts, 8e6);
+  EXPECT_EQ(c.brazilian, "/cases/rock/disc.toml");  // relative to the case's folder
+  ASSERT_TRUE(c.tolerance && c.max_trials);
+  EXPECT_DOUBLE_EQ(*c.tolerance, 0.02);
+  EXPECT_EQ(*c.max_trials, 9);
+  EXPECT_NE(c.bts_origin.find("/cases/rock/ucs.toml:"), std::string::npos) << c.bts_origin;
+  // A curve alone is a complete target; settings alone (targets from the command line) too.
+  const CaseSpec curve =
+      read_case_text(small_case_with("curve = \"lab/curve.csv\"\nbts = \"8 MPa\"\n"), "u.toml");
+  EXPECT_EQ(calibrate_section(curve).curve, "lab/curve.csv");
+  const CaseSpec settings = read_case_text(small_case_with("max_trials = 3\n"), "u.toml");
+  const CalibrateSpec only = calibrate_section(settings);
+  EXPECT_FALSE(only.has_targets());
+  EXPECT_EQ(*only.max_trials, 3);
+  // --set reaches the section like any other key, and a resume may change it.
+  const CaseSpec set = read_case_text(small_case_with("E = \"16.8 GPa\"\nucs = \"80 MPa\"\n"),
+                                      "u.toml", {"calibrate.ucs=\"70 MPa\""});
+  EXPECT_DOUBLE_EQ(calibrate_section(set).ucs, 70e6);
+  EXPECT_TRUE(resume_conflicts(
+                  read_case_text(small_case_with("E = \"16.8 GPa\"\nucs = \"80 MPa\"\n"), "u.toml")
+                      .resolved_text,
+                  set.resolved_text, 0)
+                  .empty());
+}
+
+TEST(CalibrateSection, BadKeysAndValuesNameFileLineAndKey) {
+  int line = 0;
+  small_case_with("", &line);
+  const std::string at = "bad.toml:" + std::to_string(line + 1) + ":";  // the section's 1st key
+  auto bad = [&](const std::string& section, const std::string& fragment) {
+    const std::string text = small_case_with(section);
+    expect_input_error([&] { read_case_text(text, "bad.toml"); }, fragment);
+  };
+  bad("tolerence = 0.05\n",
+      at + "1: [calibrate]: unknown key 'tolerence' (did you mean 'tolerance'?)");
+  bad("e = \"16.8 GPa\"\nucs = \"80 MPa\"\n", "unknown key 'e' (did you mean 'E'?)");
+  bad("E = 16.8\nucs = \"80 MPa\"\n", at + "5: [calibrate]: key 'E' = ");
+  bad("E = 16.8\nucs = \"80 MPa\"\n",
+      "expected a stress with its unit, e.g. \"16.8 GPa\" (a bare number would be taken as Pa)");
+  bad("E = \"16.8\"\nucs = \"80 MPa\"\n", "key 'E' = '16.8': expected a stress (Pa)");
+  bad("E = \"16.8 GPa\"\nucs = \"80 mm\"\n", "key 'ucs' = '80 mm': expected a stress (Pa)");
+  bad("E = \"abc GPa\"\nucs = \"80 MPa\"\n", "key 'E' = 'abc GPa': expected a stress (Pa)");
+  bad("E = \"-16.8 GPa\"\nucs = \"80 MPa\"\n", "key 'E' = '-16.8 GPa': expected a value > 0 Pa");
+  bad("E = \"16.8 GPa\"\nucs = \"80 MPa\"\nnu = 0.5\n",
+      "key 'nu' = 0.5: expected a value in (0, 0.5)");
+  bad("E = \"16.8 GPa\"\nucs = \"80 MPa\"\nnu = \"0.3 MPa\"\n", "key 'nu'");
+  bad("E = \"16.8 GPa\"\n", "missing key 'ucs'");
+  bad("ucs = \"80 MPa\"\nnu = 0.3\n", "missing key 'E'");
+  bad("E = \"16.8 GPa\"\nucs = \"80 MPa\"\nbts = \"90 MPa\"\n",
+      "key 'bts' = '90 MPa': expected a value below ucs");
+  bad("E = \"60 MPa\"\nucs = \"80 MPa\"\n", "key 'ucs' = '80 MPa': expected a value below E");
+  bad("curve = \"c.csv\"\nE = \"16.8 GPa\"\n",
+      "key 'E' = '16.8 GPa': expected E and ucs from the curve");
+  bad("curve = \"\"\n", "key 'curve' = '': expected a file path");
+  bad("curve = 3\n", "key 'curve' = 3: expected a string");
+  bad("tolerance = 0.9\n", "expected a value in [0.0001, 0.5]");
+  bad("max_trials = 2.5\n", "key 'max_trials' = 2.5: expected an integer");
+  bad("max_trials = 0\n", "key 'max_trials' = 0: expected an integer >= 1 and <= 1000");
+  expect_input_error(
+      [&] { read_case_text(small_case_with(""), "s.toml", {"calibrate.ucss=\"80 MPa\""}); },
+      "unknown key 'ucss' (did you mean 'ucs'?)");
 }
 
 // ---------------------------------------------------------------- DEM

@@ -3,6 +3,7 @@
 // determinism; then small versions of the shipped profiles run in-process through the stage
 // runner and the measurement module: a UCS test gives a finite positive E, 0 < nu < 0.5 and a
 // positive UCS; E scales linearly with the grain and bond moduli, UCS with the bond strengths;
+// nu rises with the stiffness ratio k_n/k_s;
 // E is reproducible across packing seeds; a disc without bonds has no tensile strength.
 //
 // The runs use resolution 6-8 (a few hundred grains), safety 0.4 and a fast platen: each takes
@@ -223,6 +224,24 @@ TEST(Specimen, UcsScalesWithBondStrengths) {
   // normal forces, which double too); the gaps closing and the loading dynamics are not:
   // measured 1.913 (4.4 % low); 10 % is allowed.
   EXPECT_NEAR(ratio, 2.0, 2.0 * 0.10);
+}
+
+TEST(Specimen, PoissonRatioRisesWithTheStiffnessRatio) {
+  const core::CaseSpec spec = core::read_case_file(k_ucs);
+  const SpecimenRun& a = baseline();
+  // Shear springs 4x stiffer (k_n/k_s 11.5 -> 2.9, grain and bond) on the same packing (it does
+  // not depend on the stiffnesses): the grains resist sliding past each other more and the
+  // specimen bulges less, so nu falls (Potyondy & Cundall 2004, Fig. 10).
+  const SpecimenRun b = run_profile(
+      k_ucs,
+      small(6, 0.4,
+            {scaled("material.shale.stiffness_ratio", spec.materials[0].stiffness_ratio, 0.25),
+             scaled("bond_model.0.stiffness_ratio", spec.bond_models[0].stiffness_ratio, 0.25)}));
+  const double nu = a.get("poisson_ratio"), nu_stiff = b.get("poisson_ratio");
+  std::printf("[measured] nu at k_n/k_s = 11.5: %.4f, at 2.9: %.4f\n", nu, nu_stiff);
+  // NU_MEASURED; a wrong direction or no effect (a stiffness ratio that did not reach the
+  // springs) fails. 0.05 lower is required.
+  EXPECT_LT(nu_stiff, nu - 0.05);
 }
 
 TEST(Specimen, YoungsModulusIsReproducibleAcrossPackingSeeds) {
