@@ -378,6 +378,27 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
       if (result.history[k].worst_error() < result.history[best].worst_error()) best = k;
     return best;
   };
+  // The centre of the next step: the trial whose shape (nu, UCS/BTS) is nearest the target, the
+  // smallest worst error among those within tolerance. The step re-sets the modulus and strength
+  // levels by the exact scalings from the centre's shape values alone, so a centre's level error
+  // does not matter; ranked by the worst error instead, a first trial whose strength level is
+  // off can stay the centre for good — its low UCS makes its BTS error the smallest while the
+  // UCS/BTS target is out of reach — and the iteration never walks to the bound that refuses it.
+  auto shape_error = [&](const Iteration& i) {
+    double e = 0.0;
+    if (want_nu) e = std::max(e, std::abs(i.error_nu));
+    if (want_bts) e = std::max(e, std::abs((1.0 + i.error_ucs) / (1.0 + i.error_bts) - 1.0));
+    return std::isfinite(e) ? std::max(e, settings.tolerance) : k_inf;
+  };
+  auto centre_index = [&] {
+    std::size_t best = 0;
+    for (std::size_t k = 1; k < result.history.size(); ++k) {
+      const Iteration &a = result.history[k], &b = result.history[best];
+      const double sa = shape_error(a), sb = shape_error(b);
+      if (sa < sb || (sa == sb && a.worst_error() < b.worst_error())) best = k;
+    }
+    return best;
+  };
   auto finish = [&](CalibrationStatus st, std::string msg) {
     result.status = st;
     result.message = std::move(msg);
@@ -467,9 +488,9 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
                         " trials (the --max-iterations limit) and the worst target is still " +
                         g(100.0 * result.history[best_index()].worst_error(), 3) + " % off");
 
-    // Newton step from the best trial so far (a noisy worse trial does not pull the iteration
-    // away), on the model fitted to every trial.
-    const std::size_t c0 = best_index();
+    // Newton step from the trial nearest the target shape (a noisy worse trial does not pull
+    // the iteration away), on the model fitted to every trial.
+    const std::size_t c0 = centre_index();
     const Model d = fit_model(hs, zs, c0, active);
     const std::array<double, n_rows>& h = hs[c0];
     const Shape& sc = shapes[c0];

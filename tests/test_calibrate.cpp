@@ -152,17 +152,25 @@ TEST(CalibrateSynthetic, RockUcsOverBtsIsRefusedWithTheParallelBondRange) {
     r.bts = r.ucs / (4.0 + 1.3 * s);
     return r;
   };
-  CalibrationTargets t = targets_of(synthetic(k_start), true);
-  t.bts = t.ucs / 10.0;
-  const CalibrationResult r = calibrate(k_start, t, CalibrationSettings{}, parallel_bond);
-  ASSERT_EQ(r.status, CalibrationStatus::unreachable) << r.message;
-  EXPECT_EQ(r.unreachable_target, "ucs/bts");
-  EXPECT_GE(r.reachable_lo, 4.0 - 1e-9);
-  EXPECT_LE(r.reachable_hi, 5.3 + 1e-9);
-  EXPECT_LT(r.history.size(), 8u);
-  EXPECT_NE(r.message.find("out of reach: UCS/BTS"), std::string::npos) << r.message;
-  EXPECT_NE(r.message.find("Potyondy & Cundall 2004"), std::string::npos) << r.message;
-  EXPECT_NE(r.message.find("flat-joint"), std::string::npos) << r.message;
+  // From the start on the UCS target, and from a start 30 % below it: there the first trial's
+  // BTS error is the smallest of all (its UCS, and with it its BTS, is low), and an iteration that
+  // stepped from the trial of the smallest worst error stayed next to it, never reached the
+  // bound and ran to the limit (seen on the small DEM specimens).
+  for (const double ucs_factor : {1.0, 1.0 / 0.7}) {
+    CalibrationTargets t = targets_of(synthetic(k_start), true);
+    t.ucs *= ucs_factor;
+    t.bts = t.ucs / 10.0;
+    const CalibrationResult r = calibrate(k_start, t, CalibrationSettings{}, parallel_bond);
+    ASSERT_EQ(r.status, CalibrationStatus::unreachable) << r.message;
+    EXPECT_EQ(r.unreachable_target, "ucs/bts");
+    EXPECT_GE(r.reachable_lo, 4.0 - 1e-9);
+    EXPECT_LE(r.reachable_hi, 5.3 + 1e-9);
+    // Factor-2 steps from 0.5 reach the bound 0.1 in three: four trials (and one more at most).
+    EXPECT_LE(r.history.size(), 5u);
+    EXPECT_NE(r.message.find("out of reach: UCS/BTS"), std::string::npos) << r.message;
+    EXPECT_NE(r.message.find("Potyondy & Cundall 2004"), std::string::npos) << r.message;
+    EXPECT_NE(r.message.find("flat-joint"), std::string::npos) << r.message;
+  }
 }
 
 TEST(CalibrateSynthetic, IterationLimitEndsNotConverged) {

@@ -239,8 +239,9 @@ TEST(Specimen, PoissonRatioRisesWithTheStiffnessRatio) {
              scaled("bond_model.0.stiffness_ratio", spec.bond_models[0].stiffness_ratio, 0.25)}));
   const double nu = a.get("poisson_ratio"), nu_stiff = b.get("poisson_ratio");
   std::printf("[measured] nu at k_n/k_s = 11.5: %.4f, at 2.9: %.4f\n", nu, nu_stiff);
-  // NU_MEASURED; a wrong direction or no effect (a stiffness ratio that did not reach the
-  // springs) fails. 0.05 lower is required.
+  // Measured 0.314 and 0.186 (resolution 6, seed 11); a wrong direction or no effect (a
+  // stiffness ratio that did not reach the springs) fails. 0.05 lower is required: well above
+  // the ~0.01 a change of packing alone moves nu (seed spread, README), far below the 0.13 seen.
   EXPECT_LT(nu_stiff, nu - 0.05);
 }
 
