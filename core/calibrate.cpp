@@ -40,12 +40,13 @@ std::string g(double v, int digits = 6) {
 // Why a UCS/BTS above the range found is refused rather than iterated (README, "Automatic
 // calibration": the levers measured on a small specimen).
 constexpr const char* k_ucs_bts_reason =
-    ". Parallel-bonded spheres give UCS/BTS of only about 4-5 (Potyondy & Cundall 2004): "
-    "bonds fail in tension in both tests (the UCS test's cracks are tensile), and once they are "
-    "broken round grains have too little interlock to carry much more compression, so cohesion, "
-    "grain friction and the bond radius hardly move the ratio. Rock's 10 or more needs grain "
-    "interlock, as in the flat-joint model (Potyondy 2012) or clumped grains, which fracdem does "
-    "not have: calibrate E, nu and UCS without bts, or give a BTS in the range found";
+    ". Parallel-bonded spheres give UCS/BTS of only about 4-6 (Potyondy & Cundall 2004): bonds "
+    "fail in tension in both tests (the UCS test's cracks are tensile), and once they are broken "
+    "round grains have too little interlock to carry much more compression. No bond parameter "
+    "moves the ratio far: measured 5.2-5.6 over tensile strength / cohesion 0.1-0.4, bond radius "
+    "multiplier 0.5-1 and moment factor 0-1 (10 grains across; README). Rock's 10 or more needs "
+    "grain interlock, as in the flat-joint model (Potyondy 2012) or clumped grains, which fracdem "
+    "does not have: calibrate E, nu and UCS without bts, or give a BTS in the range found";
 
 }  // namespace
 
