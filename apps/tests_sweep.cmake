@@ -36,7 +36,7 @@ add_test(NAME fracdem_cli.sweep_unknown_key
 add_test(NAME fracdem_cli.check_sweep_example
          COMMAND bash -c "rm -rf \"$1\" && \"$0\" sweep \"$2\" --out \"$1\" --emit slurm && grep -q '^#SBATCH --array=0-4$' \"$1/sweep.slurm\""
                  $<TARGET_FILE:fracdem> ${cli_runs}/sweep_example ${PROJECT_SOURCE_DIR}/profiles/sweep_example.toml)
-# The shipped convergence study of the UCS profile stays a valid sweep (21 cases).
+# The shipped convergence study of the UCS profile stays a valid sweep (27 cases).
 add_test(NAME fracdem_cli.check_convergence_ucs
-         COMMAND bash -c "rm -rf \"$1\" && \"$0\" sweep \"$2\" --out \"$1\" --emit slurm && grep -q '^#SBATCH --array=0-20$' \"$1/sweep.slurm\""
+         COMMAND bash -c "rm -rf \"$1\" && \"$0\" sweep \"$2\" --out \"$1\" --emit slurm && grep -q '^#SBATCH --array=0-26$' \"$1/sweep.slurm\""
                  $<TARGET_FILE:fracdem> ${cli_runs}/convergence_ucs ${PROJECT_SOURCE_DIR}/profiles/convergence_ucs.toml)

@@ -934,7 +934,7 @@ CalibrateSpec read_calibrate(Reader& r, const toml::table& t, bool present) {
   // A target is a lab value written in MPa or GPa: a bare number (SI elsewhere in a case) would
   // silently be Pa, so a stress target needs its unit, as in --target.
   auto target = [&](std::string_view key, const char* example) -> std::optional<double> {
-    const toml::node* n = r.node(key);
+    const toml::node* n = t.get(key);  // t.get: not recorded twice as a known key
     if (n && !n->is_string())
       r.fail(key, *n,
              std::string("a stress with its unit, e.g. ") + example +
@@ -948,7 +948,7 @@ CalibrateSpec read_calibrate(Reader& r, const toml::table& t, bool present) {
   auto path_key = [&](std::string_view key, std::string& origin) -> std::string {
     const auto v = r.string(key);
     if (!v) return "";
-    const toml::node& n = *r.node(key);
+    const toml::node& n = *t.get(key);
     if (v->empty()) r.fail(key, n, "a file path relative to the case file");
     origin =
         location(r.context().file, n.source()) + ": [calibrate]: key '" + std::string(key) + "'";
@@ -967,22 +967,22 @@ CalibrateSpec read_calibrate(Reader& r, const toml::table& t, bool present) {
   if (ucs) c.ucs = *ucs;
   if (bts) {
     c.bts = *bts;
-    c.bts_origin = location(r.context().file, r.node("bts")->source()) + ": [calibrate]: key 'bts'";
+    c.bts_origin = location(r.context().file, t.get("bts")->source()) + ": [calibrate]: key 'bts'";
   }
   r.finish();  // a misspelt key first: it may be the missing one
   if (!c.curve.empty()) {
     for (const char* k : {"E", "ucs"})
       if (r.has(k))
-        r.fail(k, *r.node(k),
+        r.fail(k, *t.get(k),
                "E and ucs from the curve '" + c.curve +
                    "' only (its elastic fit and peak give them); drop the key or the curve");
   } else if (e || ucs || nu || bts) {
     if (!e) r.fail_missing("E", "the target Young's modulus, e.g. \"16.8 GPa\" (or a curve)");
     if (!ucs) r.fail_missing("ucs", "the target UCS, e.g. \"80 MPa\" (or a curve)");
-    if (!(*ucs < *e)) r.fail("ucs", *r.node("ucs"), "a value below E (a peak strain below 1)");
+    if (!(*ucs < *e)) r.fail("ucs", *t.get("ucs"), "a value below E (a peak strain below 1)");
   }
   if (bts && ucs && !(*bts < *ucs))
-    r.fail("bts", *r.node("bts"),
+    r.fail("bts", *t.get("bts"),
            "a value below ucs (a rock's tensile strength is a fraction of its UCS)");
   return c;
 }

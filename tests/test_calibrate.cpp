@@ -385,6 +385,9 @@ TEST(CalibrateSection, BadKeysAndValuesNameFileLineAndKey) {
   bad("tolerence = 0.05\n",
       at + "1: [calibrate]: unknown key 'tolerence' (did you mean 'tolerance'?)");
   bad("e = \"16.8 GPa\"\nucs = \"80 MPa\"\n", "unknown key 'e' (did you mean 'E'?)");
+  // Each key once in the list (an accessor asked twice listed E, ucs and bts twice).
+  bad("tolerence = 0.05\n",
+      "; known keys: E, nu, ucs, bts, curve, brazilian, tolerance, max_trials");
   bad("E = 16.8\nucs = \"80 MPa\"\n", at + "5: [calibrate]: key 'E' = ");
   bad("E = 16.8\nucs = \"80 MPa\"\n",
       "expected a stress with its unit, e.g. \"16.8 GPa\" (a bare number would be taken as Pa)");
