@@ -69,12 +69,20 @@ def num(row, k):
         return math.nan
 
 
+def usable(row):
+    """Completed, or stopped by a runtime guard after the peak (post-peak stress below 90 % of
+    it): E, nu and UCS come from the curve before the peak and are complete."""
+    if row["status"] == "completed":
+        return True
+    return row["status"].startswith("stopped") and num(row, "post_peak_stress_fraction") < 0.9
+
+
 def groups(rows):
     """(study, label, sort value, rows) per point; the shipped point also in the resolution
     study."""
     out = {}
     for row in rows:
-        if row["status"] != "completed":
+        if not usable(row):
             continue
         if row["study"] == "resolution":
             r = int(float(row[RES]))
@@ -113,6 +121,8 @@ def summary_table(g):
         label = (f"{value:g}" if study == "resolution" else f"{value:g} /s")
         if shipped:
             label = f"**{label} (shipped)**"
+        if any(r["status"] != "completed" for r in rows):
+            label += " †"
         lines.append(
             f"| {study} | {label} | {len(rows)} | {grains:,.0f} | {e:.2f} ± {de:.2f} | "
             f"{nu:.3f} ± {dnu:.3f} | {u:.1f} ± {du:.1f} | {ub:.3f} | {wall:.0f} s |"
@@ -171,7 +181,12 @@ def main():
         "`bench/results/convergence_ucs.py`. Mean ± half the range over the packing seeds; the "
         "shipped resolution 17 is the rate study's 4 /s point.",
         "",
-    ] + summary_table(g) + ["", "Every number per case (also in convergence_ucs.csv):", ""] + \
+    ] + summary_table(g) + [
+        "",
+        "† a case stopped by the finite-state guard after the peak (status in the table below); "
+        "its E, ν and UCS come from the curve before the peak. Resolution 24 is one seed (11) so far, "
+        "run while 8 sessions shared the 2 cores (its wall time; ~330 s on an idle core).",
+        "", "Every number per case (also in convergence_ucs.csv):", ""] + \
         full_table(header, rows) + [""]
     with open(MD + ".tmp", "w") as f:
         f.write("\n".join(text))
