@@ -37,6 +37,17 @@ std::string g(double v, int digits = 6) {
   return buf;
 }
 
+// Why a UCS/BTS above the range found is refused rather than iterated (README, "Automatic
+// calibration": the levers measured on a small specimen).
+constexpr const char* k_ucs_bts_reason =
+    ". Parallel-bonded spheres give UCS/BTS of only about 4-6 (Potyondy & Cundall 2004): bonds "
+    "fail in tension in both tests (the UCS test's cracks are tensile), and once they are broken "
+    "round grains have too little interlock to carry much more compression. No bond parameter "
+    "moves the ratio far: measured 5.2-5.6 over tensile strength / cohesion 0.1-0.4, bond radius "
+    "multiplier 0.5-1 and moment factor 0-1 (10 grains across; README). Rock's 10 or more needs "
+    "grain interlock, as in the flat-joint model (Potyondy 2012) or clumped grains, which fracdem "
+    "does not have: calibrate E, nu and UCS without bts, or give a BTS in the range found";
+
 }  // namespace
 
 // ---------------------------------------------------------------- targets
@@ -368,6 +379,27 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
       if (result.history[k].worst_error() < result.history[best].worst_error()) best = k;
     return best;
   };
+  // The centre of the next step: the trial whose shape (nu, UCS/BTS) is nearest the target, the
+  // smallest worst error among those within tolerance. The step re-sets the modulus and strength
+  // levels by the exact scalings from the centre's shape values alone, so a centre's level error
+  // does not matter; ranked by the worst error instead, a first trial whose strength level is
+  // off can stay the centre for good — its low UCS makes its BTS error the smallest while the
+  // UCS/BTS target is out of reach — and the iteration never walks to the bound that refuses it.
+  auto shape_error = [&](const Iteration& i) {
+    double e = 0.0;
+    if (want_nu) e = std::max(e, std::abs(i.error_nu));
+    if (want_bts) e = std::max(e, std::abs((1.0 + i.error_ucs) / (1.0 + i.error_bts) - 1.0));
+    return std::isfinite(e) ? std::max(e, settings.tolerance) : k_inf;
+  };
+  auto centre_index = [&] {
+    std::size_t best = 0;
+    for (std::size_t k = 1; k < result.history.size(); ++k) {
+      const Iteration &a = result.history[k], &b = result.history[best];
+      const double sa = shape_error(a), sb = shape_error(b);
+      if (sa < sb || (sa == sb && a.worst_error() < b.worst_error())) best = k;
+    }
+    return best;
+  };
   auto finish = [&](CalibrationStatus st, std::string msg) {
     result.status = st;
     result.message = std::move(msg);
@@ -446,7 +478,8 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
                       g(lo, 3) + " to " + g(hi, 3) +
                       " over the explored tensile strength / cohesion " + g(plo, 3) + " to " +
                       g(phi, 3) + " (bounds " + g(settings.strength_ratio_min, 3) + " to " +
-                      g(settings.strength_ratio_max, 3) + ")";
+                      g(settings.strength_ratio_max, 3) + ")" +
+                      (targets.ucs / targets.bts > hi ? k_ucs_bts_reason : "");
         return finish(CalibrationStatus::unreachable, what);
       }
     }
@@ -456,9 +489,9 @@ CalibrationResult calibrate(const MicroParameters& start, const CalibrationTarge
                         " trials (the --max-iterations limit) and the worst target is still " +
                         g(100.0 * result.history[best_index()].worst_error(), 3) + " % off");
 
-    // Newton step from the best trial so far (a noisy worse trial does not pull the iteration
-    // away), on the model fitted to every trial.
-    const std::size_t c0 = best_index();
+    // Newton step from the trial nearest the target shape (a noisy worse trial does not pull
+    // the iteration away), on the model fitted to every trial.
+    const std::size_t c0 = centre_index();
     const Model d = fit_model(hs, zs, c0, active);
     const std::array<double, n_rows>& h = hs[c0];
     const Shape& sc = shapes[c0];
