@@ -15,6 +15,7 @@
 #include <memory>
 #include <random>
 
+#include "core/gather_index.hpp"
 #include "core/parallel.hpp"
 #include "core/system.hpp"
 
@@ -32,9 +33,10 @@ constexpr double k_r = 0.25e-3;
 
 // Bytes a contact update streams per pair (double, friction + periodic, no plasticity), as the
 // report's bandwidth bound counts them: reads i, j (8), image shifts (2), shear history (24)
-// and the contact flag (1); writes the force (24), both torques (48), the history (24) and the
-// flag (1). Particle data is gathered, mostly from cache, and not counted.
-constexpr double k_contact_bytes_per_pair = 8 + 2 + 24 + 1 + 24 + 48 + 24 + 1;
+// and the contact flag (1); writes the history (24) and the flag (1). Forces are added to the
+// particles of the pair's block, which sit in cache, and are not counted (nor the few
+// deferred to other blocks, ~6 % of the pairs at 52 B each), nor the particle gathers.
+constexpr double k_contact_bytes_per_pair = 8 + 2 + 24 + 1 + 24 + 1;
 
 core::System make_scene(bool bonded, const std::string& kernel, kernels::Precision prec) {
   core::System s;
@@ -108,8 +110,9 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
   core::PairList& pr = s.pairs;
   const kernels::PairView pv{pr.i,    pr.j,    pr.sx,  pr.sy,    pr.fs_x,
                              pr.fs_y, pr.fs_z, pr.u_p, pr.active};
-  core::ItemForces& o = s.pair_out;
-  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tx, o.ty, o.tz};
+  core::ParticleStore& p = s.particles;
+  const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
+  std::vector<kernels::DeferredForces> deferred;
   const kernels::ContactTables t{s.kn_const,
                                  s.kn_per_r,
                                  s.ks_const,
@@ -126,10 +129,11 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
   std::size_t in_contact = 0;
   for (auto _ : state)
     arena.execute([&] {
-      for (const auto& b :
-           core::map_blocks<kernels::ContactStats>(pr.size(), [&](auto lo, auto hi) {
-             return s.kernel_set.contact(view, pv, out, t, lx, ly, 0.0, lo, hi);
-           }))
+      for (const auto& b : core::run_force_blocks<kernels::ContactStats>(
+               p.size(), core::k_block, pr.i, pr.j, true, out, true, s.kernel_set.features.friction,
+               deferred, [&](const kernels::ForceSink&sink, auto lo, auto hi) {
+                 return s.kernel_set.contact(view, pv, sink, t, lx, ly, 0.0, lo, hi);
+               }))
         in_contact += b.in_contact;
     });
   state.counters["contacts/s"] =
@@ -141,6 +145,76 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
   state.SetLabel(s.kernel_set.name);
 }
 
+// Candidate (b) of issue Step 8, for the record: a full list, every pair stored once per end
+// and grouped by the particle it belongs to, each copy with its own history, so that every
+// particle sums its own pairs (nothing deferred) at twice the law evaluations. Both copies run
+// the law in the pair's orientation on the same inputs, so the j copy's force is the exact
+// negation of the i copy's and their histories stay equal. Only the contact pass is measured
+// (rate in pairs of the half list, the same work), against contacts/<kernel> (candidate a).
+struct FullList {
+  core::AlignedVector<std::uint32_t> self, i, j;
+  core::AlignedVector<std::int8_t> sx, sy;
+  core::AlignedVector<double> fs_x, fs_y, fs_z, u_p;
+  core::AlignedVector<std::uint8_t> active, side;
+  explicit FullList(const core::PairList& pr) {
+    const std::size_t n = pr.csr_start.size() - 1;
+    for (std::size_t q = 0; q < n; ++q)
+      for (std::uint32_t e = pr.csr_start[q]; e < pr.csr_start[q + 1]; ++e) {
+        const std::uint32_t k = pr.csr_entry[e] >> 1;
+        self.push_back(static_cast<std::uint32_t>(q));
+        i.push_back(pr.i[k]);
+        j.push_back(pr.j[k]);
+        sx.push_back(pr.sx[k]);
+        sy.push_back(pr.sy[k]);
+        fs_x.push_back(pr.fs_x[k]);
+        fs_y.push_back(pr.fs_y[k]);
+        fs_z.push_back(pr.fs_z[k]);
+        u_p.push_back(pr.u_p[k]);
+        active.push_back(pr.active[k]);
+        side.push_back(static_cast<std::uint8_t>(pr.csr_entry[e] & 1u));
+      }
+  }
+};
+
+// Per full-list entry: self, i, j (12), shifts (2), history and flag in and out (50), side (1).
+constexpr double k_full_list_bytes_per_pair = 2 * (12 + 2 + 50 + 1);
+
+void contacts_full(benchmark::State& state, KernelArg k, int threads) {
+  core::System& s = scene(false, k);
+  FullList fl(s.pairs);
+  const kernels::PairView pv{fl.i,    fl.j,    fl.sx,  fl.sy,    fl.fs_x,
+                             fl.fs_y, fl.fs_z, fl.u_p, fl.active};
+  core::ParticleStore& p = s.particles;
+  const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
+  std::vector<kernels::DeferredForces> deferred;
+  const kernels::ContactTables t{s.kn_const,
+                                 s.kn_per_r,
+                                 s.ks_const,
+                                 s.ks_per_r,
+                                 s.materials.friction,
+                                 s.materials.yield_stress,
+                                 s.materials.hardening,
+                                 s.materials.n};
+  const auto view = core::particle_view(s.particles);
+  const double lx = s.domain.length(0), ly = s.domain.length(1);
+  tbb::task_arena arena(threads);
+  for (auto _ : state)
+    arena.execute([&] {
+      core::run_force_blocks<kernels::ContactStats>(
+          p.size(), core::k_block, fl.self, fl.self, true, out, true,
+          s.kernel_set.features.friction, deferred,
+          [&](const kernels::ForceSink& sink, auto lo, auto hi) {
+            kernels::ForceSink own = sink;
+            own.self_side = fl.side;
+            return s.kernel_set.contact(view, pv, own, t, lx, ly, 0.0, lo, hi);
+          });
+    });
+  state.counters["contacts/s"] =
+      benchmark::Counter(double(s.pairs.size()) * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["bytes_per_pair"] = k_full_list_bytes_per_pair;
+  state.SetLabel(s.kernel_set.name + " full list");
+}
+
 void bonds(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(true, k);
   core::BondList& b = s.bonds;
@@ -148,18 +222,20 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   const kernels::BondView bv{b.i,       b.j,   b.sx,   b.sy,   b.model,    b.rbar,
                              b.n_force, b.s_x, b.s_y,  b.s_z,  b.t_moment, b.b_x,
                              b.b_y,     b.b_z, b.up_n, b.up_s, b.up_acc,   s.bond_broken};
-  s.bond_out.resize(b.size());
-  core::ItemForces& o = s.bond_out;
-  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tx, o.ty, o.tz};
+  core::ParticleStore& p = s.particles;
+  const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
+  std::vector<kernels::DeferredForces> deferred;
   const auto view = core::particle_view(s.particles);
   const auto bt = s.bond_tables.view();
   const double lx = s.domain.length(0), ly = s.domain.length(1);
   tbb::task_arena arena(threads);
   for (auto _ : state)
     arena.execute([&] {
-      core::for_blocks(b.size(), [&](auto lo, auto hi) {
-        s.kernel_set.bond(view, bv, out, bt, lx, ly, 0.0, lo, hi);
-      });
+      core::run_force_blocks<kernels::BondStats>(
+          p.size(), core::k_block, b.i, b.j, false, out, true, true, deferred,
+          [&](const kernels::ForceSink& sink, auto lo, auto hi) {
+            return s.kernel_set.bond(view, bv, sink, bt, lx, ly, 0.0, lo, hi);
+          });
     });
   state.counters["bonds/s"] =
       benchmark::Counter(double(b.size()) * state.iterations(), benchmark::Counter::kIsRate);
@@ -180,21 +256,22 @@ std::size_t state_bytes(core::System& s) {
   add(s.pairs.csr_entry);
   add(s.bonds.csr_start);
   add(s.bonds.csr_entry);
-  for (const auto* f : {&s.pair_out, &s.bond_out})
-    for (const auto* v : {&f->fx, &f->fy, &f->fz, &f->tx, &f->ty, &f->tz}) add(*v);
   for (const auto* v : {&s.dfx, &s.dfy, &s.dfz, &s.dtx, &s.dty, &s.dtz}) add(*v);
   return bytes;
 }
 
-void step(benchmark::State& state, bool bonded, KernelArg k, int threads) {
+// `per_call` steps per advance() call: 1 is the stage runner's step; more lets the end of one
+// step and the start of the next share one pass over the particles (step-fused/...).
+void step(benchmark::State& state, bool bonded, KernelArg k, int threads, int per_call) {
   core::System& s = scene(bonded, k);
   tbb::task_arena arena(threads);
   const std::size_t builds0 = s.neighbors.rebuild_count();
-  for (auto _ : state) arena.execute([&] { s.advance(); });
+  for (auto _ : state) arena.execute([&] { s.advance(static_cast<std::uint64_t>(per_call)); });
   state.counters["rebuilds_per_step"] =
-      double(s.neighbors.rebuild_count() - builds0) / double(state.iterations());
-  state.counters["particle-steps/s"] = benchmark::Counter(
-      double(s.particles.size()) * state.iterations(), benchmark::Counter::kIsRate);
+      double(s.neighbors.rebuild_count() - builds0) / double(state.iterations() * per_call);
+  state.counters["particle-steps/s"] =
+      benchmark::Counter(double(s.particles.size()) * double(per_call) * state.iterations(),
+                         benchmark::Counter::kIsRate);
   state.counters["bytes_per_particle"] = double(state_bytes(s)) / double(s.particles.size());
   state.counters["pairs_per_particle"] = double(s.pairs.size()) / double(s.particles.size());
   state.counters["bonds_per_particle"] = double(s.bonds.size()) / double(s.particles.size());
@@ -211,15 +288,21 @@ void features(benchmark::State& state, const char* isa, int index) {
   core::PairList pr = s.pairs;  // a copy: forced features must not alter the shared scene
   const kernels::PairView pv{pr.i,    pr.j,    pr.sx,  pr.sy,    pr.fs_x,
                              pr.fs_y, pr.fs_z, pr.u_p, pr.active};
-  core::ItemForces o = s.pair_out;
-  const kernels::ItemOut out{o.fx, o.fy, o.fz, o.tx, o.ty, o.tz};
+  core::ParticleStore p = s.particles;  // a copy: forces written here must not alter the scene
+  const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
+  std::vector<kernels::DeferredForces> deferred;
+  const bool torques = (index & 1) != 0;
   core::MaterialTable mt = s.materials;
   for (auto& y : mt.yield_stress) y = 1e12;  // plastic branch evaluated, never taken
   const kernels::ContactTables tab{s.kn_const,  s.kn_per_r,      s.ks_const,   s.ks_per_r,
                                    mt.friction, mt.yield_stress, mt.hardening, mt.n};
   const auto view = core::particle_view(s.particles);
   for (auto _ : state)
-    fn(view, pv, out, tab, s.domain.length(0), s.domain.length(1), 0.0, 0, pr.size());
+    core::run_force_blocks<kernels::ContactStats>(
+        p.size(), core::k_block, pr.i, pr.j, true, out, true, torques, deferred,
+        [&](const kernels::ForceSink& sink, auto lo, auto hi) {
+          return fn(view, pv, sink, tab, s.domain.length(0), s.domain.length(1), 0.0, lo, hi);
+        });
   state.counters["contacts/s"] =
       benchmark::Counter(double(pr.size()) * state.iterations(), benchmark::Counter::kIsRate);
 }
@@ -258,10 +341,18 @@ void register_all() {
       benchmark::RegisterBenchmark(("bonds/" + suffix).c_str(), bonds, k, th)
           ->Unit(benchmark::kMillisecond);
       if (k.prec == kernels::Precision::f64) {
-        benchmark::RegisterBenchmark(("step/granular/" + suffix).c_str(), step, false, k, th)
+        benchmark::RegisterBenchmark(("contacts-fulllist/" + suffix).c_str(), contacts_full, k, th)
             ->Unit(benchmark::kMillisecond);
-        benchmark::RegisterBenchmark(("step/bonded/" + suffix).c_str(), step, true, k, th)
-            ->Unit(benchmark::kMillisecond);
+        for (const char* scene_name : {"granular", "bonded"}) {
+          const bool bonded = scene_name[0] == 'b';
+          benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
+                                       step, bonded, k, th, 1)
+              ->Unit(benchmark::kMillisecond);
+          benchmark::RegisterBenchmark(
+              ("step-fused/" + std::string(scene_name) + "/" + suffix).c_str(), step, bonded, k, th,
+              10)
+              ->Unit(benchmark::kMillisecond);
+        }
       }
     }
   for (const char* isa : {"scalar", "avx512"}) {

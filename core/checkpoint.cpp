@@ -20,8 +20,8 @@
 
 #include "core/gather_index.hpp"
 #include "core/h5_util.hpp"
-#include "core/yield_flag.hpp"
 #include "core/input_error.hpp"
+#include "core/yield_flag.hpp"
 
 namespace fracdem::io {
 
@@ -30,7 +30,7 @@ namespace {
 constexpr const char* k_format = "fracdem checkpoint";
 // 2: torque outputs interleaved by gather code (tx, ty, tz of length 2 n).
 // 3: a checksum on every dataset and over every group's attributes; validated on load.
-constexpr std::int64_t k_format_version = 3;
+constexpr std::int64_t k_format_version = 4;  // 4: force sums instead of per-item outputs
 // Attribute names of the checksums: on each dataset, over the data; on each group, over its
 // other attributes.
 constexpr const char* k_data_checksum = k_checksum_attribute;
@@ -69,14 +69,6 @@ template <class S, class F>
 void scratch_columns(S& s, F&& f) {
   f("dfx", s.dfx), f("dfy", s.dfy), f("dfz", s.dfz), f("dtx", s.dtx), f("dty", s.dty),
       f("dtz", s.dtz);
-}
-
-// Per-item force outputs of the last step. The step loop recomputes them before use, but the
-// stage runner's unbalanced-force ratio reads them between steps, so a resumed system keeps
-// them too.
-template <class I, class F>
-void item_columns(I& o, F&& f) {
-  f("fx", o.fx), f("fy", o.fy), f("fz", o.fz), f("tx", o.tx), f("ty", o.ty), f("tz", o.tz);
 }
 
 // The System's damping columns, read before the System is touched.
@@ -522,13 +514,13 @@ core::ParticleStore read_particles(const Reader& r, const Node& file, const core
     if constexpr (std::is_same_v<typename std::decay_t<decltype(col)>::value_type, double>)
       check_finite(r, ds(g, name), col);
   });
-  constexpr std::uint32_t known = core::k_fixed | core::k_prescribed_velocity |
-                                   core::k_wall_owned | core::k_padding | core::k_yielded;
+  constexpr std::uint32_t known = core::k_fixed | core::k_prescribed_velocity | core::k_wall_owned |
+                                  core::k_padding | core::k_yielded;
   // Only shale (a material in some bond model) can be in the plastic zone (DESIGN §5); the
   // roles are known once the case's material table is finalized.
-  const std::vector<std::uint8_t> shale =
-      s.materials.n == s.materials.materials.size() ? core::shale_materials(s.materials)
-                                                     : std::vector<std::uint8_t>{};
+  const std::vector<std::uint8_t> shale = s.materials.n == s.materials.materials.size()
+                                              ? core::shale_materials(s.materials)
+                                              : std::vector<std::uint8_t>{};
   std::vector<std::uint8_t> seen(n, 0);
   const auto at = [](std::size_t k) { return "entry " + std::to_string(k) + " = "; };
   const core::Domain& d = s.domain;
@@ -667,6 +659,12 @@ void write_checkpoint(const std::filesystem::path& path, const core::System& s,
     h5::write_attr(file, "sliding", static_cast<std::int64_t>(s.counters.sliding));
     h5::write_attr(file, "bonds_broken_step",
                    static_cast<std::int64_t>(s.counters.bonds_broken_step));
+    // The last force pass's sums of |F|: the step recomputes them, but the stage runner's
+    // unbalanced-force ratio reads them between steps, so a resumed system keeps them too.
+    h5::write_attr(file, "force_sum_contact", s.force_sums.contact);
+    h5::write_attr(file, "force_sum_bond", s.force_sums.bond);
+    h5::write_attr(file, "force_count_contact", static_cast<std::int64_t>(s.force_sums.contacts));
+    h5::write_attr(file, "force_count_bond", static_cast<std::int64_t>(s.force_sums.bonds));
     seal(file, "/");
 
     auto columns = [](hid_t g, const std::string& group) {
@@ -684,11 +682,6 @@ void write_checkpoint(const std::filesystem::path& path, const core::System& s,
       h5::Handle g = h5::create_group(file, "scratch");
       seal(g, "/scratch");
       scratch_columns(s, columns(g, "/scratch"));
-      h5::Handle po = h5::create_group(g, "pair_out"), bo = h5::create_group(g, "bond_out");
-      seal(po, "/scratch/pair_out");
-      seal(bo, "/scratch/bond_out");
-      item_columns(s.pair_out, columns(po, "/scratch/pair_out"));
-      item_columns(s.bond_out, columns(bo, "/scratch/bond_out"));
     }
     {
       h5::Handle g = h5::create_group(file, "pairs");
@@ -829,6 +822,15 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
       r.integer(file, "sliding", 0, static_cast<std::int64_t>(counters.contacts)));
   counters.bonds_broken_step = static_cast<std::size_t>(
       r.integer(file, "bonds_broken_step", 0, static_cast<std::int64_t>(bonds_broken)));
+  core::ForceSums force_sums;
+  force_sums.contact = r.real(file, "force_sum_contact");
+  force_sums.bond = r.real(file, "force_sum_bond");
+  for (const char* a : {"force_sum_contact", "force_sum_bond"})
+    if (!(r.real(file, a) >= 0))
+      r.refuse(std::string("attribute /") + a, "= " + num(r.real(file, a)) + " is not >= 0");
+  force_sums.contacts = static_cast<std::size_t>(
+      r.integer(file, "force_count_contact", 0, static_cast<std::int64_t>(counters.contacts)));
+  force_sums.bonds = static_cast<std::size_t>(r.integer(file, "force_count_bond", 0, INT64_MAX));
 
   core::ParticleStore particles = read_particles(r, file, s, n_materials);
   const std::size_t n = particles.size();
@@ -1001,7 +1003,6 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   }
 
   DampingScratch scratch;
-  core::ItemForces pair_out, bond_out;
   {
     const Node g = r.group(file, "scratch");
     // The damping columns span the padded store, like every column the kick reads.
@@ -1009,21 +1010,6 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
       r.column(g, name, col, padded, " (the padded particle count)");
       check_finite(r, ds(g, name), col);
     });
-    // The contact kernel writes one force per item and a torque per item end.
-    auto outputs = [&](const Node& og, core::ItemForces& o, std::size_t items, const char* what) {
-      item_columns(o, [&](const char* name, auto& col) {
-        const bool torque = name[0] == 't';
-        r.column(og, name, col, torque ? 2 * items : items,
-                 torque ? std::string(" (two per ") + what + ")"
-                        : std::string(" (one per ") + what + ")");
-        check_finite(r, ds(og, name), col);
-      });
-    };
-    outputs(r.group(g, "pair_out"), pair_out, pairs.size(), "pair");
-    // The bond outputs are those of the last force pass, which still held the bonds that broke
-    // in it (they are removed after the pass).
-    outputs(r.group(g, "bond_out"), bond_out, bonds.size() + counters.bonds_broken_step,
-            "bond at the last force pass");
   }
   core::Energy energy;
   {
@@ -1112,8 +1098,7 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   s.dtz = std::move(scratch.dtz);
   s.pairs = std::move(pairs);
   s.bonds = std::move(bonds);
-  s.pair_out = std::move(pair_out);
-  s.bond_out = std::move(bond_out);
+  s.force_sums = force_sums;
   s.energy = energy;
   s.cracks = std::move(cracks);
   s.time = time;

@@ -33,21 +33,10 @@ double unbalanced_force_ratio(const System& s) {
     unbalanced += std::hypot(fx + m * s.gravity[0], fy + m * s.gravity[1], fz + m * s.gravity[2]);
     ++free;
   }
-  double contact = 0.0;
-  std::size_t n = 0;
-  for (std::size_t k = 0; k < s.pairs.size() && k < s.pair_out.fx.size(); ++k) {
-    if (!s.pairs.active[k]) continue;
-    // A dented pair (0 < U_n <= U_p) carries no force and is no contact (DESIGN §3.2): it must
-    // not dilute the mean contact force. Every loaded contact has F_n > 0, so |F| > 0.
-    const double f = std::hypot(s.pair_out.fx[k], s.pair_out.fy[k], s.pair_out.fz[k]);
-    if (!(f > 0.0)) continue;
-    contact += f;
-    ++n;
-  }
-  for (std::size_t k = 0; k < s.bonds.size() && k < s.bond_out.fx.size(); ++k) {
-    contact += std::hypot(s.bond_out.fx[k], s.bond_out.fy[k], s.bond_out.fz[k]);
-    ++n;
-  }
+  // The last force pass summed |F| over the loaded contacts (a dented pair, 0 < U_n <= U_p,
+  // carries no force and is no contact, DESIGN §3.2) and the intact bonds.
+  const double contact = s.force_sums.contact + s.force_sums.bond;
+  const std::size_t n = s.force_sums.contacts + s.force_sums.bonds;
   if (free == 0) return 0.0;
   if (n == 0 || contact == 0.0) return k_inf;
   return (unbalanced / static_cast<double>(free)) / (contact / static_cast<double>(n));

@@ -7,6 +7,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "core/gather_index.hpp"
 #include "core/measure.hpp"
 #include "core/parallel.hpp"
 #include "core/yield_flag.hpp"
@@ -18,8 +19,6 @@ namespace fracdem::core {
 namespace {
 
 constexpr std::uint32_t k_not_free = k_fixed | k_prescribed_velocity | k_padding;
-
-kernels::ItemOut item_out(ItemForces& f) { return {f.fx, f.fy, f.fz, f.tx, f.ty, f.tz}; }
 
 // Over the padded columns: the SIMD kick, damping and drift run whole batches, and padding
 // entries are flagged inert.
@@ -94,11 +93,6 @@ kernels::ParticleView particle_view(const ParticleStore& p) {
           std::span<const std::uint32_t>(p.material.data(), n)};
 }
 
-void ItemForces::resize(std::size_t n) {
-  for (auto* c : {&fx, &fy, &fz}) c->resize(n);
-  for (auto* c : {&tx, &ty, &tz}) c->resize(2 * n);
-}
-
 void System::prepare() {
   materials.finalize();
   shale_ = shale_materials(materials);
@@ -157,6 +151,11 @@ void System::select_kernels() {
   kernel_set =
       kernels::select_kernels(scene_features(*this), kernels::parse_isa(request), precision);
   bond_tables = kernels::BondTableStore(materials.bond_models);
+  // Without friction the kernels store no shear history, without plasticity no plastic
+  // overlap: the law's values are then 0, which the columns must hold.
+  if (!kernel_set.features.friction)
+    for (auto* c : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z}) std::fill(c->begin(), c->end(), 0.0);
+  if (!kernel_set.features.contact_plasticity) std::fill(pairs.u_p.begin(), pairs.u_p.end(), 0.0);
 }
 
 bool System::walls_need_rebuild() const {
@@ -192,7 +191,6 @@ void System::rebuild_neighbors() {
   check_stability(particles, domain, step);
   neighbors.rebuild(particles, domain, pairs, &bonds);
   rebuild_wall_contacts(walls, particles, neighbors.settings().skin);
-  pair_out.resize(pairs.size());
   index_of_id_.assign(particles.next_id(), 0xffffffffu);
   for (std::size_t k = 0; k < particles.size(); ++k)
     index_of_id_[particles.id[k]] = static_cast<std::uint32_t>(k);
@@ -220,50 +218,52 @@ void System::compute_forces() {
                                       materials.n};
   const kernels::PairView pairs_view{pairs.i,    pairs.j,    pairs.sx,  pairs.sy,    pairs.fs_x,
                                      pairs.fs_y, pairs.fs_z, pairs.u_p, pairs.active};
-  const kernels::ItemOut pair_items = item_out(pair_out);
   const auto contact = kernel_set.contact;
   kernels::ContactStats cs;
-  for (const auto& b : map_blocks<kernels::ContactStats>(pairs.size(), [&](auto begin, auto end) {
-         return contact(pv, pairs_view, pair_items, tables, lx, ly, dt, begin, end);
-       })) {
+  // The contact pass zeroes each block's particles first (no separate pass); bonds, walls and
+  // loads then add to the totals.
+  const kernels::ParticleForces forces{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
+  for (const auto& b : run_force_blocks<kernels::ContactStats>(
+           n, force_block, pairs.i, pairs.j, true, forces, true, kernel_set.features.friction,
+           deferred_, [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
+             return contact(pv, pairs_view, sink, tables, lx, ly, dt, begin, end);
+           })) {
     cs.slip_work += b.slip_work;
     cs.plastic_work += b.plastic_work;
+    cs.force_sum += b.force_sum;
     cs.in_contact += b.in_contact;
     cs.sliding += b.sliding;
   }
   counters.contacts = cs.in_contact;
   counters.sliding = cs.sliding;
+  force_sums = {cs.force_sum, 0.0, cs.in_contact, 0};
   energy.friction += cs.slip_work;
   energy.plastic += cs.plastic_work;
   const bool mark = track_plastic_zone && any_shale_;
   if (mark && kernel_set.features.contact_plasticity) mark_yielded_contacts(p, pairs, shale_);
-  // The contact gather assigns each particle's total (no separate zeroing pass); bonds, walls
-  // and loads then add to it.
-  // Frictionless contacts exert no moments: their kernel writes no torques, none are gathered.
-  kernels::ItemOut gathered = pair_items;
-  if (!kernel_set.features.friction) gathered.tx = gathered.ty = gathered.tz = {};
-  gather(pairs.csr_start, pairs.csr_entry, gathered, false);
 
   counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {
-    bond_out.resize(bonds.size());
     bond_broken.resize(bonds.size());  // the bond kernel writes every entry
     const kernels::BondView bv{bonds.i,        bonds.j,       bonds.sx,   bonds.sy,  bonds.model,
                                bonds.rbar,     bonds.n_force, bonds.s_x,  bonds.s_y, bonds.s_z,
                                bonds.t_moment, bonds.b_x,     bonds.b_y,  bonds.b_z, bonds.up_n,
                                bonds.up_s,     bonds.up_acc,  bond_broken};
-    const kernels::ItemOut bond_items = item_out(bond_out);
     const kernels::BondTables bt = bond_tables.view();
     const auto bond = kernel_set.bond;
     kernels::BondStats bs;
-    for (const auto& b : map_blocks<kernels::BondStats>(bonds.size(), [&](auto begin, auto end) {
-           return bond(pv, bv, bond_items, bt, lx, ly, dt, begin, end);
-         })) {
+    for (const auto& b : run_force_blocks<kernels::BondStats>(
+             n, force_block, bonds.i, bonds.j, false, forces, false, true, deferred_,
+             [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
+               return bond(pv, bv, sink, bt, lx, ly, dt, begin, end);
+             })) {
       bs.plastic_work += b.plastic_work;
+      bs.force_sum += b.force_sum;
       bs.broken += b.broken;
     }
     energy.plastic += bs.plastic_work;
-    gather(bonds.csr_start, bonds.csr_entry, bond_items, true);
+    force_sums.bond = bs.force_sum;
+    force_sums.bonds = bonds.size() - bs.broken;
     if (mark && (kernel_set.features.bond_plasticity || bs.broken > 0))
       mark_yielded_bonds(p, bonds,
                          bs.broken > 0 ? std::span<const std::uint8_t>(bond_broken)
@@ -338,8 +338,9 @@ void System::compute_forces() {
   }
 }
 
-void System::advance() {
+void System::advance(std::uint64_t steps) {
   if (!prepared_) throw std::logic_error("System::prepare() must run before advance()");
+  if (steps == 0) return;
   ParticleStore& p = particles;
   const double h = 0.5 * dt;
 
@@ -353,11 +354,12 @@ void System::advance() {
                   p.ty[k] * p.wy[k] + p.tz[k] * p.wz[k]);
     return w;
   };
-
-  // Half-kick, drift and the neighbour-skin test in one pass over the particles.
-  const bool stale = neighbors.stale(p);
-  const std::size_t n_test = stale ? 0 : p.size();
-  const kernels::DriftView dv{p.x,
+  // The drift and its neighbour-skin test (none when the list is stale: it is rebuilt anyway).
+  bool stale = false;
+  auto drift_view = [&]() {
+    stale = neighbors.stale(p);
+    const std::size_t n_test = stale ? 0 : p.size();
+    return kernels::DriftView{p.x,
                               p.y,
                               p.z,
                               kernels::cspan(neighbors.built_x().data(), n_test),
@@ -366,39 +368,45 @@ void System::advance() {
                               dt,
                               neighbors.rebuild_distance2(),
                               n_test};
-  const kernels::KickWork w1 = kick_drift_all(h, dv);
-  if (track_energy) {
-    energy.work_boundary += boundary_work();
-    // A constant load does work F . dx over the drift, dx = dt v with the half-step v.
-    for (const ExternalLoad& l : loads) {
-      const std::uint32_t k = load_index(l.id);
-      if (p.flags[k] & k_fixed) continue;
-      energy.work_boundary +=
-          dt * (l.force[0] * p.vx[k] + l.force[1] * p.vy[k] + l.force[2] * p.vz[k] +
-                l.moment[0] * p.wx[k] + l.moment[1] * p.wy[k] + l.moment[2] * p.wz[k]);
-    }
-  }
-  move_walls(walls, dt);
-  if (stale || w1.moved > 0 || walls_need_rebuild()) rebuild_neighbors();
-  compute_forces();
-  const kernels::KickWork w2 = damp_kick_all(h);
-  if (track_energy) {
-    energy.work_boundary += boundary_work();
-    energy.work_gravity += w1.gravity + w2.gravity;
-    energy.damping += w1.damping + w2.damping;
-  }
-  time += dt;
-  ++step;
-}
+  };
 
-void System::gather(const std::vector<std::uint32_t>& start,
-                    const std::vector<std::uint32_t>& entry, const kernels::ItemOut& items,
-                    bool accumulate) {
-  ParticleStore& p = particles;
-  const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
-  for_blocks(p.size(), [&](std::size_t begin, std::size_t end) {
-    kernels::gather_range(start, entry, items, out, accumulate, begin, end);
-  });
+  // Half-kick, drift and the neighbour-skin test in one pass over the particles; between two
+  // steps of this call the end of one and the start of the next share one pass (the kicks
+  // of a prescribed particle leave its velocity alone, so the boundary work of the end, read
+  // after the next start's kick, is unchanged).
+  kernels::KickWork w1 = kick_drift_all(h, drift_view());
+  for (std::uint64_t k = 0; k < steps; ++k) {
+    if (track_energy) {
+      energy.work_boundary += boundary_work();
+      // A constant load does work F . dx over the drift, dx = dt v with the half-step v.
+      for (const ExternalLoad& l : loads) {
+        const std::uint32_t q = load_index(l.id);
+        if (p.flags[q] & k_fixed) continue;
+        energy.work_boundary +=
+            dt * (l.force[0] * p.vx[q] + l.force[1] * p.vy[q] + l.force[2] * p.vz[q] +
+                  l.moment[0] * p.wx[q] + l.moment[1] * p.wy[q] + l.moment[2] * p.wz[q]);
+      }
+    }
+    move_walls(walls, dt);
+    if (stale || w1.moved > 0 || walls_need_rebuild()) rebuild_neighbors();
+    compute_forces();
+    kernels::KickWork w2, next;
+    if (k + 1 < steps) {
+      const kernels::FusedWork fw = fused_all(h, drift_view());
+      w2 = fw.end;
+      next = fw.start;
+    } else {
+      w2 = damp_kick_all(h);
+    }
+    if (track_energy) {
+      energy.work_boundary += boundary_work();
+      energy.work_gravity += w1.gravity + w2.gravity;
+      energy.damping += w1.damping + w2.damping;
+    }
+    time += dt;
+    ++step;
+    w1 = next;
+  }
 }
 
 void System::damp_all() {
@@ -448,6 +456,26 @@ kernels::KickWork System::damp_kick_all(double h) {
   return integration_pass([&](const auto& s, const auto& d, const double* g, auto b, auto e) {
     return fn(s, damping, g, d, h, track_energy, b, e);
   });
+}
+
+kernels::FusedWork System::fused_all(double h, const kernels::DriftView& dv) {
+  const kernels::FusedFn fn = kernel_set.fused;
+  const bool damp = has_damping();
+  const kernels::DynamicsView s = dynamics_view(particles);
+  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  kernels::FusedWork w;
+  for (const auto& b : map_blocks<kernels::FusedWork>(
+           particles.padded_size(), [&](std::size_t begin, std::size_t end) {
+             return fn(s, damping, damp, g, d, h, track_energy, dv, begin, end);
+           })) {
+    for (auto [to, from] : {std::pair{&w.end, &b.end}, std::pair{&w.start, &b.start}}) {
+      to->gravity += from->gravity;
+      to->damping += from->damping;
+      to->moved += from->moved;
+    }
+  }
+  return w;
 }
 
 kernels::KickWork System::kick_all(double h) {

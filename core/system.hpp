@@ -13,6 +13,7 @@
 #include "core/materials.hpp"
 #include "core/neighbor_search.hpp"
 #include "core/pairs.hpp"
+#include "core/parallel.hpp"
 #include "core/particles.hpp"
 #include "core/walls.hpp"
 #include "kernels/dispatch.hpp"
@@ -49,11 +50,11 @@ struct Energy {
   double dissipated() const { return damping + friction + plastic + bond_break; }
 };
 
-// Per-item outputs of the force kernels: force on j by item, torques on i and j interleaved by
-// gather code 2k + side (kernels::ItemOut).
-struct ItemForces {
-  AlignedVector<double> fx, fy, fz, tx, ty, tz;
-  void resize(std::size_t n);
+// What the last force pass summed for the mean contact force (core/measure.hpp): |F| over
+// the loaded contacts and the intact bonds, and their counts.
+struct ForceSums {
+  double contact = 0, bond = 0;
+  std::size_t contacts = 0, bonds = 0;
 };
 
 // A constant external force and moment on one particle, named by its stable id (indices change
@@ -102,8 +103,12 @@ struct System {
   // Per-material tables derived from `materials` for the kernels.
   std::vector<double> kn_const, kn_per_r, ks_const, ks_per_r, damping;
 
-  // Scratch outputs, sized by prepare()/step().
-  ItemForces pair_out, bond_out;
+  ForceSums force_sums;
+  // Particles per force block (core/gather_index.hpp). Any fixed value gives results
+  // independent of the thread count; tests lower it to exercise many blocks on small scenes.
+  std::size_t force_block = k_block;
+
+  // Scratch, sized by prepare()/step().
   AlignedVector<std::uint8_t> bond_broken;
   AlignedVector<double> dfx, dfy, dfz, dtx, dty, dtz;
 
@@ -113,19 +118,21 @@ struct System {
   // Derives the scene's features and picks the kernels (prepare() does it; call it again when
   // a material changes between stages, e.g. friction switched on).
   void select_kernels();
-  // One velocity-Verlet step (DESIGN §3.6).
-  void advance();
+  // `steps` velocity-Verlet steps (DESIGN §3.6), bitwise the same as as many calls of
+  // advance(1); between two of them the end of one step and the start of the next run in one
+  // pass over the particles (nothing may change the system in between).
+  void advance(std::uint64_t steps = 1);
   // Recomputes kinetic and elastic energies into `energy` from the current state.
   void update_energy();
 
  private:
   void compute_forces();
-  void gather(const std::vector<std::uint32_t>& start, const std::vector<std::uint32_t>& entry,
-              const kernels::ItemOut& items, bool accumulate);
+  std::vector<kernels::DeferredForces> deferred_;  // scratch of the force blocks
   void damp_all();
   kernels::KickWork kick_all(double h);
   kernels::KickWork kick_drift_all(double h, const kernels::DriftView& dv);
   kernels::KickWork damp_kick_all(double h);
+  kernels::FusedWork fused_all(double h, const kernels::DriftView& dv);
   template <class Pass>
   kernels::KickWork integration_pass(Pass&& pass);
   bool has_damping() const;
@@ -135,7 +142,7 @@ struct System {
   std::uint32_t load_index(ParticleId id) const;
   std::vector<std::uint32_t> index_of_id_;
   bool prepared_ = false;
-  bool has_prescribed_ = false;  // any prescribed-velocity particle (set by prepare())
+  bool has_prescribed_ = false;      // any prescribed-velocity particle (set by prepare())
   std::vector<std::uint8_t> shale_;  // per material: takes part in a bond model
   bool any_shale_ = false;
 };

@@ -78,6 +78,7 @@ KernelSet select_kernels(const SceneFeatures& f, Isa isa, Precision precision) {
   k.damp = t.damp;
   k.kick_drift = t.kick_drift;
   k.damp_kick = t.damp_kick;
+  k.fused = t.fused;
   k.name = std::string(isa_name(isa)) + (p ? "/f32/" : "/f64/") + feature_name(f);
   return k;
 }

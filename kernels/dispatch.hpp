@@ -6,8 +6,8 @@
 // Compiled combinations (all of them, the product is small):
 //   contact: friction x plasticity x periodic (8), bond: plasticity x periodic (4),
 //   each in double and in float (positions differenced in double); integration in double.
-// The force gather is one scalar loop for all: it is memory-bound, and a masked-gather AVX-512
-// variant measured no faster.
+// The force kernels add straight into the particles (views.hpp ForceSink); there is no
+// per-item force output and no gather.
 #pragma once
 
 #include <cstddef>
@@ -22,10 +22,10 @@ namespace fracdem::kernels {
 enum class Isa { scalar, avx2, avx512 };
 enum class Precision { f64, f32 };
 
-using ContactFn = ContactStats (*)(const ParticleView&, const PairView&, const ItemOut&,
+using ContactFn = ContactStats (*)(const ParticleView&, const PairView&, const ForceSink&,
                                    const ContactTables&, double lx, double ly, double dt,
                                    std::size_t begin, std::size_t end);
-using BondFn = BondStats (*)(const ParticleView&, const BondView&, const ItemOut&,
+using BondFn = BondStats (*)(const ParticleView&, const BondView&, const ForceSink&,
                              const BondTables&, double lx, double ly, double dt, std::size_t begin,
                              std::size_t end);
 using KickFn = KickWork (*)(const DynamicsView&, double h, const double g[3], const DampingView&,
@@ -38,6 +38,9 @@ using KickDriftFn = KickWork (*)(const DynamicsView&, double h, const double g[3
 using DampKickFn = KickWork (*)(const DynamicsView&, cspan damping, const double g[3],
                                 const DampingView&, double h, bool track_energy, std::size_t begin,
                                 std::size_t end);
+using FusedFn = FusedWork (*)(const DynamicsView&, cspan damping, bool damp, const double g[3],
+                              const DampingView&, double h, bool track_energy, const DriftView&,
+                              std::size_t begin, std::size_t end);
 
 // What a scene needs from the force kernels.
 struct SceneFeatures {
@@ -63,6 +66,7 @@ struct KernelTable {
   DampFn damp = nullptr;
   KickDriftFn kick_drift = nullptr;  // first half of a step: half-kick, drift, skin test
   DampKickFn damp_kick = nullptr;    // second half: damping, half-kick
+  FusedFn fused = nullptr;           // second half, then the next step's first half
 };
 
 KernelTable kernel_table_scalar();
@@ -81,6 +85,7 @@ struct KernelSet {
   DampFn damp = nullptr;
   KickDriftFn kick_drift = nullptr;
   DampKickFn damp_kick = nullptr;
+  FusedFn fused = nullptr;
   std::string name;  // e.g. "avx512/f64/friction+plasticity+periodic"
 };
 

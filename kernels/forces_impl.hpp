@@ -2,9 +2,11 @@
 // instruction set: B = double / float gives the scalar reference, B = xsimd::batch<Real, Arch>
 // the SIMD variant. Each block call handles items [begin, end): gather W items into aligned
 // lane buffers (positions differenced in double, then converted to Real), run the law on
-// batches, scatter the valid lanes. The tail repeats the last item in the unused lanes and
-// masks them out of stores and statistics, so any count works. Per-item outputs only: no two
-// items write the same memory, so blocks may run on any thread in any order.
+// batches, add the valid lanes' forces and moments to the particles through a ForceSink
+// (views.hpp) and store the updated per-item state. The tail repeats the last item in the
+// unused lanes and masks them out of sums, stores and statistics, so any count works. A block
+// writes only the particles it owns and its own deferred list, so blocks may run on any thread
+// in any order; no per-item force is stored.
 #pragma once
 
 #include <algorithm>
@@ -130,36 +132,85 @@ struct ItemWriter {
     }
     return set;
   }
-  // One component of the moments on i and j, interleaved at codes 2k and 2k + 1.
-  void ends(const B& mi, const B& mj, std::span<double> col) const {
-    if constexpr (k_fast_path<B>) {
-      if (fast) return FastIo<B>::store_ends_at(mi, mj, col, k0);
+};
+
+// Adds one batch of item results to the particles (DESIGN §6), lane by lane in item order:
+// i receives -f and its moment, then j receives f and its moment, widened to double. The
+// scalar twin runs the same loop with one lane, so both sum every particle in the same order.
+template <class B>
+struct Scatter {
+  using Real = typename Lanes<B>::Real;
+  static constexpr std::size_t W = Lanes<B>::W;
+  const ForceSink& out;
+  std::span<const std::uint32_t> i, j;
+
+  template <bool Torques>
+  FRACDEM_INLINE void add(std::uint32_t q, double sign, const Real (&b)[9][W], int t,
+                          std::size_t l) const {
+    const double f0 = sign * b[0][l], f1 = sign * b[1][l], f2 = sign * b[2][l];
+    double m0 = 0, m1 = 0, m2 = 0;
+    if constexpr (Torques) m0 = b[t][l], m1 = b[t + 1][l], m2 = b[t + 2][l];
+    if (q >= out.own_begin && q < out.own_end) {
+      out.f.fx[q] += f0;
+      out.f.fy[q] += f1;
+      out.f.fz[q] += f2;
+      if constexpr (Torques) {
+        out.f.tx[q] += m0;
+        out.f.ty[q] += m1;
+        out.f.tz[q] += m2;
+      }
+      return;
     }
-    alignas(64) Real a[Lanes<B>::W], b[Lanes<B>::W];
-    Lanes<B>::store(mi, a);
-    Lanes<B>::store(mj, b);
+    DeferredForces& d = *out.deferred;
+    d.q.push_back(q);
+    d.v.insert(d.v.end(), {f0, f1, f2, m0, m1, m2});
+  }
+  template <bool Torques>
+  FRACDEM_INLINE void lanes(std::size_t k0, std::size_t n, const Real (&b)[9][W]) const {
+    if (!out.self_side.empty()) {
+      for (std::size_t l = 0; l < n; ++l) {
+        if (out.self_side[k0 + l])
+          add<Torques>(j[k0 + l], 1.0, b, 6, l);
+        else
+          add<Torques>(i[k0 + l], -1.0, b, 3, l);
+      }
+      return;
+    }
     for (std::size_t l = 0; l < n; ++l) {
-      col[2 * (k0 + l)] = a[l];
-      col[2 * (k0 + l) + 1] = b[l];
+      add<Torques>(i[k0 + l], -1.0, b, 3, l);
+      add<Torques>(j[k0 + l], 1.0, b, 6, l);
     }
   }
-  // The force on j, the output every item kernel has.
-  void force(const ItemOut& out, const Vec3<B>& f) const {
-    (*this)(f.x, out.fx);
-    (*this)(f.y, out.fy);
-    (*this)(f.z, out.fz);
-  }
-  // The force on j and the moments on i and j.
-  void item(const ItemOut& out, const Vec3<B>& f, const Vec3<B>& mi, const Vec3<B>& mj) const {
-    force(out, f);
-    ends(mi.x, mj.x, out.tx);
-    ends(mi.y, mj.y, out.ty);
-    ends(mi.z, mj.z, out.tz);
+  // Items [k0, k0 + n) of the batch: force f on j, moments mi on i and mj on j.
+  void operator()(std::size_t k0, std::size_t n, const Vec3<B>& f, const Vec3<B>& mi,
+                  const Vec3<B>& mj) const {
+    alignas(64) Real b[9][W];
+    Lanes<B>::store(f.x, b[0]);
+    Lanes<B>::store(f.y, b[1]);
+    Lanes<B>::store(f.z, b[2]);
+    if (!out.torques) return lanes<false>(k0, n, b);
+    Lanes<B>::store(mi.x, b[3]);
+    Lanes<B>::store(mi.y, b[4]);
+    Lanes<B>::store(mi.z, b[5]);
+    Lanes<B>::store(mj.x, b[6]);
+    Lanes<B>::store(mj.y, b[7]);
+    Lanes<B>::store(mj.z, b[8]);
+    lanes<true>(k0, n, b);
   }
 };
 
+// Sum over the lanes of a per-lane accumulator.
+template <class B>
+inline double lane_sum(const B& v) {
+  alignas(64) typename Lanes<B>::Real buf[Lanes<B>::W];
+  Lanes<B>::store(v, buf);
+  double s = 0;
+  for (std::size_t l = 0; l < Lanes<B>::W; ++l) s += buf[l];
+  return s;
+}
+
 template <class B, ContactFeatures F, bool Periodic>
-ContactStats contact_block(const ParticleView& p, const PairView& pr, const ItemOut& out,
+ContactStats contact_block(const ParticleView& p, const PairView& pr, const ForceSink& out,
                            const ContactTables& t, double lx, double ly, double dt,
                            std::size_t begin, std::size_t end) {
   using L = Lanes<B>;
@@ -173,7 +224,8 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
   // clang-format on
   alignas(64) Real in_buf[N_IN][W];
   const std::size_t nm = t.n_mat;
-  B slip(0), plastic(0), touching(0), sliding(0);
+  B slip(0), plastic(0), touching(0), sliding(0), force_sum(0);
+  const Scatter<B> scatter{out, pr.i, pr.j};
   const B dtb(static_cast<Real>(dt)), pi(static_cast<Real>(std::numbers::pi));
   const B zero(0), one(1);
   const Vec3<B> zero3{zero, zero, zero};
@@ -314,38 +366,32 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Item
     plastic = plastic + valid * r.plastic_work;
     touching = touching + valid * r.loaded;
     sliding = sliding + valid * r.slipped;
+    force_sum = force_sum + valid * r.loaded * root(norm2(r.f));
+    scatter(k0, nl, r.f, r.ti, r.tj);  // frictionless: the sink adds no moments
+    // Without friction (plasticity) the law gives F_s = 0 (U_p = 0), the value the columns
+    // already hold (System::select_kernels clears them): nothing to store.
     const ItemWriter<B> put{k0, nl, fast};
-    if constexpr (F.friction)
-      put.item(out, r.f, r.ti, r.tj);
-    else
-      put.force(out, r.f);  // no moments: the gather is told so (ItemOut without torques)
-    put(r.hist.fs.x, pr.fs_x);
-    put(r.hist.fs.y, pr.fs_y);
-    put(r.hist.fs.z, pr.fs_z);
-    put(r.hist.up, pr.u_p);
+    if constexpr (F.friction) {
+      put(r.hist.fs.x, pr.fs_x);
+      put(r.hist.fs.y, pr.fs_y);
+      put(r.hist.fs.z, pr.fs_z);
+    }
+    if constexpr (F.plasticity) put(r.hist.up, pr.u_p);
     put.flags(r.hist.active, pr.active);
   }
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
-  alignas(64) Real acc[4][W];
-  L::store(slip, acc[0]);
-  L::store(plastic, acc[1]);
-  L::store(touching, acc[2]);
-  L::store(sliding, acc[3]);
   ContactStats s;
-  double in_contact = 0, slid = 0;
-  for (std::size_t l = 0; l < W; ++l) {
-    s.slip_work += acc[0][l];
-    s.plastic_work += acc[1][l];
-    in_contact += acc[2][l];
-    slid += acc[3][l];
-  }
+  s.slip_work = lane_sum(slip);
+  s.plastic_work = lane_sum(plastic);
+  s.force_sum = lane_sum(force_sum);
+  const double in_contact = lane_sum(touching), slid = lane_sum(sliding);
   s.in_contact = static_cast<std::size_t>(in_contact + 0.5);
   s.sliding = static_cast<std::size_t>(slid + 0.5);
   return s;
 }
 
 template <class B, BondFeatures F, bool Periodic>
-BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& out,
+BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& out,
                      const BondTables& t, double lx, double ly, double dt, std::size_t begin,
                      std::size_t end) {
   using L = Lanes<B>;
@@ -367,8 +413,9 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
                                     t.cohesion, t.tan_phi,   t.beta,     t.yield_t, t.yield_c,
                                     t.yield_s,  t.hardening, t.ductility};
   const bool one_model = t.kn_bar.size() == 1;
-  B plastic(0);
+  B plastic(0), force_sum(0);
   std::size_t broken = 0;
+  const Scatter<B> scatter{out, b.i, b.j};
   const B dtb(static_cast<Real>(dt)), zero(0), one(1);
   const B inf(std::numeric_limits<Real>::infinity());
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
@@ -491,8 +538,9 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
         select(intact, r.state.t, old.t),          select(intact, r.state.b, old.b),
         select(intact, r.state.up_n, old.up_n),    select(intact, r.state.up_s, old.up_s),
         select(intact, r.state.up_acc, old.up_acc)};
+    force_sum = force_sum + valid * root(norm2(f));
+    scatter(k0, nl, f, mi, mj);
     const ItemWriter<B> put{k0, nl, fast};
-    put.item(out, f, mi, mj);
     put(st.n, b.n_force);
     put(st.s.x, b.s_x);
     put(st.s.y, b.s_y);
@@ -509,10 +557,9 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ItemOut& ou
     broken += put.flags(r.broken, b.broken);
   }
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
-  alignas(64) Real acc[W];
-  L::store(plastic, acc);
   BondStats s;
-  for (std::size_t l = 0; l < W; ++l) s.plastic_work += acc[l];
+  s.plastic_work = lane_sum(plastic);
+  s.force_sum = lane_sum(force_sum);
   s.broken = broken;
   return s;
 }

@@ -189,5 +189,30 @@ KickWork kick_drift_block(const DynamicsView& s, double h, const double g[3], co
   return w;
 }
 
+// The end of one step and the start of the next in one pass over the particles (System::
+// advance with steps > 1): damping on the new forces (with `damp`), the half-kick, then the
+// next step's half-kick, drift and skin test. Per particle the same operations in the same
+// order as damp_kick_block (kick_block) followed by kick_drift_block, so the same bits, with
+// the velocities, forces and masses read once instead of twice.
+template <class B>
+FusedWork damp_kick_kick_drift_block(const DynamicsView& s, cspan damping, bool damp,
+                                     const double g[3], const DampingView& d, double h,
+                                     bool track_energy, const DriftView& m, std::size_t begin,
+                                     std::size_t end) {
+  KickSums<B> first, second;
+  std::size_t moved = 0;
+  const bool check = !m.x0.empty();
+  for (std::size_t k = begin; k < end; k += Lanes<B>::W) {
+    if (damp) damp_batch<B>(s, damping, g, d, k);
+    kick_batch<B>(s, h, g, d, track_energy, k, first);
+    kick_batch<B>(s, h, g, d, track_energy, k, second);
+    drift_batch<B>(m.x, m.y, m.z, s.vx, s.vy, s.vz, s.flags, m.dt, k);
+    if (check) moved += count_moved<B>(m, k);
+  }
+  FusedWork w{first.total(), second.total()};
+  w.start.moved = moved;
+  return w;
+}
+
 }  // namespace FRACDEM_ISA
 }  // namespace fracdem::kernels

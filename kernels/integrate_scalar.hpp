@@ -30,6 +30,12 @@ struct KickWork {
   std::size_t moved = 0;  // kick_drift: non-zero when a particle moved past the skin
 };
 
+// What one pass over the end of a step and the start of the next books: the end's half-kick
+// (with damping) and the next start's half-kick, drift and skin test.
+struct FusedWork {
+  KickWork end, start;
+};
+
 // The drift of kick_drift and its neighbour-skin test: positions, and those of the last
 // neighbour build (x0..z0 for the n real particles; empty: no test).
 struct DriftView {

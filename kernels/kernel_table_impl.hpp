@@ -42,6 +42,7 @@ void fill_f64(KernelTable& t) {
   t.damp = &damp_block<B64>;
   t.kick_drift = &kick_drift_block<B64>;
   t.damp_kick = &damp_kick_block<B64>;
+  t.fused = &damp_kick_kick_drift_block<B64>;
 }
 
 // The float force kernels (number type F32).

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <span>
+#include <vector>
 
 #include "core/materials.hpp"
 
@@ -24,18 +25,36 @@ struct PairView {
   std::span<std::uint8_t> active;
 };
 
-// Per-item outputs of the force kernels (pairs or bonds). The force on j is stored by item k
-// (i receives -f); the torques of both ends are interleaved by gather code c = 2k + side
-// (side 0: i, side 1: j), the code the particle's CSR entry holds, so the gather reads a
-// torque at its entry without a branch on the side. Torque columns are twice as long.
-// Items that exert no moments (contacts without friction) leave the torque spans empty.
-struct ItemOut {
+// Per-particle force and torque columns.
+struct ParticleForces {
   mspan fx, fy, fz, tx, ty, tz;
 };
 
-// Per-particle totals the gather writes.
-struct ParticleForces {
-  mspan fx, fy, fz, tx, ty, tz;
+// Contributions of one block's items to particles the block does not own, in the order the
+// block made them (item order; end i, then end j). The caller adds them after every block has
+// run, block by block, so each particle's sum has one order whatever the thread count.
+struct DeferredForces {
+  std::vector<std::uint32_t> q;
+  std::vector<double> v;  // six per entry: force x y z, torque x y z
+  void clear() {
+    q.clear();
+    v.clear();
+  }
+  std::size_t size() const { return q.size(); }
+};
+
+// Where a force kernel adds its items' forces and moments (DESIGN §6): straight into the
+// particle columns for the particles [own_begin, own_end) its block owns, item by item in item
+// order (i receives -f and its moment, then j receives f and its moment), and to `deferred`
+// for every other particle. Without `torques` (contacts without friction) no moment is added.
+struct ForceSink {
+  ParticleForces f;
+  std::size_t own_begin = 0, own_end = 0;
+  DeferredForces* deferred = nullptr;
+  bool torques = true;
+  // A full (both-direction) list, each item stored once per end: add only end self_side[k]
+  // (0: i, 1: j) of item k (empty: both ends). Measured against the half list (bench).
+  std::span<const std::uint8_t> self_side = {};
 };
 
 // Per-material stiffness (k = k_const + k_per_r * R) and per-pair mixed constants.
@@ -63,13 +82,15 @@ struct BondView {
   std::span<std::uint8_t> broken;  // out: BondBreak code per bond
 };
 
+// force_sum: the sum of |F| over the loaded contacts (intact bonds), for the mean contact force
+// of the unbalanced-force ratio (core/measure.hpp).
 struct ContactStats {
-  double slip_work = 0, plastic_work = 0;
+  double slip_work = 0, plastic_work = 0, force_sum = 0;
   std::size_t in_contact = 0, sliding = 0;
 };
 
 struct BondStats {
-  double plastic_work = 0;
+  double plastic_work = 0, force_sum = 0;
   std::size_t broken = 0;
 };
 

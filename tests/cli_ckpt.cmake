@@ -47,5 +47,5 @@ expect_refused(start_time "attribute /extras/stage_start_time: = nan is not fini
 expect_refused(dt "attribute /dt: = 0 is not > 0" set-real / dt 0)
 expect_refused(flipped "dataset /particles/vx: the checksum over its data does not match"
                flip /particles/vx 3)
-expect_refused(version "has format version 2, this build reads only version 3"
+expect_refused(version "has format version 2, this build reads only version 4"
                set-int / format_version 2)

@@ -334,7 +334,7 @@ TEST_F(DamagedCheckpoint, HugeParticleCountIsRefusedWithoutAllocating) {
 TEST_F(DamagedCheckpoint, WrongFormatVersion) {
   const std::string msg =
       refusal(damaged([](hid_t f) { ck::set_attr(f, "/", "format_version", std::int64_t{2}); }));
-  EXPECT_HAS(msg, "has format version 2, this build reads only version 3");
+  EXPECT_HAS(msg, "has format version 2, this build reads only version 4");
 }
 
 TEST_F(DamagedCheckpoint, MissingDatasetOrWrongType) {

@@ -585,8 +585,10 @@ void expect_same_state(core::System& a, core::System& b) {
   EXPECT_EQ(a.neighbors.rebuild_count(), b.neighbors.rebuild_count());
   EXPECT_TRUE(same_bits(a.dfx, b.dfx) && same_bits(a.dfy, b.dfy) && same_bits(a.dfz, b.dfz) &&
               same_bits(a.dtx, b.dtx) && same_bits(a.dty, b.dty) && same_bits(a.dtz, b.dtz));
-  EXPECT_TRUE(same_bits(a.pair_out.fx, b.pair_out.fx) && same_bits(a.pair_out.tz, b.pair_out.tz));
-  EXPECT_TRUE(same_bits(a.bond_out.fx, b.bond_out.fx) && same_bits(a.bond_out.ty, b.bond_out.ty));
+  EXPECT_TRUE(same_bits(a.force_sums.contact, b.force_sums.contact) &&
+              same_bits(a.force_sums.bond, b.force_sums.bond));
+  EXPECT_EQ(a.force_sums.contacts, b.force_sums.contacts);
+  EXPECT_EQ(a.force_sums.bonds, b.force_sums.bonds);
 }
 
 TEST(Checkpoint, ResumedRunIsBitwiseIdentical) {

@@ -22,6 +22,7 @@
 
 #include "core/case_file.hpp"
 #include "core/gather_index.hpp"
+#include "core/parallel.hpp"
 #include "core/system.hpp"
 #include "kernels/dispatch.hpp"
 #include "kernels/forces_scalar.hpp"
@@ -104,13 +105,18 @@ struct PairScene {
   }
 };
 
-// Item outputs: forces by item (c[0..2]), torques of both ends by gather code (c[3..5]).
+// Particle forces (c[0..2]) and torques (c[3..5]) of the pair scene's 2n particles: pair k
+// alone acts on particles 2k (i, force -f) and 2k + 1 (j, force f), so each particle's total
+// is its pair's output.
 struct Outputs {
   std::vector<double> c[6];
+  DeferredForces deferred;
   explicit Outputs(std::size_t n) {
-    for (int k = 0; k < 6; ++k) c[k].assign(k < 3 ? n : 2 * n, 0.0);
+    for (auto& col : c) col.assign(2 * n, 0.0);
   }
-  ItemOut view() { return {c[0], c[1], c[2], c[3], c[4], c[5]}; }
+  ParticleForces view() { return {c[0], c[1], c[2], c[3], c[4], c[5]}; }
+  // Owns every particle: nothing may be deferred.
+  ForceSink sink(bool torques) { return {view(), 0, c[0].size(), &deferred, torques}; }
 };
 
 // Float kernels against their float scalar twin. AVX-512 contracts products and sums into FMA,
@@ -186,7 +192,7 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
         Outputs oa(n), ob(n);
         auto run = [&](ContactFn fn, PairScene& s, Outputs& o) {
           PairView pv{s.i, s.j, s.sx, s.sy, s.fs_x, s.fs_y, s.fs_z, s.u_p, s.active};
-          return fn(s.particles(), pv, o.view(), s.tables(), s.lx, s.ly, 1e-7, 0, n);
+          return fn(s.particles(), pv, o.sink((f & 1) != 0), s.tables(), s.lx, s.ly, 1e-7, 0, n);
         };
         const ContactStats sa = run(t.contact[prec][f], a, oa);
         const ContactStats sb = run(ref.contact[prec][f], b, ob);
@@ -204,6 +210,8 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
                      what + " history", force_scale);
         expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
         EXPECT_EQ(a.active, b.active) << what;
+        EXPECT_EQ(oa.deferred.size(), 0u) << what;
+        EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
         EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
         EXPECT_EQ(sa.sliding, sb.sliding) << what;
         EXPECT_NEAR(sa.slip_work, sb.slip_work, tol * std::abs(sb.slip_work) + 1e-300) << what;
@@ -288,7 +296,7 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
           BondView bv{s.i,       s.j,   s.sx,   s.sy,   s.model,    s.rbar,
                       s.n_force, s.s_x, s.s_y,  s.s_z,  s.t_moment, s.b_x,
                       s.b_y,     s.b_z, s.up_n, s.up_s, s.up_acc,   s.broken};
-          return fn(s.particles(), bv, o.view(), s.tables.view(), s.lx, s.ly, 1e-7, 0, n);
+          return fn(s.particles(), bv, o.sink(true), s.tables.view(), s.lx, s.ly, 1e-7, 0, n);
         };
         const BondStats sa = run(t.bond[prec][f], a, oa);
         const BondStats sb = run(ref.bond[prec][f], b, ob);
@@ -308,6 +316,7 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
         expect_close({&a.up_n, &a.up_s, &a.up_acc}, {&b.up_n, &b.up_s, &b.up_acc}, tol,
                      what + " plastic");
         EXPECT_NEAR(sa.plastic_work, sb.plastic_work, tol * std::abs(sb.plastic_work) + 1e-300);
+        EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
         if (n >= 1000 && prec == 0) {
           EXPECT_GT(sb.broken, n / 50) << "the scene must exercise breaks";
           if (f & 1) {  // plasticity: ductility breaks too
@@ -323,78 +332,106 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
 
 INSTANTIATE_TEST_SUITE_P(Sizes, BondSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));
 
-// The gather on a CSR index of random degree (0 to 13 entries per particle, both sides,
-// shuffled): each particle's total is exactly the sum of its entries in entry order (signed
-// forces, torques at the entry code), assigned or accumulated, and cutting the particles into
-// blocks at any point changes no bit (threads run blocks).
-class Gather : public ::testing::TestWithParam<std::size_t> {};
-
-TEST_P(Gather, SumsEachParticlesEntriesInOrderWhateverTheBlocks) {
-  const std::size_t n = GetParam();
-  std::mt19937_64 rng(3 + n);
-  std::uniform_real_distribution<double> u(-1, 1);
-  std::vector<std::uint32_t> a, b;  // item k joins a[k] and b[k]
-  for (std::uint32_t q = 0; q < n; ++q) {
-    const int degree = static_cast<int>(rng() % 8);
-    for (int d = 0; d < degree; ++d) {
-      a.push_back(q);
-      b.push_back(static_cast<std::uint32_t>(rng() % n));
-    }
+// Force blocks (core/gather_index.hpp) on a packed lattice where every particle has up to 18
+// pairs (6 touching), so that SIMD lanes share particles and many pairs cross blocks of 64
+// particles: 1 and 4 threads give the same bits; AVX2, which rounds as the scalar twin does, gives
+// the scalar's bits through the lane-order scatter; AVX-512 agrees within 1e-12 of the largest pair
+// force (its ~2 ulp per operation on at most 18 terms); and one block (no deferred entries) agrees
+// with 64-particle blocks up to the summation order, 1e-13 of that force (a dozen roundings of
+// 1e-16 each).
+struct LatticeScene : PairScene {
+  explicit LatticeScene(std::size_t side) : PairScene(0, 1) {
+    std::mt19937_64 rng(side);
+    std::uniform_real_distribution<double> u(-1, 1);
+    const double rad = 0.2e-3, a = 2 * rad * 0.99;
+    lx = ly = side * a;
+    for (std::size_t q = 0; q < side * side * side; ++q)
+      add((q % side + 0.5) * a + 0.02 * rad * u(rng),
+          ((q / side) % side + 0.5) * a + 0.02 * rad * u(rng),
+          (q / side / side + 0.5) * a + 0.02 * rad * u(rng), rad * (1 + 0.01 * u(rng)),
+          static_cast<std::uint32_t>(q % 2), rng);
+    const std::size_t n = x.size();
+    for (std::uint32_t p = 0; p < n; ++p)
+      for (std::uint32_t q = p + 1; q < n; ++q)
+        for (int shx = -1; shx <= 1; ++shx)
+          for (int shy = -1; shy <= 1; ++shy) {
+            const double dx = x[q] + shx * lx - x[p], dy = y[q] + shy * ly - y[p], dz = z[q] - z[p];
+            if (dx * dx + dy * dy + dz * dz > std::pow(1.5 * a, 2)) continue;
+            i.push_back(p);
+            j.push_back(q);
+            sx.push_back(static_cast<std::int8_t>(shx));
+            sy.push_back(static_cast<std::int8_t>(shy));
+            const bool act = u(rng) > -0.5;
+            active.push_back(act);
+            fs_x.push_back(0), fs_y.push_back(0), fs_z.push_back(0);
+            u_p.push_back(act && u(rng) > 0 ? 1e-6 * (1 + u(rng)) : 0.0);
+          }
   }
-  std::vector<std::uint32_t> start, entry;
-  core::build_gather_index(n, a, b, start, entry);
-  Outputs items(a.size());
-  for (auto& col : items.c)
-    for (auto& v : col) v = u(rng) * std::pow(10.0, 3 * u(rng));
-  const ItemOut iv = items.view();
-  for (bool accumulate : {false, true}) {
-    std::vector<std::vector<double>> whole(6, std::vector<double>(n));
-    for (auto& col : whole)
-      for (auto& v : col) v = u(rng);
-    const std::vector<std::vector<double>> initial = whole;
-    auto run = [&](std::vector<std::vector<double>>& o, std::size_t lo, std::size_t hi) {
-      gather_range(start, entry, iv, {o[0], o[1], o[2], o[3], o[4], o[5]}, accumulate, lo, hi);
-    };
-    run(whole, 0, n);
-    for (std::size_t q = 0; q < n; ++q) {
-      double f[3] = {0, 0, 0}, t[3] = {0, 0, 0};
-      for (std::uint32_t e = start[q]; e < start[q + 1]; ++e) {
-        const std::uint32_t code = entry[e], k = code >> 1;
-        const double* fc[3] = {iv.fx.data(), iv.fy.data(), iv.fz.data()};
-        const double* tc[3] = {iv.tx.data(), iv.ty.data(), iv.tz.data()};
-        for (int c = 0; c < 3; ++c) {
-          f[c] += (code & 1u) ? fc[c][k] : -fc[c][k];
-          t[c] += tc[c][code];
-        }
+};
+
+TEST(ForceBlocks, ThreadsIsasAndBlockSizesAgree) {
+  const LatticeScene base(10);
+  const std::size_t n = base.x.size();
+  ASSERT_GT(base.i.size(), 4 * n) << "the lattice must share particles between pairs";
+  const KernelTable ref = kernel_table_scalar();
+  struct Result {
+    std::vector<double> c[6];
+    ContactStats stats;
+    std::size_t deferred = 0;
+  };
+  auto run = [&](const KernelTable& t, int threads, std::size_t block) {
+    PairScene s = base;
+    Result r;
+    for (auto& col : r.c) col.assign(n, 0.0);
+    std::vector<DeferredForces> deferred;
+    const ParticleForces f{r.c[0], r.c[1], r.c[2], r.c[3], r.c[4], r.c[5]};
+    PairView pv{s.i, s.j, s.sx, s.sy, s.fs_x, s.fs_y, s.fs_z, s.u_p, s.active};
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+      for (const ContactStats& b : core::run_force_blocks<ContactStats>(
+               n, block, s.i, s.j, true, f, true, true, deferred,
+               [&](const ForceSink&sink, std::size_t lo, std::size_t hi) {
+                 return t.contact[0][7](s.particles(), pv, sink, s.tables(), s.lx, s.ly, 1e-7, lo,
+                                        hi);
+               })) {
+        r.stats.force_sum += b.force_sum;
+        r.stats.in_contact += b.in_contact;
       }
-      for (int c = 0; c < 3; ++c) {
-        ASSERT_EQ(whole[c][q], accumulate ? initial[c][q] + f[c] : f[c]) << q;
-        ASSERT_EQ(whole[3 + c][q], accumulate ? initial[3 + c][q] + t[c] : t[c]) << q;
-      }
-    }
-    // Items without torque columns (frictionless contacts): the same forces, no torque added.
-    std::vector<std::vector<double>> forces_only = initial;
-    ItemOut no_torques = iv;
-    no_torques.tx = no_torques.ty = no_torques.tz = {};
-    gather_range(start, entry, no_torques,
-                 {forces_only[0], forces_only[1], forces_only[2], forces_only[3], forces_only[4],
-                  forces_only[5]},
-                 accumulate, 0, n);
-    for (int c = 0; c < 3; ++c) {
-      EXPECT_EQ(std::memcmp(forces_only[c].data(), whole[c].data(), n * sizeof(double)), 0);
-      for (std::size_t q = 0; q < n; ++q)
-        ASSERT_EQ(forces_only[3 + c][q], accumulate ? initial[3 + c][q] : 0.0) << q;
-    }
-    std::vector<std::vector<double>> blocks = initial;
-    const std::size_t cut = n / 3;
-    run(blocks, cut, n);
-    run(blocks, 0, cut);
+    });
+    for (const auto& d : deferred) r.deferred += d.size();
+    return r;
+  };
+  auto same = [](const Result& a, const Result& b) {
     for (int c = 0; c < 6; ++c)
-      EXPECT_EQ(std::memcmp(blocks[c].data(), whole[c].data(), n * sizeof(double)), 0) << c;
+      if (std::memcmp(a.c[c].data(), b.c[c].data(), a.c[c].size() * sizeof(double)) != 0)
+        return false;
+    return true;
+  };
+  const Result one = run(ref, 1, 64);
+  ASSERT_GT(one.deferred, n / 4) << "pairs must cross blocks";
+  ASSERT_GT(one.stats.in_contact, base.i.size() / 4);
+  EXPECT_TRUE(same(one, run(ref, 4, 64))) << "4 threads";
+  // The largest pair force is at most the largest total |F| a particle's pairs could give;
+  // bounded here by the mean contact force times 20 (overlaps vary by < 10x in the lattice).
+  const double f_pair = 20 * one.stats.force_sum / double(one.stats.in_contact);
+  auto close = [&](const Result& a, const Result& b, double tol, const std::string& what) {
+    for (int c = 0; c < 6; ++c)
+      for (std::size_t q = 0; q < n; ++q)
+        ASSERT_LE(std::abs(a.c[c][q] - b.c[c][q]), tol * f_pair * (c < 3 ? 1.0 : 0.2e-3 * 1.1))
+            << what << " column " << c << " particle " << q;
+  };
+  const Result single = run(ref, 1, n);
+  EXPECT_EQ(single.deferred, 0u);
+  close(single, one, 1e-13, "one block against 64-particle blocks");
+  for (Isa isa : compiled_isas()) {
+    if (isa == Isa::scalar) continue;
+    const Result r = run(table_of(isa), 2, 64);
+    if (isa == Isa::avx2)
+      EXPECT_TRUE(same(r, one)) << "AVX2 must give the scalar's bits";
+    else
+      close(r, one, 1e-12, isa_name(isa));
   }
 }
-
-INSTANTIATE_TEST_SUITE_P(Sizes, Gather, ::testing::Values(1, 7, 8, 9, 1000, 10007));
 
 // The integration passes against their scalar twins: n real particles (free, fixed,
 // prescribed, two damping materials) and the padding up to a multiple of 16, with gravity and
@@ -528,6 +565,7 @@ core::System bonded_block(const std::string& kernel) {
       }
   core::install_bonds(s);
   s.kernel_request = kernel;
+  s.force_block = 256;  // 1728 particles: seven force blocks
   s.prepare();
   s.dt = 0.2 * core::critical_time_step(s);
   return s;
@@ -554,6 +592,7 @@ core::System granular_pack(const std::string& kernel) {
       }
   s.gravity = {0, 0, -9.81};
   s.kernel_request = kernel;
+  s.force_block = 256;  // 3136 particles: thirteen force blocks
   s.prepare();
   s.dt = 0.2 * core::critical_time_step(s);
   return s;
@@ -591,7 +630,7 @@ void expect_bitwise_equal(const core::System& a, const core::System& b, const st
 
 TEST(Threads, OneTwoFourThreadsBitwiseEqualOnBondedBlockWithBreakage) {
   const core::System one = run_with_threads(bonded_block, "auto", 1, 300);
-  ASSERT_GT(one.bonds.size(), 4096u) << "needs more than one block of bonds";
+  ASSERT_GT(one.particles.size(), 4 * one.force_block) << "needs several force blocks";
   ASSERT_GT(one.bonds_broken, 0u) << "the test must break bonds";
   for (int threads : {2, 4})
     expect_bitwise_equal(one, run_with_threads(bonded_block, "auto", threads, 300),
@@ -600,11 +639,29 @@ TEST(Threads, OneTwoFourThreadsBitwiseEqualOnBondedBlockWithBreakage) {
 
 TEST(Threads, OneTwoFourThreadsBitwiseEqualOnGranularPack) {
   const core::System one = run_with_threads(granular_pack, "auto", 1, 400);
-  ASSERT_GT(one.pairs.size(), 4096u) << "needs more than one block of pairs";
+  ASSERT_GT(one.particles.size(), 4 * one.force_block) << "needs several force blocks";
   ASSERT_GT(one.counters.sliding, 0u);
   for (int threads : {2, 4})
     expect_bitwise_equal(one, run_with_threads(granular_pack, "auto", threads, 400),
                          std::to_string(threads) + " threads");
+}
+
+// advance(steps) runs the end of one step and the start of the next in one pass: it must give
+// the bits of as many advance() calls, energy account included, through rebuilds (granular
+// pack), damping, prescribed velocities and bond breaks (bonded block).
+TEST(Fused, ManyStepsPerCallGiveTheBitsOfOneByOne) {
+  for (auto make : {&bonded_block, &granular_pack}) {
+    core::System a = make("auto"), b = make("auto");
+    for (int k = 0; k < 120; ++k) a.advance();
+    for (int k = 0; k < 12; ++k) b.advance(10);
+    expect_bitwise_equal(a, b, "advance(10) x 12 against advance() x 120");
+    EXPECT_EQ(a.step, b.step);
+    EXPECT_EQ(a.neighbors.rebuild_count(), b.neighbors.rebuild_count());
+    EXPECT_EQ(a.energy.work_gravity, b.energy.work_gravity);
+    EXPECT_EQ(a.energy.work_boundary, b.energy.work_boundary);
+    EXPECT_EQ(a.energy.plastic, b.energy.plastic);
+    EXPECT_EQ(std::memcmp(a.dfx.data(), b.dfx.data(), a.dfx.size() * sizeof(double)), 0);
+  }
 }
 
 TEST(Trajectory, SimdAndScalarAgreeOverThousandStepsOfABondedBlock) {
