@@ -30,17 +30,17 @@
 #include <vector>
 #include <xsimd/config/xsimd_config.hpp>
 
-#include "core/calibrate.hpp"
-#include "core/case_file.hpp"
-#include "core/checkpoint.hpp"
-#include "core/input_error.hpp"
-#include "core/measure.hpp"
-#include "core/measure_fracture.hpp"
-#include "core/output_h5.hpp"
-#include "core/run_folder.hpp"
-#include "core/stage_runner.hpp"
-#include "core/sweep.hpp"
-#include "core/text.hpp"
+#include "core/io/case_file.hpp"
+#include "core/io/checkpoint.hpp"
+#include "core/io/input_error.hpp"
+#include "core/io/output_h5.hpp"
+#include "core/io/run_folder.hpp"
+#include "core/io/text.hpp"
+#include "core/measure/measure.hpp"
+#include "core/measure/measure_fracture.hpp"
+#include "core/step/stage_runner.hpp"
+#include "core/studies/calibrate.hpp"
+#include "core/studies/sweep.hpp"
 #include "kernels/dispatch.hpp"
 
 namespace fs = std::filesystem;

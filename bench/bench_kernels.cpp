@@ -15,9 +15,9 @@
 #include <memory>
 
 #include "bench/scene.hpp"
-#include "core/gather_index.hpp"
-#include "core/parallel.hpp"
-#include "core/system.hpp"
+#include "core/step/gather_index.hpp"
+#include "core/step/parallel.hpp"
+#include "core/step/system.hpp"
 
 using namespace fracdem;
 

@@ -8,7 +8,7 @@
 #include <numeric>
 #include <random>
 
-#include "core/neighbor_search.hpp"
+#include "core/step/neighbor_search.hpp"
 
 using namespace fracdem::core;
 

@@ -2,7 +2,7 @@
 the kernels' data flow; bench/report.py turns them into each step benchmark's roofline bound
 (bytes against the measured STREAM triad, flops against the measured FMA peak).
 
-THE ONE PLACE TO UPDATE when the pipeline changes (kernels/, core/system.cpp): edit the rows of
+THE ONE PLACE TO UPDATE when the pipeline changes (kernels/, core/step/system.cpp): edit the rows of
 STAGES. Each row is (scene, stage, unit, bytes read, bytes written, flops, what is streamed):
   scene  "granular" or "bonded": the stages each step benchmark scene runs ("bonded" runs the
          granular rows too, plus its own);

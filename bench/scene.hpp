@@ -11,7 +11,7 @@
 #include <random>
 #include <string>
 
-#include "core/system.hpp"
+#include "core/step/system.hpp"
 
 namespace fracdem::bench {
 

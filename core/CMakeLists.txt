@@ -1,27 +1,27 @@
 add_library(fracdem_core
-  bonds.cpp
-  calibrate.cpp
-  case_file.cpp
-  cell_grid.cpp
-  checkpoint.cpp
-  gather_index.cpp
-  h5_util.cpp
-  materials.cpp
-  measure.cpp
-  measure_fracture.cpp
-  neighbor_search.cpp
-  output_h5.cpp
-  run_folder.cpp
-  pairs.cpp
-  particles.cpp
-  scene_builder.cpp
-  stage_runner.cpp
-  sweep.cpp
-  text.cpp
-  system.cpp
-  units.cpp
-  walls.cpp
-  yield_flag.cpp
+  io/case_file.cpp
+  io/checkpoint.cpp
+  io/h5_util.cpp
+  io/output_h5.cpp
+  io/run_folder.cpp
+  io/text.cpp
+  io/units.cpp
+  measure/measure.cpp
+  measure/measure_fracture.cpp
+  model/bonds.cpp
+  model/materials.cpp
+  model/pairs.cpp
+  model/particles.cpp
+  model/walls.cpp
+  scenes/scene_builder.cpp
+  step/cell_grid.cpp
+  step/gather_index.cpp
+  step/neighbor_search.cpp
+  step/stage_runner.cpp
+  step/system.cpp
+  step/yield_flag.cpp
+  studies/calibrate.cpp
+  studies/sweep.cpp
 )
 add_library(fracdem::core ALIAS fracdem_core)
 target_include_directories(fracdem_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -4,7 +4,7 @@
 #include <span>
 #include <vector>
 
-#include "core/materials.hpp"
+#include "core/model/materials.hpp"
 #include "kernels/bond_law.hpp"
 #include "kernels/views.hpp"
 

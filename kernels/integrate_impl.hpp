@@ -8,7 +8,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "core/particles.hpp"
+#include "core/model/particles.hpp"
 #include "kernels/integrate_scalar.hpp"
 #include "kernels/lanes.hpp"
 

@@ -6,7 +6,7 @@
 #include <span>
 #include <vector>
 
-#include "core/materials.hpp"
+#include "core/model/materials.hpp"
 
 namespace fracdem::kernels {
 
@@ -83,7 +83,7 @@ struct BondView {
 };
 
 // force_sum: the sum of |F| over the loaded contacts (intact bonds), for the mean contact force
-// of the unbalanced-force ratio (core/measure.hpp).
+// of the unbalanced-force ratio (core/measure/measure.hpp).
 struct ContactStats {
   double slip_work = 0, plastic_work = 0, force_sum = 0;
   std::size_t in_contact = 0, sliding = 0;

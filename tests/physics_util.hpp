@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "core/system.hpp"
+#include "core/step/system.hpp"
 
 namespace fracdem::test {
 

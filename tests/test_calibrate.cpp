@@ -12,9 +12,9 @@
 #include <sstream>
 #include <string>
 
-#include "core/calibrate.hpp"
-#include "core/input_error.hpp"
-#include "core/system.hpp"
+#include "core/io/input_error.hpp"
+#include "core/step/system.hpp"
+#include "core/studies/calibrate.hpp"
 
 namespace fs = std::filesystem;
 using namespace fracdem::core;

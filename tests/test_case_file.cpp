@@ -9,12 +9,12 @@
 #include <numbers>
 #include <string>
 
-#include "core/case_file.hpp"
-#include "core/h5_util.hpp"
-#include "core/input_error.hpp"
-#include "core/output_h5.hpp"
-#include "core/stage_runner.hpp"
-#include "core/units.hpp"
+#include "core/io/case_file.hpp"
+#include "core/io/h5_util.hpp"
+#include "core/io/input_error.hpp"
+#include "core/io/output_h5.hpp"
+#include "core/io/units.hpp"
+#include "core/step/stage_runner.hpp"
 
 using namespace fracdem;
 namespace fs = std::filesystem;

@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "core/checkpoint.hpp"
-#include "core/input_error.hpp"
+#include "core/io/checkpoint.hpp"
+#include "core/io/input_error.hpp"
 #include "test_util.hpp"
 #include "tests/fuzz/checkpoint_edit.hpp"
 

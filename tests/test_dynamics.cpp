@@ -7,7 +7,7 @@
 #include <numbers>
 #include <random>
 
-#include "core/stage_runner.hpp"
+#include "core/step/stage_runner.hpp"
 #include "kernels/integrate_scalar.hpp"
 #include "physics_util.hpp"
 #include "test_util.hpp"

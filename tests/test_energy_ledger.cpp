@@ -15,8 +15,8 @@
 #include <cstdio>
 #include <numbers>
 
-#include "core/case_file.hpp"
-#include "core/stage_runner.hpp"
+#include "core/io/case_file.hpp"
+#include "core/step/stage_runner.hpp"
 #include "kernels/forces_scalar.hpp"
 #include "physics_util.hpp"
 

@@ -14,10 +14,10 @@
 #include <string>
 #include <vector>
 
-#include "core/case_file.hpp"
-#include "core/h5_util.hpp"
-#include "core/input_error.hpp"
-#include "core/stage_runner.hpp"
+#include "core/io/case_file.hpp"
+#include "core/io/h5_util.hpp"
+#include "core/io/input_error.hpp"
+#include "core/step/stage_runner.hpp"
 
 using namespace fracdem;
 namespace fs = std::filesystem;

@@ -17,9 +17,9 @@
 #include <string>
 #include <vector>
 
-#include "core/case_file.hpp"
-#include "core/measure_fracture.hpp"
-#include "core/stage_runner.hpp"
+#include "core/io/case_file.hpp"
+#include "core/measure/measure_fracture.hpp"
+#include "core/step/stage_runner.hpp"
 
 using namespace fracdem;
 

@@ -6,7 +6,7 @@
 #include <numeric>
 #include <random>
 
-#include "core/neighbor_search.hpp"
+#include "core/step/neighbor_search.hpp"
 #include "test_util.hpp"
 
 using namespace fracdem::core;

@@ -13,10 +13,10 @@
 #include <sstream>
 #include <string>
 
-#include "core/case_file.hpp"
-#include "core/input_error.hpp"
-#include "core/measure_fracture.hpp"
-#include "core/stage_runner.hpp"
+#include "core/io/case_file.hpp"
+#include "core/io/input_error.hpp"
+#include "core/measure/measure_fracture.hpp"
+#include "core/step/stage_runner.hpp"
 
 using namespace fracdem;
 

@@ -15,7 +15,7 @@
 #include <numbers>
 #include <vector>
 
-#include "core/measure.hpp"
+#include "core/measure/measure.hpp"
 
 using namespace fracdem;
 using core::SpecimenCurve;

@@ -11,7 +11,7 @@
 #include <numbers>
 #include <vector>
 
-#include "core/measure_fracture.hpp"
+#include "core/measure/measure_fracture.hpp"
 
 using namespace fracdem;
 using core::CellRole;

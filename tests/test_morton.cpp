@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "core/morton.hpp"
+#include "core/step/morton.hpp"
 
 using namespace fracdem::core;
 

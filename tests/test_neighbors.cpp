@@ -7,7 +7,7 @@
 #include <set>
 #include <tuple>
 
-#include "core/neighbor_search.hpp"
+#include "core/step/neighbor_search.hpp"
 #include "test_util.hpp"
 
 using namespace fracdem::core;

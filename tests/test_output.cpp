@@ -16,10 +16,10 @@
 #include <regex>
 #include <sstream>
 
-#include "core/checkpoint.hpp"
-#include "core/h5_util.hpp"
-#include "core/output_h5.hpp"
-#include "core/yield_flag.hpp"
+#include "core/io/checkpoint.hpp"
+#include "core/io/h5_util.hpp"
+#include "core/io/output_h5.hpp"
+#include "core/step/yield_flag.hpp"
 #include "physics_util.hpp"
 #include "test_util.hpp"
 

@@ -4,8 +4,8 @@
 #include <numeric>
 #include <random>
 
-#include "core/aligned.hpp"
-#include "core/particles.hpp"
+#include "core/model/aligned.hpp"
+#include "core/model/particles.hpp"
 
 using namespace fracdem::core;
 

@@ -10,11 +10,11 @@
 #include <sstream>
 #include <string>
 
-#include "core/checkpoint.hpp"
-#include "core/h5_util.hpp"
-#include "core/input_error.hpp"
-#include "core/output_h5.hpp"
-#include "core/run_folder.hpp"
+#include "core/io/checkpoint.hpp"
+#include "core/io/h5_util.hpp"
+#include "core/io/input_error.hpp"
+#include "core/io/output_h5.hpp"
+#include "core/io/run_folder.hpp"
 #include "physics_util.hpp"
 #include "test_util.hpp"
 

@@ -17,10 +17,10 @@
 #include <string>
 #include <vector>
 
-#include "core/case_file.hpp"
-#include "core/input_error.hpp"
-#include "core/measure.hpp"
-#include "core/stage_runner.hpp"
+#include "core/io/case_file.hpp"
+#include "core/io/input_error.hpp"
+#include "core/measure/measure.hpp"
+#include "core/step/stage_runner.hpp"
 
 using namespace fracdem;
 

@@ -10,8 +10,8 @@
 #include <cstring>
 #include <string>
 
-#include "core/case_file.hpp"
-#include "core/stage_runner.hpp"
+#include "core/io/case_file.hpp"
+#include "core/step/stage_runner.hpp"
 #include "test_stability_scenes.hpp"
 
 using namespace fracdem;

@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "core/case_file.hpp"
-#include "core/stage_runner.hpp"
+#include "core/io/case_file.hpp"
+#include "core/step/stage_runner.hpp"
 
 namespace fracdem::stability {
 

@@ -12,9 +12,9 @@
 #include <set>
 #include <string>
 
-#include "core/input_error.hpp"
-#include "core/run_folder.hpp"
-#include "core/sweep.hpp"
+#include "core/io/input_error.hpp"
+#include "core/io/run_folder.hpp"
+#include "core/studies/sweep.hpp"
 #include "test_util.hpp"
 
 using namespace fracdem;

@@ -7,7 +7,7 @@
 
 #include <string>
 
-#include "core/sweep.hpp"
+#include "core/studies/sweep.hpp"
 
 using namespace fracdem;
 

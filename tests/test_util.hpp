@@ -8,8 +8,8 @@
 #include <string>
 #include <system_error>
 
-#include "core/domain.hpp"
-#include "core/particles.hpp"
+#include "core/model/domain.hpp"
+#include "core/model/particles.hpp"
 
 namespace fracdem::test {
 

@@ -6,9 +6,9 @@
 
 #include <filesystem>
 
-#include "core/checkpoint.hpp"
-#include "core/output_h5.hpp"
-#include "core/yield_flag.hpp"
+#include "core/io/checkpoint.hpp"
+#include "core/io/output_h5.hpp"
+#include "core/step/yield_flag.hpp"
 #include "physics_util.hpp"
 
 using namespace fracdem;

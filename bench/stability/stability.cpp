@@ -15,8 +15,8 @@
 #include <string>
 #include <vector>
 
-#include "core/case_file.hpp"
-#include "core/stage_runner.hpp"
+#include "core/io/case_file.hpp"
+#include "core/step/stage_runner.hpp"
 #include "tests/test_stability_scenes.hpp"
 
 using namespace fracdem;

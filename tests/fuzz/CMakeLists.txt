@@ -27,8 +27,8 @@ if(FRACDEM_FUZZ)
   endif()
   # The reader's own sources are compiled here with coverage and sanitizers; the rest of the
   # core (not reached by parsing) comes uninstrumented from the library.
-  add_executable(fuzz_case_parser fuzz_case_parser.cpp ${PROJECT_SOURCE_DIR}/core/case_file.cpp
-                                  ${PROJECT_SOURCE_DIR}/core/units.cpp)
+  add_executable(fuzz_case_parser fuzz_case_parser.cpp ${PROJECT_SOURCE_DIR}/core/io/case_file.cpp
+                                  ${PROJECT_SOURCE_DIR}/core/io/units.cpp)
   target_compile_options(fuzz_case_parser PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(fuzz_case_parser PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(fuzz_case_parser PRIVATE fracdem::core tomlplusplus::tomlplusplus)

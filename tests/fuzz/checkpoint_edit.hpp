@@ -16,9 +16,9 @@
 #include <type_traits>
 #include <vector>
 
-#include "core/checkpoint.hpp"
-#include "core/h5_util.hpp"
-#include "core/system.hpp"
+#include "core/io/checkpoint.hpp"
+#include "core/io/h5_util.hpp"
+#include "core/step/system.hpp"
 
 namespace fracdem::test::ckpt {
 

@@ -7,8 +7,8 @@
 #include <string>
 #include <string_view>
 
-#include "core/case_file.hpp"
-#include "core/input_error.hpp"
+#include "core/io/case_file.hpp"
+#include "core/io/input_error.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);

@@ -24,8 +24,8 @@
 #include <string>
 #include <vector>
 
-#include "core/checkpoint.hpp"
-#include "core/input_error.hpp"
+#include "core/io/checkpoint.hpp"
+#include "core/io/input_error.hpp"
 #include "tests/fuzz/checkpoint_edit.hpp"
 
 namespace {

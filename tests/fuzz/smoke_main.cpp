@@ -24,11 +24,11 @@ void run(const std::string& t) {
   LLVMFuzzerTestOneInput(reinterpret_cast<const std::uint8_t*>(t.data()), t.size());
 }
 
-const char* const k_tokens[] = {"=",       "[",     "]",       "[[",      "]]",     "\"",     "\n",
-                                "nan",     "inf",   "-inf",    "1e308",   "-0",     " mm",    " MPa",
-                                "^",       "/",     "*",       "kind",    "radius", "stage",  "wall",
-                                "generate", "{",    "}",       ",",       "'''",    "\\u0000", "#",
-                                "material", ".",    "0x7f",    "true",    "1979-05-27", "\xff", "\xce\xbc"};
+const char* const k_tokens[] = {
+    "=",      "[",        "]",    "[[",       "]]",   "\"",         "\n",   "nan",     "inf",
+    "-inf",   "1e308",    "-0",   " mm",      " MPa", "^",          "/",    "*",       "kind",
+    "radius", "stage",    "wall", "generate", "{",    "}",          ",",    "'''",     "\\u0000",
+    "#",      "material", ".",    "0x7f",     "true", "1979-05-27", "\xff", "\xce\xbc"};
 
 std::string mutate(std::string t, std::uint64_t& s) {
   const int edits = 1 + static_cast<int>(next(s) % 4);

@@ -1,0 +1,55 @@
+// Cement (parallel) bonds, structure of arrays (DESIGN §3.3, §6).
+// Bond k joins particles i[k] and j[k] (storage indices, remapped at every reorder; the ids are
+// the persistent record). Orientation is fixed at installation: n points from i to j, forces in
+// the state are those on j. State: normal force N (tension +), shear force S, twisting moment T,
+// bending moment B, plastic normal and shear displacements (DESIGN §3.4).
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "core/model/aligned.hpp"
+#include "core/model/domain.hpp"
+#include "core/model/particles.hpp"
+#include "core/step/gather_index.hpp"
+
+namespace fracdem::core {
+
+struct BondList {
+  AlignedVector<std::uint32_t> i, j;
+  AlignedVector<ParticleId> id_i, id_j;
+  AlignedVector<std::int8_t> sx, sy;
+  AlignedVector<std::uint32_t> model;  // index into the bond-model table
+  AlignedVector<double> rbar;          // bond radius R̄ = λ̄ min(R_i, R_j)
+  AlignedVector<double> n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z;
+  AlignedVector<double> up_n, up_s;
+  AlignedVector<double> up_acc;  // Σ|Δu_p| of both springs, the ductility measure (§3.4)
+
+  // Gather index as in PairList: 2*bond + side.
+  std::vector<std::uint32_t> csr_start, csr_entry;
+
+  std::size_t size() const { return i.size(); }
+  void add(std::uint32_t bi, std::uint32_t bj, const ParticleStore& p, std::uint32_t model_index,
+           double bond_radius);
+  // Keeps bond k where keep[k] != 0, preserving order.
+  void compact(std::span<const std::uint8_t> keep);
+  // Follows a particle reorder: new_of_old[old index] = new index.
+  void remap(std::span<const std::uint32_t> new_of_old);
+  // Sorts bonds by (min(i,j), max(i,j)) so that a bond sweep walks particles in memory order.
+  void sort_for_locality();
+  // Sets each bond's image shift to the minimum image (bonds are far shorter than half a box).
+  void update_shifts(const ParticleStore& p, const Domain& d);
+  void build_csr(std::size_t n);
+
+  template <class F, class G, class H>
+  void for_each_column(F&& f_u32, G&& g_i8, H&& h_f64) {
+    for (auto* c : {&i, &j, &id_i, &id_j, &model}) f_u32(*c);
+    for (auto* c : {&sx, &sy}) g_i8(*c);
+    for (auto* c :
+         {&rbar, &n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
+      h_f64(*c);
+  }
+};
+
+}  // namespace fracdem::core

@@ -1,0 +1,61 @@
+#include "core/model/particles.hpp"
+
+#include <numbers>
+#include <stdexcept>
+
+#include "core/step/parallel.hpp"
+
+namespace fracdem::core {
+
+void ParticleStore::resize_padded(std::size_t n) {
+  const std::size_t np = core::padded_size(n);
+  for_each_column([&](auto& c) { c.resize(np, 0.0); }, [&](auto& c) { c.resize(np, 0u); });
+  // New padding slots (and slots freed by a shrink) become inert.
+  for (std::size_t k = n; k < np; ++k) {
+    flags[k] = k_padding | k_fixed;
+    radius[k] = inv_mass[k] = inv_inertia[k] = 0.0;
+    id[k] = 0xffffffffu;
+  }
+  n_ = n;
+}
+
+std::size_t ParticleStore::add(double px, double py, double pz, double r, double density,
+                               std::uint32_t mat, std::uint32_t particle_flags) {
+  if (!(r > 0.0)) throw std::invalid_argument("particle radius must be > 0");
+  if (!(density > 0.0)) throw std::invalid_argument("particle density must be > 0");
+  const std::size_t k = n_;
+  resize_padded(n_ + 1);
+  x[k] = px;
+  y[k] = py;
+  z[k] = pz;
+  vx[k] = vy[k] = vz[k] = wx[k] = wy[k] = wz[k] = 0.0;
+  fx[k] = fy[k] = fz[k] = tx[k] = ty[k] = tz[k] = 0.0;
+  radius[k] = r;
+  const double mass = density * 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  inv_mass[k] = 1.0 / mass;
+  inv_inertia[k] = 1.0 / (0.4 * mass * r * r);
+  material[k] = mat;
+  id[k] = next_id_++;
+  flags[k] = particle_flags;
+  return k;
+}
+
+void ParticleStore::clear() {
+  resize_padded(0);
+  next_id_ = 0;
+}
+
+void ParticleStore::permute(std::span<const std::uint32_t> perm) {
+  if (perm.size() != n_)
+    throw std::invalid_argument("permutation size differs from particle count");
+  auto apply = [&](auto& col) {
+    auto tmp = col;
+    for_blocks(n_, [&](std::size_t b, std::size_t e) {
+      for (std::size_t k = b; k < e; ++k) tmp[k] = col[perm[k]];
+    });
+    col.swap(tmp);
+  };
+  for_each_column(apply, apply);
+}
+
+}  // namespace fracdem::core

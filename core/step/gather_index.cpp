@@ -1,0 +1,60 @@
+#include "core/step/gather_index.hpp"
+
+namespace fracdem::core {
+
+void build_gather_index(std::size_t n, std::span<const std::uint32_t> a,
+                        std::span<const std::uint32_t> b, std::vector<std::uint32_t>& start,
+                        std::vector<std::uint32_t>& entry) {
+  start.assign(n + 1, 0);
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ++start[a[k] + 1];
+    ++start[b[k] + 1];
+  }
+  for (std::size_t q = 0; q < n; ++q) start[q + 1] += start[q];
+  entry.resize(2 * a.size());
+  std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    entry[fill[a[k]]++] = static_cast<std::uint32_t>(2 * k);
+    entry[fill[b[k]]++] = static_cast<std::uint32_t>(2 * k + 1);
+  }
+}
+
+std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
+                                            std::span<const std::uint32_t> i,
+                                            std::span<const std::uint32_t> j, bool lower_is_i) {
+  const std::size_t items = i.size(), nb = (n + block - 1) / block;
+  auto key = [&](std::size_t k) { return lower_is_i ? i[k] : std::min(i[k], j[k]); };
+  std::vector<std::size_t> start(nb + 1, items);
+  start[0] = 0;
+  for (std::size_t b = 1; b < nb; ++b) {
+    std::size_t lo = start[b - 1], hi = items;
+    const std::size_t first = b * block;
+    while (lo < hi) {
+      const std::size_t mid = lo + (hi - lo) / 2;
+      if (key(mid) < first)
+        lo = mid + 1;
+      else
+        hi = mid;
+    }
+    start[b] = std::max(start[b - 1], lo & ~std::size_t{15});
+  }
+  return start;
+}
+
+void add_deferred(std::span<const kernels::DeferredForces> deferred,
+                  const kernels::ParticleForces& f, bool torques) {
+  for (const kernels::DeferredForces& d : deferred)
+    for (std::size_t e = 0; e < d.size(); ++e) {
+      const std::uint32_t q = d.q[e];
+      const double* v = &d.v[6 * e];
+      f.fx[q] += v[0];
+      f.fy[q] += v[1];
+      f.fz[q] += v[2];
+      if (!torques) continue;
+      f.tx[q] += v[3];
+      f.ty[q] += v[4];
+      f.tz[q] += v[5];
+    }
+}
+
+}  // namespace fracdem::core

@@ -1,0 +1,677 @@
+#include "core/step/system.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <numbers>
+#include <set>
+#include <stdexcept>
+
+#include "core/measure/measure.hpp"
+#include "core/step/gather_index.hpp"
+#include "core/step/parallel.hpp"
+#include "core/step/yield_flag.hpp"
+#include "kernels/forces_scalar.hpp"
+#include "kernels/integrate_scalar.hpp"
+
+namespace fracdem::core {
+
+namespace {
+
+constexpr std::uint32_t k_not_free = k_fixed | k_prescribed_velocity | k_padding;
+
+// Over the padded columns: the SIMD kick, damping and drift run whole batches, and padding
+// entries are flagged inert.
+kernels::DynamicsView dynamics_view(ParticleStore& p) {
+  const std::size_t n = p.padded_size();
+  auto m = [n](AlignedVector<double>& v) { return kernels::mspan(v.data(), n); };
+  auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
+  return {m(p.vx),
+          m(p.vy),
+          m(p.vz),
+          m(p.wx),
+          m(p.wy),
+          m(p.wz),
+          m(p.fx),
+          m(p.fy),
+          m(p.fz),
+          m(p.tx),
+          m(p.ty),
+          m(p.tz),
+          c(p.inv_mass),
+          c(p.inv_inertia),
+          std::span<const std::uint32_t>(p.flags.data(), n),
+          std::span<const std::uint32_t>(p.material.data(), n)};
+}
+
+struct PairSprings {
+  double kn, ks;
+};
+
+PairSprings pair_springs(const System& s, std::uint32_t i, std::uint32_t j) {
+  const auto& p = s.particles;
+  const std::uint32_t mi = p.material[i], mj = p.material[j];
+  return {series(s.kn_const[mi] + s.kn_per_r[mi] * p.radius[i],
+                 s.kn_const[mj] + s.kn_per_r[mj] * p.radius[j]),
+          series(s.ks_const[mi] + s.ks_per_r[mi] * p.radius[i],
+                 s.ks_const[mj] + s.ks_per_r[mj] * p.radius[j])};
+}
+
+// Vector from i to the image of j.
+std::array<double, 3> separation(const System& s, std::uint32_t i, std::uint32_t j, int sx,
+                                 int sy) {
+  const auto& p = s.particles;
+  return {p.x[j] + sx * s.domain.length(0) - p.x[i], p.y[j] + sy * s.domain.length(1) - p.y[i],
+          p.z[j] - p.z[i]};
+}
+
+double bond_energy(const kernels::BondParams<double>& bp, double n, double sx, double sy, double sz,
+                   double t, double bx, double by, double bz) {
+  double e = 0.0;
+  if (bp.kn_a > 0) e += 0.5 * n * n / bp.kn_a;
+  if (bp.ks_a > 0) e += 0.5 * (sx * sx + sy * sy + sz * sz) / bp.ks_a;
+  if (bp.ks_j > 0) e += 0.5 * t * t / bp.ks_j;
+  if (bp.kn_i > 0) e += 0.5 * (bx * bx + by * by + bz * bz) / bp.kn_i;
+  return e;
+}
+
+}  // namespace
+
+kernels::ParticleView particle_view(const ParticleStore& p) {
+  const std::size_t n = p.size();
+  auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
+  return {c(p.x),
+          c(p.y),
+          c(p.z),
+          c(p.vx),
+          c(p.vy),
+          c(p.vz),
+          c(p.wx),
+          c(p.wy),
+          c(p.wz),
+          c(p.radius),
+          std::span<const std::uint32_t>(p.material.data(), n)};
+}
+
+void System::prepare() {
+  materials.finalize();
+  shale_ = shale_materials(materials);
+  any_shale_ = std::any_of(shale_.begin(), shale_.end(), [](std::uint8_t v) { return v != 0; });
+  const std::size_t nm = materials.n;
+  kn_const.assign(nm, 0);
+  kn_per_r.assign(nm, 0);
+  ks_const.assign(nm, 0);
+  ks_per_r.assign(nm, 0);
+  damping.assign(nm, 0);
+  for (std::size_t m = 0; m < nm; ++m) {
+    const Material& mat = materials.materials[m];
+    if (mat.youngs_modulus > 0) {
+      kn_per_r[m] = 2.0 * mat.youngs_modulus;
+      ks_per_r[m] = 2.0 * mat.youngs_modulus / mat.stiffness_ratio;
+    } else {
+      kn_const[m] = mat.kn;
+      ks_const[m] = mat.ks;
+    }
+    damping[m] = mat.damping;
+  }
+  for (std::size_t k = 0; k < particles.size(); ++k)
+    if (particles.material[k] >= nm)
+      throw std::invalid_argument("particle " + std::to_string(particles.id[k]) +
+                                  " names material " + std::to_string(particles.material[k]) +
+                                  ", but only " + std::to_string(nm) + " exist");
+  for (auto& w : walls) {
+    const double len = std::sqrt(w.normal[0] * w.normal[0] + w.normal[1] * w.normal[1] +
+                                 w.normal[2] * w.normal[2]);
+    if (!(len > 0)) throw std::invalid_argument("wall '" + w.name + "' has a zero normal");
+    for (auto& c : w.normal) c /= len;
+  }
+  select_kernels();
+  neighbors.invalidate();
+  rebuild_neighbors();
+  // The first forces belong to the initial positions: nothing has moved yet, so the incremental
+  // laws (bond N, S, T, B; contact and wall shear) must not add an increment v dt. Otherwise a
+  // bond with a prescribed velocity leads its displacement by one step for the whole run.
+  const double dt_run = dt;
+  dt = 0.0;
+  compute_forces();
+  dt = dt_run;
+  for (auto* c : {&dfx, &dfy, &dfz, &dtx, &dty, &dtz}) c->assign(particles.padded_size(), 0.0);
+  damp_all();
+  has_prescribed_ = std::any_of(particles.flags.begin(), particles.flags.begin() + particles.size(),
+                                [](std::uint32_t f) { return (f & k_prescribed_velocity) != 0; });
+  prepared_ = true;
+}
+
+void System::select_kernels() {
+  std::string request = kernel_request;
+  if (request.empty()) {
+    const char* env = std::getenv("FRACDEM_KERNEL");
+    request = env ? env : "auto";
+  }
+  kernel_set =
+      kernels::select_kernels(scene_features(*this), kernels::parse_isa(request), precision);
+  bond_tables = kernels::BondTableStore(materials.bond_models);
+  // Without friction the kernels store no shear history, without plasticity no plastic
+  // overlap: the law's values are then 0, which the columns must hold.
+  if (!kernel_set.features.friction)
+    for (auto* c : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z}) std::fill(c->begin(), c->end(), 0.0);
+  if (!kernel_set.features.contact_plasticity) std::fill(pairs.u_p.begin(), pairs.u_p.end(), 0.0);
+}
+
+bool System::walls_need_rebuild() const {
+  const double limit = 0.25 * neighbors.settings().skin * neighbors.settings().skin;
+  for (const auto& w : walls) {
+    const auto& m = w.moved_since_build;
+    if (m[0] * m[0] + m[1] * m[1] + m[2] * m[2] > limit) return true;
+  }
+  return false;
+}
+
+void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step) {
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double c[3] = {p.x[k], p.y[k], p.z[k]};
+    const double v[6] = {p.vx[k], p.vy[k], p.vz[k], p.wx[k], p.wy[k], p.wz[k]};
+    bool finite = true;
+    for (double q : c) finite = finite && std::isfinite(q);
+    for (double q : v) finite = finite && std::isfinite(q);
+    const char* what = finite ? nullptr : "a non-finite position or velocity";
+    for (int a = 0; a < 3 && !what; ++a)
+      // Along a periodic axis too: coordinates are wrapped at every rebuild, so one a box
+      // length out has jumped that far in a few steps (and would overflow the wrap's count).
+      if (c[a] < d.lo[a] - d.length(a) || c[a] > d.hi[a] + d.length(a)) what = "left the domain";
+    if (!what) continue;
+    throw InstabilityError("step " + std::to_string(step) + ": particle id " +
+                           std::to_string(p.id[k]) + " has " + what +
+                           "; the run is unstable: lower the time-step safety factor "
+                           "([simulation] safety) or check stiffness and loading rates");
+  }
+}
+
+void System::rebuild_neighbors() {
+  check_stability(particles, domain, step);
+  neighbors.rebuild(particles, domain, pairs, &bonds);
+  rebuild_wall_contacts(walls, particles, neighbors.settings().skin);
+  index_of_id_.assign(particles.next_id(), 0xffffffffu);
+  for (std::size_t k = 0; k < particles.size(); ++k)
+    index_of_id_[particles.id[k]] = static_cast<std::uint32_t>(k);
+}
+
+std::uint32_t System::load_index(ParticleId id) const {
+  if (id >= index_of_id_.size() || index_of_id_[id] == 0xffffffffu)
+    throw std::invalid_argument("external load names particle id " + std::to_string(id) +
+                                ", which does not exist");
+  return index_of_id_[id];
+}
+
+void System::compute_forces() {
+  ParticleStore& p = particles;
+  const std::size_t n = p.size();
+  const kernels::ParticleView pv = particle_view(p);
+  const double lx = domain.length(0), ly = domain.length(1);
+  const kernels::ContactTables tables{kn_const,
+                                      kn_per_r,
+                                      ks_const,
+                                      ks_per_r,
+                                      materials.friction,
+                                      materials.yield_stress,
+                                      materials.hardening,
+                                      materials.n};
+  const kernels::PairView pairs_view{pairs.i,    pairs.j,    pairs.sx,  pairs.sy,    pairs.fs_x,
+                                     pairs.fs_y, pairs.fs_z, pairs.u_p, pairs.active};
+  const auto contact = kernel_set.contact;
+  kernels::ContactStats cs;
+  // The contact pass zeroes each block's particles first (no separate pass); bonds, walls and
+  // loads then add to the totals.
+  const kernels::ParticleForces forces{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
+  for (const auto& b : run_force_blocks<kernels::ContactStats>(
+           n, force_block, pairs.i, pairs.j, true, forces, true, kernel_set.features.friction,
+           deferred_, [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
+             return contact(pv, pairs_view, sink, tables, lx, ly, dt, begin, end);
+           })) {
+    cs.slip_work += b.slip_work;
+    cs.plastic_work += b.plastic_work;
+    cs.force_sum += b.force_sum;
+    cs.in_contact += b.in_contact;
+    cs.sliding += b.sliding;
+  }
+  counters.contacts = cs.in_contact;
+  counters.sliding = cs.sliding;
+  force_sums = {cs.force_sum, 0.0, cs.in_contact, 0};
+  energy.friction += cs.slip_work;
+  energy.plastic += cs.plastic_work;
+  const bool mark = track_plastic_zone && any_shale_;
+  if (mark && kernel_set.features.contact_plasticity) mark_yielded_contacts(p, pairs, shale_);
+
+  counters.bonds_broken_step = 0;
+  if (bonds.size() > 0) {
+    bond_broken.resize(bonds.size());  // the bond kernel writes every entry
+    const kernels::BondView bv{bonds.i,        bonds.j,       bonds.sx,   bonds.sy,  bonds.model,
+                               bonds.rbar,     bonds.n_force, bonds.s_x,  bonds.s_y, bonds.s_z,
+                               bonds.t_moment, bonds.b_x,     bonds.b_y,  bonds.b_z, bonds.up_n,
+                               bonds.up_s,     bonds.up_acc,  bond_broken};
+    const kernels::BondTables bt = bond_tables.view();
+    const auto bond = kernel_set.bond;
+    kernels::BondStats bs;
+    for (const auto& b : run_force_blocks<kernels::BondStats>(
+             n, force_block, bonds.i, bonds.j, false, forces, false, true, deferred_,
+             [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
+               return bond(pv, bv, sink, bt, lx, ly, dt, begin, end);
+             })) {
+      bs.plastic_work += b.plastic_work;
+      bs.force_sum += b.force_sum;
+      bs.broken += b.broken;
+    }
+    energy.plastic += bs.plastic_work;
+    force_sums.bond = bs.force_sum;
+    force_sums.bonds = bonds.size() - bs.broken;
+    if (mark && (kernel_set.features.bond_plasticity || bs.broken > 0))
+      mark_yielded_bonds(p, bonds,
+                         bs.broken > 0 ? std::span<const std::uint8_t>(bond_broken)
+                                       : std::span<const std::uint8_t>(),
+                         shale_);
+    if (bs.broken > 0) {
+      AlignedVector<std::uint8_t> keep(bonds.size());
+      for (std::size_t k = 0; k < bonds.size(); ++k) {
+        keep[k] = bond_broken[k] == 0;
+        if (keep[k]) continue;
+        const std::uint32_t i = bonds.i[k], j = bonds.j[k];
+        const auto dx = separation(*this, i, j, bonds.sx[k], bonds.sy[k]);
+        const double d = std::sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]);
+        const double li = p.radius[i] - 0.5 * (p.radius[i] + p.radius[j] - d);
+        Crack c{time + dt,
+                {p.x[i] + li * dx[0] / d, p.y[i] + li * dx[1] / d, p.z[i] + li * dx[2] / d},
+                static_cast<CrackMode>(bond_broken[k]),
+                bonds.id_i[k],
+                bonds.id_j[k]};
+        cracks.push_back(c);
+        const auto bp = kernels::bond_params(materials.bond_models[bonds.model[k]], bonds.rbar[k],
+                                             p.radius[i], p.radius[j]);
+        // The columns still hold the state of the step before (energy E_n-1); the law evaluated
+        // again gives the state that broke (E_n) and this step's plastic work W_p. The particles
+        // felt the bond for the first half-kick only, about half of the step's work on it, so
+        // its loss is E_n-1 + (E_n - E_n-1 + W_p)/2: released ½(E_n-1 + E_n), plastic ½W_p
+        // (the kernel leaves a breaking bond's W_p out of its sum).
+        const kernels::BondState<double> old{
+            bonds.n_force[k],  {bonds.s_x[k], bonds.s_y[k], bonds.s_z[k]},
+            bonds.t_moment[k], {bonds.b_x[k], bonds.b_y[k], bonds.b_z[k]},
+            bonds.up_n[k],     bonds.up_s[k],
+            bonds.up_acc[k]};
+        kernels::BondInput<double> in;
+        in.dx = {dx[0], dx[1], dx[2]};
+        in.ri = p.radius[i];
+        in.rj = p.radius[j];
+        in.vi = {p.vx[i], p.vy[i], p.vz[i]};
+        in.vj = {p.vx[j], p.vy[j], p.vz[j]};
+        in.wi = {p.wx[i], p.wy[i], p.wz[i]};
+        in.wj = {p.wx[j], p.wy[j], p.wz[j]};
+        in.dt = dt;
+        const kernels::BondOutput<double> r = kernels::bond_law(in, bp, old);
+        const auto& st = r.state;
+        const double e_old =
+            bond_energy(bp, old.n, old.s.x, old.s.y, old.s.z, old.t, old.b.x, old.b.y, old.b.z);
+        const double e_new =
+            bond_energy(bp, st.n, st.s.x, st.s.y, st.s.z, st.t, st.b.x, st.b.y, st.b.z);
+        energy.bond_break += 0.5 * (e_old + e_new);
+        energy.plastic += 0.5 * r.plastic_work;
+      }
+      bonds.compact(keep);
+      bonds.build_csr(n);
+      bonds_broken += bs.broken;
+      counters.bonds_broken_step = bs.broken;
+    }
+  }
+
+  if (!walls.empty()) {
+    const WallStats ws = wall_forces(walls, p, materials, dt);
+    energy.friction += ws.slip_work;
+    energy.work_walls += ws.work;
+  }
+
+  for (const ExternalLoad& l : loads) {
+    const std::uint32_t k = load_index(l.id);
+    p.fx[k] += l.force[0];
+    p.fy[k] += l.force[1];
+    p.fz[k] += l.force[2];
+    p.tx[k] += l.moment[0];
+    p.ty[k] += l.moment[1];
+    p.tz[k] += l.moment[2];
+  }
+}
+
+void System::advance(std::uint64_t steps) {
+  if (!prepared_) throw std::logic_error("System::prepare() must run before advance()");
+  if (steps == 0) return;
+  ParticleStore& p = particles;
+  const double h = 0.5 * dt;
+
+  auto boundary_work = [&]() {
+    // Prescribed-velocity particles push the rest with -F: work -F . v over the half step.
+    double w = 0.0;
+    if (!has_prescribed_) return w;  // most scenes have none: skip the serial scan
+    for (std::size_t k = 0; k < p.size(); ++k)
+      if ((p.flags[k] & (k_prescribed_velocity | k_fixed)) == k_prescribed_velocity)
+        w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k] + p.tx[k] * p.wx[k] +
+                  p.ty[k] * p.wy[k] + p.tz[k] * p.wz[k]);
+    return w;
+  };
+  // The drift and its neighbour-skin test (none when the list is stale: it is rebuilt anyway).
+  bool stale = false;
+  auto drift_view = [&]() {
+    stale = neighbors.stale(p);
+    const std::size_t n_test = stale ? 0 : p.size();
+    return kernels::DriftView{p.x,
+                              p.y,
+                              p.z,
+                              kernels::cspan(neighbors.built_x().data(), n_test),
+                              kernels::cspan(neighbors.built_y().data(), n_test),
+                              kernels::cspan(neighbors.built_z().data(), n_test),
+                              dt,
+                              neighbors.rebuild_distance2(),
+                              n_test};
+  };
+
+  // Half-kick, drift and the neighbour-skin test in one pass over the particles; between two
+  // steps of this call the end of one and the start of the next share one pass (the kicks
+  // of a prescribed particle leave its velocity alone, so the boundary work of the end, read
+  // after the next start's kick, is unchanged).
+  kernels::KickWork w1 = kick_drift_all(h, drift_view());
+  for (std::uint64_t k = 0; k < steps; ++k) {
+    if (track_energy) {
+      energy.work_boundary += boundary_work();
+      // A constant load does work F . dx over the drift, dx = dt v with the half-step v.
+      for (const ExternalLoad& l : loads) {
+        const std::uint32_t q = load_index(l.id);
+        if (p.flags[q] & k_fixed) continue;
+        energy.work_boundary +=
+            dt * (l.force[0] * p.vx[q] + l.force[1] * p.vy[q] + l.force[2] * p.vz[q] +
+                  l.moment[0] * p.wx[q] + l.moment[1] * p.wy[q] + l.moment[2] * p.wz[q]);
+      }
+    }
+    move_walls(walls, dt);
+    if (stale || w1.moved > 0 || walls_need_rebuild()) rebuild_neighbors();
+    compute_forces();
+    kernels::KickWork w2, next;
+    if (k + 1 < steps) {
+      const kernels::FusedWork fw = fused_all(h, drift_view());
+      w2 = fw.end;
+      next = fw.start;
+    } else {
+      w2 = damp_kick_all(h);
+    }
+    if (track_energy) {
+      energy.work_boundary += boundary_work();
+      energy.work_gravity += w1.gravity + w2.gravity;
+      energy.damping += w1.damping + w2.damping;
+    }
+    time += dt;
+    ++step;
+    w1 = next;
+  }
+}
+
+void System::damp_all() {
+  // A scene without local damping pays nothing for it (the damping columns stay zero).
+  if (!has_damping()) return;
+  const kernels::DynamicsView s = dynamics_view(particles);
+  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  const kernels::DampFn damp = kernel_set.damp;
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  for_blocks(particles.padded_size(),
+             [&](std::size_t begin, std::size_t end) { damp(s, damping, g, d, begin, end); });
+}
+
+// One integration pass over the padded particle blocks: `pass(view, damping, g, begin, end)`
+// per block; returns the blocks' work summed in block order.
+template <class Pass>
+kernels::KickWork System::integration_pass(Pass&& pass) {
+  const kernels::DynamicsView s = dynamics_view(particles);
+  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  kernels::KickWork w;
+  for (const auto& b : map_blocks<kernels::KickWork>(
+           particles.padded_size(),
+           [&](std::size_t begin, std::size_t end) { return pass(s, d, g, begin, end); })) {
+    w.gravity += b.gravity;
+    w.damping += b.damping;
+    w.moved += b.moved;
+  }
+  return w;
+}
+
+bool System::has_damping() const {
+  return std::any_of(damping.begin(), damping.end(), [](double a) { return a > 0.0; });
+}
+
+kernels::KickWork System::kick_drift_all(double h, const kernels::DriftView& dv) {
+  const kernels::KickDriftFn fn = kernel_set.kick_drift;
+  return integration_pass([&](const auto& s, const auto& d, const double* g, auto b, auto e) {
+    return fn(s, h, g, d, track_energy, dv, b, e);
+  });
+}
+
+kernels::KickWork System::damp_kick_all(double h) {
+  // A scene without local damping pays nothing for it (the damping columns stay zero).
+  if (!has_damping()) return kick_all(h);
+  const kernels::DampKickFn fn = kernel_set.damp_kick;
+  return integration_pass([&](const auto& s, const auto& d, const double* g, auto b, auto e) {
+    return fn(s, damping, g, d, h, track_energy, b, e);
+  });
+}
+
+kernels::FusedWork System::fused_all(double h, const kernels::DriftView& dv) {
+  const kernels::FusedFn fn = kernel_set.fused;
+  const bool damp = has_damping();
+  const kernels::DynamicsView s = dynamics_view(particles);
+  const kernels::DampingView d{dfx, dfy, dfz, dtx, dty, dtz};
+  const double g[3] = {gravity[0], gravity[1], gravity[2]};
+  kernels::FusedWork w;
+  for (const auto& b : map_blocks<kernels::FusedWork>(
+           particles.padded_size(), [&](std::size_t begin, std::size_t end) {
+             return fn(s, damping, damp, g, d, h, track_energy, dv, begin, end);
+           })) {
+    for (auto [to, from] : {std::pair{&w.end, &b.end}, std::pair{&w.start, &b.start}}) {
+      to->gravity += from->gravity;
+      to->damping += from->damping;
+      to->moved += from->moved;
+    }
+  }
+  return w;
+}
+
+kernels::KickWork System::kick_all(double h) {
+  const kernels::KickFn fn = kernel_set.kick;
+  return integration_pass([&](const auto& s, const auto& d, const double* g, auto b, auto e) {
+    return fn(s, h, g, d, track_energy, b, e);
+  });
+}
+
+kernels::SceneFeatures scene_features(const System& s) {
+  kernels::SceneFeatures f{false, false, false, s.domain.periodic_x || s.domain.periodic_y};
+  for (const auto& m : s.materials.materials) {
+    f.friction = f.friction || m.friction > 0;
+    f.contact_plasticity = f.contact_plasticity || m.yield_stress < k_inf;
+  }
+  for (const auto& b : s.materials.bond_models)
+    f.bond_plasticity = f.bond_plasticity || b.yield_tension < k_inf ||
+                        b.yield_compression < k_inf || b.yield_shear < k_inf || b.ductility < k_inf;
+  return f;
+}
+
+void System::update_energy() {
+  const ParticleStore& p = particles;
+  energy.kinetic = kinetic_energy(*this);
+  double ec = 0.0;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (!pairs.active[k]) continue;
+    const std::uint32_t i = pairs.i[k], j = pairs.j[k];
+    const auto dx = separation(*this, i, j, pairs.sx[k], pairs.sy[k]);
+    const double un =
+        p.radius[i] + p.radius[j] - std::sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]);
+    const PairSprings k_ij = pair_springs(*this, i, j);
+    const double fn = std::max(0.0, k_ij.kn * (un - pairs.u_p[k]));
+    ec += 0.5 * fn * fn / k_ij.kn;
+    const double fs2 = pairs.fs_x[k] * pairs.fs_x[k] + pairs.fs_y[k] * pairs.fs_y[k] +
+                       pairs.fs_z[k] * pairs.fs_z[k];
+    if (k_ij.ks > 0) ec += 0.5 * fs2 / k_ij.ks;
+  }
+  energy.elastic_contact = ec;
+  double eb = 0.0;
+  for (std::size_t k = 0; k < bonds.size(); ++k) {
+    const auto bp = kernels::bond_params(materials.bond_models[bonds.model[k]], bonds.rbar[k],
+                                         p.radius[bonds.i[k]], p.radius[bonds.j[k]]);
+    eb += bond_energy(bp, bonds.n_force[k], bonds.s_x[k], bonds.s_y[k], bonds.s_z[k],
+                      bonds.t_moment[k], bonds.b_x[k], bonds.b_y[k], bonds.b_z[k]);
+  }
+  energy.elastic_bond = eb;
+  double ew = 0.0;
+  for (const auto& w : walls)
+    for (std::size_t c = 0; c < w.idx.size(); ++c) {
+      if (!w.active[c]) continue;
+      const std::uint32_t k = w.idx[c];
+      const Material& mat = materials.materials[p.material[k]];
+      const double r = p.radius[k];
+      const double un = r - w.distance(p.x[k], p.y[k], p.z[k]);
+      const double kn = series(w.kn, mat.kn_of(r)), ks = series(w.ks, mat.ks_of(r));
+      const double fn = std::max(0.0, kn * un);
+      ew += 0.5 * fn * fn / kn;
+      if (ks > 0)
+        ew += 0.5 * (w.fs_x[c] * w.fs_x[c] + w.fs_y[c] * w.fs_y[c] + w.fs_z[c] * w.fs_z[c]) / ks;
+    }
+  energy.elastic_wall = ew;
+}
+
+std::size_t install_bonds(System& s) {
+  s.materials.finalize();
+  if (s.materials.bond_models.empty()) return 0;
+  ParticleStore& p = s.particles;
+  double gtol = 0.0;
+  for (const auto& b : s.materials.bond_models) gtol = std::max(gtol, b.gap_tolerance);
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    s.domain.wrap(0, p.x[k]);
+    s.domain.wrap(1, p.y[k]);
+  }
+  const double reach = gtol * max_radius(p);
+  CellGrid grid = make_cell_grid(p, s.domain, 2.0 * max_radius(p) + reach);
+  bin_particles(p, grid);
+  PairList cand;
+  find_pairs(p, s.domain, grid, reach * (1.0 + 1e-12), cand);
+  std::set<std::uint64_t> existing;
+  for (std::size_t k = 0; k < s.bonds.size(); ++k)
+    existing.insert(pair_key(s.bonds.id_i[k], s.bonds.id_j[k]));
+  std::size_t added = 0;
+  for (std::size_t k = 0; k < cand.size(); ++k) {
+    const std::uint32_t i = cand.i[k], j = cand.j[k];
+    const std::int32_t model =
+        s.materials.bond_model[s.materials.pair(p.material[i], p.material[j])];
+    if (model < 0 || existing.count(pair_key(p.id[i], p.id[j]))) continue;
+    const BondModel& bm = s.materials.bond_models[model];
+    const auto dx = separation(s, i, j, cand.sx[k], cand.sy[k]);
+    const double gap =
+        std::sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]) - p.radius[i] - p.radius[j];
+    const double rmin = std::min(p.radius[i], p.radius[j]);
+    if (gap > bm.gap_tolerance * rmin) continue;
+    s.bonds.add(i, j, p, static_cast<std::uint32_t>(model), bm.radius_multiplier * rmin);
+    ++added;
+  }
+  s.bonds.update_shifts(p, s.domain);
+  s.bonds.build_csr(p.size());
+  s.neighbors.invalidate();
+  return added;
+}
+
+double critical_time_step(const System& s) {
+  const ParticleStore& p = s.particles;
+  const std::size_t n = p.size();
+  std::vector<double> lt(n, 0.0), lr(n, 0.0);
+  auto inv_m = [&](std::uint32_t k) { return (p.flags[k] & k_not_free) ? 0.0 : p.inv_mass[k]; };
+  auto inv_i = [&](std::uint32_t k) { return (p.flags[k] & k_not_free) ? 0.0 : p.inv_inertia[k]; };
+  // One spring system between i and j: k_max acts on translations, k_sh at lever arms li, lj
+  // couples translation and rotation, k_rot acts on rotations. Row sums of |M^-1/2 K M^-1/2|.
+  auto add = [&](std::uint32_t i, double mi, double ii, double mj, double ij, double k_max,
+                 double k_sh, double k_rot, double li, double lj) {
+    lt[i] += k_max * (mi + std::sqrt(mi * mj)) +
+             k_sh * (li * std::sqrt(mi * ii) + lj * std::sqrt(mi * ij));
+    lr[i] +=
+        k_sh * li * (li * ii + lj * std::sqrt(ii * ij) + std::sqrt(ii * mi) + std::sqrt(ii * mj)) +
+        k_rot * (ii + std::sqrt(ii * ij));
+  };
+  // Lever arms l = R - U_n/2 (DESIGN §2); R itself for touching pairs is an upper bound, but a
+  // gapped bond's arms are longer than R.
+  auto pair_term = [&](std::uint32_t i, std::uint32_t j, double k_max, double k_sh, double k_rot,
+                       double half_gap) {
+    const double li = p.radius[i] + half_gap, lj = p.radius[j] + half_gap;
+    add(i, inv_m(i), inv_i(i), inv_m(j), inv_i(j), k_max, k_sh, k_rot, li, lj);
+    add(j, inv_m(j), inv_i(j), inv_m(i), inv_i(i), k_max, k_sh, k_rot, lj, li);
+  };
+  std::set<std::uint64_t> bonded;
+  for (std::size_t k = 0; k < s.bonds.size(); ++k) {
+    const std::uint32_t i = s.bonds.i[k], j = s.bonds.j[k];
+    const auto bp = kernels::bond_params(s.materials.bond_models[s.bonds.model[k]], s.bonds.rbar[k],
+                                         p.radius[i], p.radius[j]);
+    const PairSprings c = pair_springs(s, i, j);
+    const auto dx = separation(s, i, j, s.bonds.sx[k], s.bonds.sy[k]);
+    const double d = std::sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]);
+    const double half_gap = std::max(0.0, 0.5 * (d - p.radius[i] - p.radius[j]));
+    // A bonded pair may also touch: its contact springs act in parallel.
+    pair_term(i, j, std::max(bp.kn_a + c.kn, bp.ks_a + c.ks), bp.ks_a + c.ks,
+              std::max(bp.kn_i, bp.ks_j), half_gap);
+    bonded.insert(pair_key(p.id[i], p.id[j]));
+  }
+  for (std::size_t k = 0; k < s.pairs.size(); ++k) {
+    const std::uint32_t i = s.pairs.i[k], j = s.pairs.j[k];
+    if (bonded.count(pair_key(p.id[i], p.id[j]))) continue;
+    const PairSprings c = pair_springs(s, i, j);
+    pair_term(i, j, std::max(c.kn, c.ks), c.ks, 0.0, 0.0);
+  }
+  for (const auto& w : s.walls)
+    for (std::uint32_t k : w.idx) {
+      const Material& mat = s.materials.materials[p.material[k]];
+      const double kn = series(w.kn, mat.kn_of(p.radius[k])),
+                   ks = series(w.ks, mat.ks_of(p.radius[k]));
+      add(k, inv_m(k), inv_i(k), 0.0, 0.0, std::max(kn, ks), ks, 0.0, p.radius[k], 0.0);
+    }
+  // Until the next estimate a particle may meet any grain of the scene, not only one of its own
+  // material: a soft heavy shale grain touching a stiff light proppant grain has a faster mode
+  // than either pair of equals. Per material present, the worst partner: stiffest springs
+  // (largest radius), lightest free mass and inertia, longest lever arm, each taken on its own,
+  // so the single-contact row sums below bound those of any real partner.
+  struct Partner {
+    double kn = 0, ks = 0, inv_m = 0, inv_i = 0, r = 0;
+    bool present = false;
+  };
+  std::vector<Partner> partner(s.materials.n);
+  for (std::uint32_t k = 0; k < n; ++k) {
+    if (p.flags[k] & k_padding) continue;
+    Partner& q = partner[p.material[k]];
+    const Material& mat = s.materials.materials[p.material[k]];
+    q.present = true;
+    q.kn = std::max(q.kn, mat.kn_of(p.radius[k]));
+    q.ks = std::max(q.ks, mat.ks_of(p.radius[k]));
+    q.inv_m = std::max(q.inv_m, inv_m(k));
+    q.inv_i = std::max(q.inv_i, inv_i(k));
+    q.r = std::max(q.r, p.radius[k]);
+  }
+  double worst = 0.0;
+  for (std::uint32_t k = 0; k < n; ++k) {
+    worst = std::max({worst, lt[k], lr[k]});
+    const double mk = inv_m(k), ik = inv_i(k);
+    if (mk == 0.0 && ik == 0.0) continue;
+    const Material& mat = s.materials.materials[p.material[k]];
+    const double kn_k = mat.kn_of(p.radius[k]), ks_k = mat.ks_of(p.radius[k]);
+    for (const Partner& q : partner) {
+      if (!q.present) continue;
+      const double kn = series(kn_k, q.kn), ks = series(ks_k, q.ks);
+      const double k_max = std::max(kn, ks);
+      const double t = k_max * (mk + std::sqrt(mk * q.inv_m)) +
+                       ks * (p.radius[k] * std::sqrt(mk * ik) + q.r * std::sqrt(mk * q.inv_i));
+      const double r = ks * p.radius[k] *
+                       (p.radius[k] * ik + q.r * std::sqrt(ik * q.inv_i) + std::sqrt(ik * mk) +
+                        std::sqrt(ik * q.inv_m));
+      worst = std::max({worst, t, r});
+    }
+  }
+  if (!(worst > 0.0)) return k_inf;
+  return 2.0 / std::sqrt(worst);
+}
+
+}  // namespace fracdem::core
