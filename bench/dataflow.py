@@ -17,8 +17,13 @@ Counting conventions, so that the bound is consistent with the STREAM figure it 
   * flops: + - * and FMA halves as 1 each, sqrt and division as 1 (their latency is not flops);
   * the neighbour rebuild (every ~50-70 steps) is not in the table: it is the gap between the
     bound and the rate that rebuilds_per_step explains.
-Counted for the pipeline of main at 50a3026 (per-item outputs gathered through the CSR index):
-double precision, friction + periodic, no plasticity (the benchmark scenes' features).
+Counted for the force-block pipeline (Step 8): each block of 4096 particles in Morton order runs
+the pairs and bonds whose lower end it holds and adds their forces straight into its particles
+(in cache); the ~6 % of contributions to other blocks' particles are deferred and added after,
+block by block. No per-item force columns, no CSR gather. Double precision, friction + periodic,
+no plasticity (the benchmark scenes' features). The previous pipeline (per-item outputs
+gathered through the CSR index, main at 50a3026) moved 140 B per pair in the kernel plus 104 B
+in the gather; its rows are in git history.
 """
 
 # fmt: off
@@ -28,31 +33,28 @@ STAGES = [
     # positions at the last build. In: v w f t (96) 1/m 1/I (16) flags (4) x (24) x0 (24).
     ("granular", "kick + drift + skin test", "particle", 164, 72, 32,
      "v,w,f,t,1/m,1/I,flags,x,x0 in; v,w,x out"),
+    # the contact pass zeroes its block's f and t first (they are then accumulated in cache).
+    ("granular", "force block: zero f, t", "particle", 0, 48, 0, "f,t out"),
     # contact kernel, particle side: x v w (72) radius (8) material (4) of i and j.
     ("granular", "contact kernel: particle gathers", "particle", 84, 0, 0,
      "x,v,w,R,material through i,j"),
     # contact kernel, pair side: i j (8) image shifts (2) shear history (24) active (1) in;
-    # history (24) plastic overlap (8, written even without plasticity) active (1) force (24)
-    # both torques (48) out, with streaming stores. contact_law: ~180 flops.
-    ("granular", "contact kernel: pair columns", "pair", 35, 105, 180,
-     "i,j,sx,sy,fs,active in; fs,u_p,active,f,ti,tj out"),
-    # gather_range over the pair CSR index: two entries per pair (8), each side reads the force
-    # (24) and its torque (24); 6 adds per side.
-    ("granular", "contact gather: items", "pair", 104, 0, 12,
-     "2 CSR entries, f twice, ti and tj"),
-    ("granular", "contact gather: particles", "particle", 4, 48, 0,
-     "csr_start in; f,t out"),
+    # history (24) active (1) out, with streaming stores. contact_law ~180 flops, the two
+    # accumulations 12.
+    ("granular", "contact kernel: pair columns", "pair", 35, 25, 192,
+     "i,j,sx,sy,fs,active in; fs,active out"),
+    # ~6 % of the pairs have an end in another block: 52 B deferred (index, force, torque),
+    # written and read back once.
+    ("granular", "deferred cross-block adds", "pair", 3, 3, 1, "deferred entries"),
     # kick_block (no damping): v w f t 1/m 1/I flags in, v w out.
     ("granular", "second half-kick", "particle", 116, 48, 18,
      "v,w,f,t,1/m,1/I,flags in; v,w out"),
     # --- bonded scene only --------------------------------------------------------------------
     # bond kernel: i j (8) shifts (2) model (4) rbar (8) N S T B state (64) in; state (64)
-    # broken flag (1) force (24) moments (48) out. bond_law: ~220 flops.
-    ("bonded", "bond kernel: bond columns", "bond", 86, 137, 220,
-     "i,j,sx,sy,model,rbar,N,S,T,B in; N,S,T,B,broken,f,mi,mj out"),
-    # the bond gather accumulates into the contact gather's totals: read-modify-write.
-    ("bonded", "bond gather: items", "bond", 104, 0, 12, "2 CSR entries, f twice, mi and mj"),
-    ("bonded", "bond gather: particles", "particle", 52, 48, 6, "csr_start, f,t in; f,t out"),
+    # broken flag (1) out; forces and moments accumulated in cache. bond_law ~220 flops + 12.
+    ("bonded", "bond kernel: bond columns", "bond", 86, 65, 232,
+     "i,j,sx,sy,model,rbar,N,S,T,B in; N,S,T,B,broken out"),
+    ("bonded", "deferred cross-block adds", "bond", 3, 3, 1, "deferred entries"),
     # damp_batch inside damp_kick_block: material (4) for the damping table; f t rewritten,
     # the damping forces (48) kept for the energy account. v w f t are the kick's (counted).
     ("bonded", "local damping", "particle", 4, 96, 30, "material in; f,t and df,dt out"),
