@@ -834,6 +834,7 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
           "(a resume may add stages)");
     for (std::size_t k = 0; k <= r.stage; ++k) core::apply_stage(s, spec.stages[k]);
     io::read_checkpoint(resume_path, s);
+    if (monitor) monitor->restore_curve(extras, resume_path);
     if (fracture) {
       fracture->restore_reference(extras, resume_path);
       levels = saved_levels(extras, resume_path);
@@ -905,7 +906,12 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     result.append_series(row);
   };
   auto more_extras = [&]() {
-    return fracture ? fracture_extras(*fracture, levels) : io::AttributeList{};
+    io::AttributeList a = fracture ? fracture_extras(*fracture, levels) : io::AttributeList{};
+    if (monitor) {
+      const io::AttributeList c = monitor->curve_attributes();
+      a.insert(a.end(), c.begin(), c.end());
+    }
+    return a;
   };
   Series series;
   // Both series (result.h5 and series.csv) get the same rows, with the specimen curve's columns.
@@ -918,7 +924,9 @@ int command_run(const std::string& case_path, const std::string& out_opt, int th
     series.record(s, spec, stage, extra);
     result_row(extra);
   };
-  record_rows(0);
+  // A resumed run's rows continue the saved ones: its checkpoint was written before the row of
+  // its step, which the uninterrupted run recorded only on a multiple of series_interval.
+  if (resume_path.empty() || s.step % spec.output.series_interval == 0) record_rows(first_stage);
   result.write_frame(s);
 
   const bool terminal = isatty(STDOUT_FILENO) != 0;

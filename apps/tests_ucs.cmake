@@ -35,6 +35,6 @@ add_test(NAME fracdem_cli.peak_drop_needs_wall
 add_test(NAME fracdem_cli.resume_specimen_is_bitwise
          COMMAND ${CMAKE_COMMAND} -DFRACDEM=$<TARGET_FILE:fracdem>
                  -DCASE=${PROJECT_SOURCE_DIR}/tests/data/ucs_small.toml -DDIR=${cli_runs}/resume_ucs
-                 -DINTERVAL=300
+                 -DINTERVAL=300 -DSPECIMEN=1
                  "-DCHECKPOINTS=checkpoint_0000000600.h5;checkpoint_0000004200.h5;checkpoint_0000007800.h5"
                  -P ${PROJECT_SOURCE_DIR}/tests/cli_resume.cmake)

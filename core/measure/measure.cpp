@@ -2,9 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
+
+#include "core/io/input_error.hpp"
 
 namespace fracdem::core {
 
@@ -256,6 +260,87 @@ NamedValues SpecimenMonitor::results(const System& s) const {
   out.emplace_back("tensile_cracks", static_cast<double>(cc.tensile));
   out.emplace_back("shear_cracks", static_cast<double>(cc.shear));
   return out;
+}
+
+namespace {
+
+// Each column travels as comma-separated %.17g strings (exact for doubles) of at most
+// k_curve_chunk values: an HDF5 attribute in the object header holds at most 64 KiB.
+constexpr std::size_t k_curve_chunk = 1000;
+
+std::vector<std::pair<const char*, std::vector<double> SpecimenCurve::*>> curve_columns() {
+  return {{"axial_strain", &SpecimenCurve::axial_strain},
+          {"lateral_strain", &SpecimenCurve::lateral_strain},
+          {"axial_stress", &SpecimenCurve::axial_stress},
+          {"deviator_stress", &SpecimenCurve::deviator_stress},
+          {"platen_force", &SpecimenCurve::platen_force},
+          {"cracks", &SpecimenCurve::cracks},
+          {"unbalanced", &SpecimenCurve::unbalanced}};
+}
+
+}  // namespace
+
+io::AttributeList SpecimenMonitor::curve_attributes() const {
+  io::AttributeList a;
+  const std::size_t rows = curve_.size();
+  a.emplace_back("specimen_curve_rows", static_cast<std::int64_t>(rows));
+  for (const auto& [name, member] : curve_columns()) {
+    const std::vector<double>& col = curve_.*member;
+    for (std::size_t c = 0; c * k_curve_chunk < rows; ++c) {
+      std::string text;
+      char buf[32];
+      for (std::size_t r = c * k_curve_chunk; r < std::min(rows, (c + 1) * k_curve_chunk); ++r) {
+        std::snprintf(buf, sizeof buf, "%.17g", col[r]);
+        if (!text.empty()) text += ',';
+        text += buf;
+      }
+      a.emplace_back("specimen_curve_" + std::string(name) + "_" + std::to_string(c), text);
+    }
+  }
+  return a;
+}
+
+void SpecimenMonitor::restore_curve(const io::AttributeList& extras, const std::string& path) {
+  auto find = [&](const std::string& key) -> const io::AttributeValue* {
+    for (const auto& [k, v] : extras)
+      if (k == key) return &v;
+    return nullptr;
+  };
+  auto refuse = [&](const std::string& key, const std::string& why) {
+    return InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
+  };
+  const auto* n = find("specimen_curve_rows");
+  if (!n) return;
+  if (!std::holds_alternative<std::int64_t>(*n) || std::get<std::int64_t>(*n) < 0 ||
+      std::get<std::int64_t>(*n) > 100'000'000)
+    throw refuse("specimen_curve_rows", "expected a row count in [0, 100000000]");
+  const auto rows = static_cast<std::size_t>(std::get<std::int64_t>(*n));
+  SpecimenCurve restored;
+  for (const auto& [name, member] : curve_columns()) {
+    std::vector<double>& col = restored.*member;
+    col.reserve(rows);
+    for (std::size_t c = 0; c * k_curve_chunk < rows; ++c) {
+      const std::string key = "specimen_curve_" + std::string(name) + "_" + std::to_string(c);
+      const auto* v = find(key);
+      if (!v || !std::holds_alternative<std::string>(*v))
+        throw refuse(key, "missing or not a string; the file is damaged");
+      const std::string& text = std::get<std::string>(*v);
+      const char* at = text.c_str();
+      while (*at != '\0') {
+        char* end = nullptr;
+        const double x = std::strtod(at, &end);
+        if (end == at || std::isinf(x) || (*end != ',' && *end != '\0'))
+          throw refuse(key, "expected comma-separated finite numbers (or nan)");
+        col.push_back(x);
+        at = *end == ',' ? end + 1 : end;
+      }
+    }
+    if (col.size() != rows)
+      throw refuse("specimen_curve_" + std::string(name) + "_0",
+                   "holds " + std::to_string(col.size()) + " values, specimen_curve_rows says " +
+                       std::to_string(rows));
+  }
+  curve_ = std::move(restored);
 }
 
 }  // namespace fracdem::core

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "core/io/case_file.hpp"
+#include "core/model/attribute_list.hpp"
 #include "core/step/system.hpp"
 
 namespace fracdem::core {
@@ -100,6 +101,14 @@ class SpecimenMonitor {
 
   const SpecimenCurve& curve() const { return curve_; }
   const SpecimenSpec& spec() const { return spec_; }
+
+  // The curve recorded so far as checkpoint attributes (/extras/specimen_curve_*), and back:
+  // a test resumed from a checkpoint fits E, nu and UCS on the whole curve, as the
+  // uninterrupted run does, not on the part after the resume. The rest of the monitor (platens,
+  // band, initial gap) comes from the build, which is deterministic.
+  io::AttributeList curve_attributes() const;
+  // Throws InputError naming the file and attribute on a damaged record; no record: no change.
+  void restore_curve(const io::AttributeList& extras, const std::string& path);
 
   // The named results for summary.json: compression measures for a prism or cylinder, the
   // tensile strength for a disc, and the crack counts.
