@@ -184,8 +184,8 @@ def main():
     ] + summary_table(g) + [
         "",
         "† a case stopped by the finite-state guard after the peak (status in the table below); "
-        "its E, ν and UCS come from the curve before the peak. Resolution 24 is one seed (11) so far, "
-        "run while 8 sessions shared the 2 cores (its wall time; ~330 s on an idle core).",
+        "its E, ν and UCS come from the curve before the peak. Only completed cases are "
+        "summarised (an interrupted case is listed below but not counted).",
         "", "Every number per case (also in convergence_ucs.csv):", ""] + \
         full_table(header, rows) + [""]
     with open(MD + ".tmp", "w") as f:
