@@ -67,14 +67,7 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
   core::ParticleStore& p = s.particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;
-  const kernels::ContactTables t{s.kn_const,
-                                 s.kn_per_r,
-                                 s.ks_const,
-                                 s.ks_per_r,
-                                 s.materials.friction,
-                                 s.materials.yield_stress,
-                                 s.materials.hardening,
-                                 s.materials.n};
+  const kernels::ContactTables t = s.contact_tables();
   const auto view = core::particle_view(s.particles);
   const double lx = s.domain.length(0), ly = s.domain.length(1);
   // The history update is the kernel's job, so it runs on live state; dt = 0 keeps the state
@@ -141,14 +134,7 @@ void contacts_full(benchmark::State& state, KernelArg k, int threads) {
   core::ParticleStore& p = s.particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;
-  const kernels::ContactTables t{s.kn_const,
-                                 s.kn_per_r,
-                                 s.ks_const,
-                                 s.ks_per_r,
-                                 s.materials.friction,
-                                 s.materials.yield_stress,
-                                 s.materials.hardening,
-                                 s.materials.n};
+  const kernels::ContactTables t = s.contact_tables();
   const auto view = core::particle_view(s.particles);
   const double lx = s.domain.length(0), ly = s.domain.length(1);
   tbb::task_arena arena(threads);

@@ -208,14 +208,7 @@ void System::compute_forces() {
   const std::size_t n = p.size();
   const kernels::ParticleView pv = particle_view(p);
   const double lx = domain.length(0), ly = domain.length(1);
-  const kernels::ContactTables tables{kn_const,
-                                      kn_per_r,
-                                      ks_const,
-                                      ks_per_r,
-                                      materials.friction,
-                                      materials.yield_stress,
-                                      materials.hardening,
-                                      materials.n};
+  const kernels::ContactTables tables = contact_tables();
   const kernels::PairView pairs_view{pairs.i,    pairs.j,    pairs.sx,  pairs.sy,    pairs.fs_x,
                                      pairs.fs_y, pairs.fs_z, pairs.u_p, pairs.active};
   const auto contact = kernel_set.contact;

@@ -102,6 +102,17 @@ struct System {
 
   // Per-material tables derived from `materials` for the kernels.
   std::vector<double> kn_const, kn_per_r, ks_const, ks_per_r, damping;
+  // The contact kernels' view of those tables and the material table.
+  kernels::ContactTables contact_tables() const {
+    return {kn_const,
+            kn_per_r,
+            ks_const,
+            ks_per_r,
+            materials.friction,
+            materials.yield_stress,
+            materials.hardening,
+            materials.n};
+  }
 
   ForceSums force_sums;
   // Particles per force block (core/step/gather_index.hpp). Any fixed value gives results
