@@ -496,19 +496,13 @@ io::AttributeList cursor_extras(std::size_t stage, const core::StageCursor& c,
   return extras;
 }
 
-const io::AttributeValue* extra(const io::AttributeList& extras, const std::string& key) {
-  for (const auto& [k, v] : extras)
-    if (k == key) return &v;
-  return nullptr;
-}
-
 // The resolved case a checkpoint keeps, or nullopt for one written before it kept it.
 std::optional<std::string> saved_case(const io::AttributeList& extras, const std::string& path) {
-  const auto* parts = extra(extras, "case_resolved_parts");
+  const auto* parts = io::find_attribute(extras, "case_resolved_parts");
   if (!parts || !std::holds_alternative<std::int64_t>(*parts)) return std::nullopt;
   std::string text;
   for (std::int64_t k = 0; k < std::get<std::int64_t>(*parts); ++k) {
-    const auto* part = extra(extras, "case_resolved_" + std::to_string(k));
+    const auto* part = io::find_attribute(extras, "case_resolved_" + std::to_string(k));
     if (!part || !std::holds_alternative<std::string>(*part))
       throw core::InputError("checkpoint '" + path + "': extras lack case_resolved_" +
                              std::to_string(k) + " of its case record; the file is damaged");
@@ -518,7 +512,7 @@ std::optional<std::string> saved_case(const io::AttributeList& extras, const std
 }
 
 bool saved_completed(const io::AttributeList& extras) {
-  const auto* v = extra(extras, "run_completed");
+  const auto* v = io::find_attribute(extras, "run_completed");
   return v && std::holds_alternative<std::int64_t>(*v) && std::get<std::int64_t>(*v) != 0;
 }
 
@@ -547,21 +541,21 @@ std::vector<core::NamedValues> saved_levels(const io::AttributeList& extras,
     return core::InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
   };
   std::vector<core::NamedValues> levels;
-  const auto* n = extra(extras, "fracture_levels");
+  const auto* n = io::find_attribute(extras, "fracture_levels");
   if (!n) return levels;
   if (!std::holds_alternative<std::int64_t>(*n) || std::get<std::int64_t>(*n) < 0 ||
       std::get<std::int64_t>(*n) > 1'000'000)
     throw refuse("fracture_levels", "expected a level count in [0, 1000000]");
   for (std::int64_t k = 0; k < std::get<std::int64_t>(*n); ++k) {
     const std::string key = "fracture_level_" + std::to_string(k);
-    const auto* names = extra(extras, key + "_names");
+    const auto* names = io::find_attribute(extras, key + "_names");
     if (!names || !std::holds_alternative<std::string>(*names))
       throw refuse(key + "_names", "missing or not a string; the file is damaged");
     core::NamedValues level;
     std::stringstream list(std::get<std::string>(*names));
     for (std::string name; std::getline(list, name, ',');) {
       const std::string vk = key + "_" + std::to_string(level.size());
-      const auto* v = extra(extras, vk);
+      const auto* v = io::find_attribute(extras, vk);
       if (!v || !std::holds_alternative<double>(*v))
         throw refuse(vk, "missing or not a floating-point number; the file is damaged");
       level.emplace_back(name, std::get<double>(*v));
@@ -636,8 +630,7 @@ Resumed cursor_from(const io::AttributeList& extras, const std::string& path,
     return core::InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
   };
   auto get = [&](const std::string& key) -> const io::AttributeValue& {
-    for (const auto& [k, v] : extras)
-      if (k == key) return v;
+    if (const io::AttributeValue* v = io::find_attribute(extras, key)) return *v;
     throw core::InputError("checkpoint '" + path + "' lacks '" + key +
                            "': it was not written by 'fracdem run'");
   };

@@ -301,11 +301,7 @@ io::AttributeList SpecimenMonitor::curve_attributes() const {
 }
 
 void SpecimenMonitor::restore_curve(const io::AttributeList& extras, const std::string& path) {
-  auto find = [&](const std::string& key) -> const io::AttributeValue* {
-    for (const auto& [k, v] : extras)
-      if (k == key) return &v;
-    return nullptr;
-  };
+  auto find = [&](const std::string& key) { return io::find_attribute(extras, key); };
   auto refuse = [&](const std::string& key, const std::string& why) {
     return InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
   };

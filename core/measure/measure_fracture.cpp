@@ -212,11 +212,7 @@ io::AttributeList FractureMonitor::reference_attributes() const {
 }
 
 void FractureMonitor::restore_reference(const io::AttributeList& extras, const std::string& path) {
-  auto find = [&](const std::string& key) -> const io::AttributeValue* {
-    for (const auto& [k, v] : extras)
-      if (k == key) return &v;
-    return nullptr;
-  };
+  auto find = [&](const std::string& key) { return io::find_attribute(extras, key); };
   auto refuse = [&](const std::string& key, const std::string& why) {
     return InputError("checkpoint '" + path + "': attribute /extras/" + key + ": " + why);
   };

@@ -13,4 +13,11 @@ namespace fracdem::io {
 using AttributeValue = std::variant<double, std::int64_t, std::string>;
 using AttributeList = std::vector<std::pair<std::string, AttributeValue>>;
 
+// The value stored under `key`, or nullptr.
+inline const AttributeValue* find_attribute(const AttributeList& list, const std::string& key) {
+  for (const auto& [k, v] : list)
+    if (k == key) return &v;
+  return nullptr;
+}
+
 }  // namespace fracdem::io
