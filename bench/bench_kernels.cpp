@@ -212,7 +212,11 @@ void step(benchmark::State& state, bool bonded, KernelArg k, int threads, int pe
   core::System& s = scene(bonded, k);
   tbb::task_arena arena(threads);
   const std::size_t builds0 = s.neighbors.rebuild_count();
-  for (auto _ : state) arena.execute([&] { s.advance(static_cast<std::uint64_t>(per_call)); });
+  double contacts = 0;  // loaded contacts after each call, for the side-by-side with LAMMPS
+  for (auto _ : state) {
+    arena.execute([&] { s.advance(static_cast<std::uint64_t>(per_call)); });
+    contacts += double(s.counters.contacts);
+  }
   state.counters["rebuilds_per_step"] =
       double(s.neighbors.rebuild_count() - builds0) / double(state.iterations() * per_call);
   state.counters["particle-steps/s"] =
@@ -220,6 +224,10 @@ void step(benchmark::State& state, bool bonded, KernelArg k, int threads, int pe
                          benchmark::Counter::kIsRate);
   state.counters["bytes_per_particle"] = double(state_bytes(s)) / double(s.particles.size());
   state.counters["pairs_per_particle"] = double(s.pairs.size()) / double(s.particles.size());
+  // Loaded contacts per particle (each counted once), averaged over the run: the scene relaxes
+  // while it is stepped, and bench/lammps/run prints the same figure for LAMMPS's run.
+  state.counters["contacts_per_particle"] =
+      contacts / double(state.iterations()) / double(s.particles.size());
   state.counters["bonds_per_particle"] = double(s.bonds.size()) / double(s.particles.size());
   state.SetLabel(s.kernel_set.name);
 }
