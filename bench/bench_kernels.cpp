@@ -62,8 +62,9 @@ core::System& scene(bool bonded, const KernelArg& k) {
 void contacts(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(false, k);
   core::PairList& pr = s.pairs;
-  const kernels::PairView pv{pr.i,    pr.j,    pr.sx,  pr.sy,    pr.fs_x,
-                             pr.fs_y, pr.fs_z, pr.u_p, pr.active};
+  const kernels::PairView pv{pr.i,           pr.j,           pr.sx,
+                             pr.sy,          pr.fs_x.view(), pr.fs_y.view(),
+                             pr.fs_z.view(), pr.u_p.view(),  pr.active};
   core::ParticleStore& p = s.particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;
@@ -101,9 +102,10 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
 struct FullList {
   core::AlignedVector<std::uint32_t> self, i, j;
   core::AlignedVector<std::int8_t> sx, sy;
-  core::AlignedVector<double> fs_x, fs_y, fs_z, u_p;
+  core::StateColumn fs_x, fs_y, fs_z, u_p;  // stored as the half list stores them
   core::AlignedVector<std::uint8_t> active, side;
   explicit FullList(const core::PairList& pr) {
+    for (auto* c : {&fs_x, &fs_y, &fs_z, &u_p}) c->set_single(pr.single);
     // Each particle's pairs in ascending pair order, as 2 * pair + side (side 0: it is i).
     std::size_t n = 0;
     for (std::size_t k = 0; k < pr.size(); ++k) n = std::max<std::size_t>(n, pr.j[k] + 1);
@@ -126,7 +128,7 @@ struct FullList {
         fs_x.push_back(pr.fs_x[k]);
         fs_y.push_back(pr.fs_y[k]);
         fs_z.push_back(pr.fs_z[k]);
-        u_p.push_back(pr.u_p[k]);
+        u_p.push_back(pr.plastic_overlap(k));
         active.push_back(pr.active[k]);
         side.push_back(static_cast<std::uint8_t>(entry[e] & 1u));
       }
@@ -139,8 +141,9 @@ constexpr double k_full_list_bytes_per_pair = 2 * (12 + 2 + 50 + 1);
 void contacts_full(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(false, k);
   FullList fl(s.pairs);
-  const kernels::PairView pv{fl.i,    fl.j,    fl.sx,  fl.sy,    fl.fs_x,
-                             fl.fs_y, fl.fs_z, fl.u_p, fl.active};
+  const kernels::PairView pv{fl.i,           fl.j,           fl.sx,
+                             fl.sy,          fl.fs_x.view(), fl.fs_y.view(),
+                             fl.fs_z.view(), fl.u_p.view(),  fl.active};
   core::ParticleStore& p = s.particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;
@@ -169,9 +172,11 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(true, k);
   core::BondList& b = s.bonds;
   s.bond_broken.assign(b.size(), 0);
-  const kernels::BondView bv{b.i,       b.j,   b.sx,   b.sy,   b.model,    b.rbar,
-                             b.n_force, b.s_x, b.s_y,  b.s_z,  b.t_moment, b.b_x,
-                             b.b_y,     b.b_z, b.up_n, b.up_s, b.up_acc,   s.bond_broken};
+  const kernels::BondView bv{
+      b.i,           b.j,           b.sx,           b.sy,          b.model,
+      b.rbar,        b.n_force.view(), b.s_x.view(), b.s_y.view(),  b.s_z.view(),
+      b.t_moment.view(), b.b_x.view(), b.b_y.view(), b.b_z.view(), b.up_n.view(),
+      b.up_s.view(), b.up_acc.view(), s.bond_broken};
   core::ParticleStore& p = s.particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;
@@ -200,7 +205,8 @@ std::size_t state_bytes(core::System& s) {
   s.bonds.for_each_column(add, add, add);
   for (const auto* v : {&s.pairs.i, &s.pairs.j}) add(*v);
   for (const auto* v : {&s.pairs.sx, &s.pairs.sy}) add(*v);
-  for (const auto* v : {&s.pairs.fs_x, &s.pairs.fs_y, &s.pairs.fs_z, &s.pairs.u_p}) add(*v);
+  for (const auto* v : {&s.pairs.fs_x, &s.pairs.fs_y, &s.pairs.fs_z, &s.pairs.u_p})
+    bytes += v->bytes();
   add(s.pairs.active);
   for (const auto* v : {&s.dfx, &s.dfy, &s.dfz, &s.dtx, &s.dty, &s.dtz}) add(*v);
   return bytes;
@@ -233,8 +239,9 @@ void features(benchmark::State& state, const char* isa, int index) {
   const kernels::ContactFn fn = t.contact[0][index];
   core::PairList pr = s.pairs;  // a copy: forced features must not alter the shared scene
   pr.set_plastic(true);         // the scene stores no plastic overlap; forced plasticity needs it
-  const kernels::PairView pv{pr.i,    pr.j,    pr.sx,  pr.sy,    pr.fs_x,
-                             pr.fs_y, pr.fs_z, pr.u_p, pr.active};
+  const kernels::PairView pv{pr.i,           pr.j,           pr.sx,
+                             pr.sy,          pr.fs_x.view(), pr.fs_y.view(),
+                             pr.fs_z.view(), pr.u_p.view(),  pr.active};
   core::ParticleStore p = s.particles;  // a copy: forces written here must not alter the scene
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;

@@ -121,8 +121,13 @@ struct FastIo<Dual<B>> {
     return {lo.diff(c, shift, len), hi.diff(c, shift, len)};
   }
   Dual<B> item(std::span<const double> c) const { return {lo.item(c), hi.item(c)}; }
+  Dual<B> item(const StateSpan& c) const { return {lo.item(c), hi.item(c)}; }
   Dual<B> flag(std::span<const std::uint8_t> c) const { return {lo.flag(c), hi.flag(c)}; }
   static void store_at(const Dual<B>& v, std::span<double> c, std::size_t k) {
+    FastIo<B>::store_at(v.a, c, k);
+    FastIo<B>::store_at(v.b, c, k + H);
+  }
+  static void store_at(const Dual<B>& v, const StateSpan& c, std::size_t k) {
     FastIo<B>::store_at(v.a, c, k);
     FastIo<B>::store_at(v.b, c, k + H);
   }

@@ -11,6 +11,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "kernels/lanes.hpp"
+#include "kernels/views.hpp"
 
 namespace fracdem::kernels {
 inline namespace FRACDEM_ISA {
@@ -36,10 +37,12 @@ struct FastIo<xsimd::batch<double, A>> {
     return diff(c) + load_i8_as_double<A>(shift.data() + k0) * B(len);
   }
   B item(std::span<const double> c) const { return B::load_unaligned(c.data() + k0); }
+  B item(const StateSpan& c) const { return item(c.d); }  // double state
   B flag(std::span<const std::uint8_t> c) const { return load_u8_as_double<A>(c.data() + k0); }
   static void store_at(const B& v, std::span<double> c, std::size_t k) {
     stream_store<A>(v, c.data() + k);
   }
+  static void store_at(const B& v, const StateSpan& c, std::size_t k) { store_at(v, c.d, k); }
   // c[2(k + l)] = a_l, c[2(k + l) + 1] = b_l.
   static void store_ends_at(const B& a, const B& b, std::span<double> c, std::size_t k) {
     store_interleaved<A>(a, b, c.data() + 2 * k);
@@ -96,12 +99,17 @@ struct FastIo<xsimd::batch<float, A>> {
   B item(std::span<const double> c) const {
     return pack(D::load_unaligned(c.data() + k0), D::load_unaligned(c.data() + k0 + H));
   }
+  // Float state is stored as float: one load, one store per batch.
+  B item(const StateSpan& c) const { return B::load_unaligned(c.f.data() + k0); }
   B flag(std::span<const std::uint8_t> c) const {
     return pack(load_u8_as_double<A>(c.data() + k0), load_u8_as_double<A>(c.data() + k0 + H));
   }
   static void store_at(const B& v, std::span<double> c, std::size_t k) {
     stream_store<A>(low(v), c.data() + k);
     stream_store<A>(high(v), c.data() + k + H);
+  }
+  static void store_at(const B& v, const StateSpan& c, std::size_t k) {
+    stream_store<A>(v, c.f.data() + k);
   }
   static void store_ends_at(const B& a, const B& b, std::span<double> c, std::size_t k) {
     store_interleaved<A>(low(a), low(b), c.data() + 2 * k);

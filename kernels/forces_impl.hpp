@@ -113,13 +113,13 @@ struct ItemWriter {
   using Real = typename Lanes<B>::Real;
   std::size_t k0, n;
   bool fast;
-  void operator()(const B& v, std::span<double> col) const {
+  void operator()(const B& v, const StateSpan& col) const {
     if constexpr (k_fast_path<B>) {
       if (fast) return FastIo<B>::store_at(v, col, k0);
     }
     alignas(64) Real buf[Lanes<B>::W];
     Lanes<B>::store(v, buf);
-    for (std::size_t l = 0; l < n; ++l) col[k0 + l] = buf[l];
+    for (std::size_t l = 0; l < n; ++l) col.as<Real>()[k0 + l] = buf[l];
   }
   // A 0/1 (or small code) batch into a byte column; returns how many lanes are non-zero.
   std::size_t flags(const B& v, std::span<std::uint8_t> col) const {
@@ -311,7 +311,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
         if constexpr (F.plasticity) {
           in_buf[SY][l] = static_cast<Real>(t.yield_stress[mi * nm + mj]);
           in_buf[ETA][l] = static_cast<Real>(t.hardening[mi * nm + mj]);
-          in_buf[UP][l] = static_cast<Real>(pr.u_p[k]);
+          in_buf[UP][l] = pr.u_p.at<Real>(k);
         }
         if constexpr (F.friction) {
           in_buf[SI][l] = static_cast<Real>(t.ks_const[mi] + t.ks_per_r[mi] * ri);
@@ -329,9 +329,9 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
           in_buf[WJX][l] = static_cast<Real>(p.wx[j]);
           in_buf[WJY][l] = static_cast<Real>(p.wy[j]);
           in_buf[WJZ][l] = static_cast<Real>(p.wz[j]);
-          in_buf[FSX][l] = static_cast<Real>(pr.fs_x[k]);
-          in_buf[FSY][l] = static_cast<Real>(pr.fs_y[k]);
-          in_buf[FSZ][l] = static_cast<Real>(pr.fs_z[k]);
+          in_buf[FSX][l] = pr.fs_x.at<Real>(k);
+          in_buf[FSY][l] = pr.fs_y.at<Real>(k);
+          in_buf[FSZ][l] = pr.fs_z.at<Real>(k);
           in_buf[ACT][l] = pr.active[k] ? Real(1) : Real(0);
         }
       }
@@ -444,7 +444,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
       if (fast) {
         const FastIo<B> io(b.i, b.j, k0);
         gather_kinematics<Periodic>(io, p, b.sx, b.sy, lx, ly, true, in);
-        auto col = [&](mspan c) { return io.item(c); };
+        auto col = [&](const StateSpan& c) { return io.item(c); };
         rbar = io.item(b.rbar);
         old.n = col(b.n_force);
         old.s = {col(b.s_x), col(b.s_y), col(b.s_z)};
@@ -491,19 +491,19 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
         put(WJX, p.wx[j]);
         put(WJY, p.wy[j]);
         put(WJZ, p.wz[j]);
-        put(N, b.n_force[k]);
-        put(SX, b.s_x[k]);
-        put(SY, b.s_y[k]);
-        put(SZ, b.s_z[k]);
-        put(T, b.t_moment[k]);
-        put(BX, b.b_x[k]);
-        put(BY, b.b_y[k]);
-        put(BZ, b.b_z[k]);
+        put(N, b.n_force.at<Real>(k));
+        put(SX, b.s_x.at<Real>(k));
+        put(SY, b.s_y.at<Real>(k));
+        put(SZ, b.s_z.at<Real>(k));
+        put(T, b.t_moment.at<Real>(k));
+        put(BX, b.b_x.at<Real>(k));
+        put(BY, b.b_y.at<Real>(k));
+        put(BZ, b.b_z.at<Real>(k));
         put(VALID, l < nl ? 1.0 : 0.0);
         if constexpr (F.plasticity) {
-          put(UPN, b.up_n[k]);
-          put(UPS, b.up_s[k]);
-          put(UPA, b.up_acc[k]);
+          put(UPN, b.up_n.at<Real>(k));
+          put(UPS, b.up_s.at<Real>(k));
+          put(UPA, b.up_acc.at<Real>(k));
         }
         for (int f = 0; f < N_MODEL; ++f) model_buf[f][l] = static_cast<Real>(model_col[f][m]);
       }

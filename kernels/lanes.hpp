@@ -80,6 +80,15 @@ inline void stream_store(const xsimd::batch<double, A>& v, double* p) {
   v.store_unaligned(p);
 }
 
+// The same for a float batch (16 floats: one line on AVX-512; AVX2's half lines are stored).
+template <class A>
+inline void stream_store(const xsimd::batch<float, A>& v, float* p) {
+  if constexpr (std::is_same_v<A, xsimd::avx512f>) {
+    if (reinterpret_cast<std::uintptr_t>(p) % 64 == 0) return _mm512_stream_ps(p, v);
+  }
+  v.store_unaligned(p);
+}
+
 // p[2l] = a_l, p[2l + 1] = b_l for the W lanes (two streamed stores). xsimd 8.1's zip_lo /
 // zip_hi interleave within 128-bit lanes only, so the permutes are written out.
 template <class A>

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <span>
+#include <type_traits>
 #include <vector>
 
 #include "core/model/materials.hpp"
@@ -18,10 +19,29 @@ struct ParticleView {
   std::span<const std::uint32_t> material;
 };
 
+// A per-item state column (core/model/state_column.hpp): double for the double kernels, float
+// for the float ones (the other span is empty). The kernels read and write the span of their
+// own number type, as<Real>(); a column a kernel does not use may be empty.
+struct StateSpan {
+  std::span<double> d;
+  std::span<float> f;
+  template <class Real>
+  std::span<Real> as() const {
+    if constexpr (std::is_same_v<Real, float>)
+      return f;
+    else
+      return d;
+  }
+  template <class Real>
+  Real at(std::size_t k) const {
+    return as<Real>()[k];
+  }
+};
+
 struct PairView {
   std::span<const std::uint32_t> i, j;
   std::span<const std::int8_t> sx, sy;
-  mspan fs_x, fs_y, fs_z, u_p;
+  StateSpan fs_x, fs_y, fs_z, u_p;
   std::span<std::uint8_t> active;
 };
 
@@ -78,7 +98,7 @@ struct BondView {
   std::span<const std::int8_t> sx, sy;
   std::span<const std::uint32_t> model;
   cspan rbar;
-  mspan n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z, up_n, up_s, up_acc;
+  StateSpan n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z, up_n, up_s, up_acc;
   std::span<std::uint8_t> broken;  // out: BondBreak code per bond
 };
 

@@ -99,9 +99,21 @@ void expect_bitwise_equal(const core::System& whole, const core::System& resumed
   EXPECT_EQ(std::memcmp(whole.particles.vz.data(), resumed.particles.vz.data(), bytes), 0);
   EXPECT_EQ(std::memcmp(whole.particles.wy.data(), resumed.particles.wy.data(), bytes), 0);
   ASSERT_EQ(whole.pairs.size(), resumed.pairs.size());
-  EXPECT_EQ(std::memcmp(whole.pairs.fs_x.data(), resumed.pairs.fs_x.data(),
-                        whole.pairs.size() * sizeof(double)),
-            0);
+  ASSERT_EQ(whole.bonds.size(), resumed.bonds.size());
+  // State columns in the storage of the run (double, or float in precision "float").
+  auto same = [](const core::StateColumn& a, const core::StateColumn& b) {
+    EXPECT_EQ(a.single(), b.single());
+    const auto u = a.widened(0), v = b.widened(0);
+    return u.size() == v.size() &&
+           (u.empty() || std::memcmp(u.data(), v.data(), u.size() * sizeof(double)) == 0);
+  };
+  for (auto c : {&core::PairList::fs_x, &core::PairList::fs_y, &core::PairList::fs_z,
+                 &core::PairList::u_p})
+    EXPECT_TRUE(same(whole.pairs.*c, resumed.pairs.*c));
+  for (auto c : {&core::BondList::n_force, &core::BondList::s_x, &core::BondList::s_y,
+                 &core::BondList::s_z, &core::BondList::t_moment, &core::BondList::b_x,
+                 &core::BondList::b_y, &core::BondList::b_z})
+    EXPECT_TRUE(same(whole.bonds.*c, resumed.bonds.*c));
   EXPECT_EQ(std::memcmp(&whole.energy, &resumed.energy, sizeof whole.energy), 0);
 }
 
@@ -122,6 +134,44 @@ TEST_F(DamagedCheckpoint, ValidCheckpointResumesBitwise) {
   io::read_checkpoint(base_, resumed);
   for (int k = 0; k < k_steps; ++k) resumed.advance();
   expect_bitwise_equal(whole, resumed);
+}
+
+// Precision "float" stores the contact history and the bond state in float (DESIGN §6). The
+// checkpoint keeps format 5's double columns (a float widens exactly), so a float run resumes
+// bitwise: the columns come back in float storage with the saved bits.
+TEST_F(DamagedCheckpoint, FloatStateResumesBitwise) {
+  const auto f32 = kernels::Precision::f32;
+  const core::System first = ck::run_scene(k_steps, f32);
+  ASSERT_TRUE(first.pairs.fs_x.single() && first.bonds.n_force.single());
+  ASSERT_EQ(first.pairs.fs_x.floats().size(), first.pairs.size());
+  const fs::path p = dir_->path / "float.h5";
+  io::write_checkpoint(p, first, {{"stage", std::int64_t{0}}});
+  {
+    // Written in double, every value a float's.
+    ck::File f(p);
+    std::size_t sheared = 0;
+    for (const char* name : {"/pairs/fs_x", "/pairs/fs_y", "/pairs/fs_z"})
+      for (double v : ck::read<double>(f, name)) {
+        EXPECT_EQ(static_cast<double>(static_cast<float>(v)), v) << name;
+        sheared += v != 0;
+      }
+    EXPECT_GT(sheared, 0u) << "the scene must carry shear history";
+    for (double v : ck::read<double>(f, "/bonds/n_force"))
+      EXPECT_EQ(static_cast<double>(static_cast<float>(v)), v);
+  }
+  core::System whole = ck::run_scene(2 * k_steps, f32);
+  core::System resumed = ck::scene();
+  resumed.precision = f32;
+  io::read_checkpoint(p, resumed);
+  EXPECT_TRUE(resumed.pairs.fs_x.single() && resumed.bonds.b_z.single());
+  EXPECT_TRUE(resumed.pairs.fs_x.doubles().empty());
+  for (int k = 0; k < k_steps; ++k) resumed.advance();
+  expect_bitwise_equal(whole, resumed);
+  // Float is a different run: the trajectory must not be the double one's.
+  const core::System dbl = ck::run_scene(2 * k_steps);
+  EXPECT_NE(std::memcmp(dbl.particles.x.data(), whole.particles.x.data(),
+                        whole.particles.size() * sizeof(double)),
+            0);
 }
 
 // Format 4 held the same state plus a gather index; a build of format 5 resumes it, bitwise

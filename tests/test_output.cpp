@@ -535,6 +535,12 @@ bool same_bits(const T& a, const T& b) {
   return std::memcmp(&a, &b, sizeof(T)) == 0;  // NOLINT(bugprone-suspicious-memory-comparison)
 }
 
+// A state column in its storage (double, or float in precision "float").
+bool same_bits(const core::StateColumn& a, const core::StateColumn& b) {
+  return a.single() == b.single() && same_bits(a.doubles(), b.doubles()) &&
+         same_bits(a.floats(), b.floats());
+}
+
 // Every particle column (padding included), enumerated by the store itself so that a column
 // added later is compared without editing this test.
 void expect_same_particles(core::ParticleStore& a, core::ParticleStore& b) {
@@ -554,12 +560,24 @@ void expect_same_bonds(core::BondList& a, core::BondList& b) {
   std::vector<core::AlignedVector<std::uint32_t>*> ua, ub;
   std::vector<core::AlignedVector<std::int8_t>*> ia, ib;
   std::vector<core::AlignedVector<double>*> da, db;
+  std::vector<core::AlignedVector<float>*> fa, fb;  // state stored in float
   auto into = [](auto& out) { return [&out](auto& c) { out.push_back(&c); }; };
-  a.for_each_column(into(ua), into(ia), into(da));
-  b.for_each_column(into(ub), into(ib), into(db));
+  auto into_real = [](auto& d, auto& f) {
+    return [&d, &f](auto& c) {
+      if constexpr (std::is_same_v<std::decay_t<decltype(c)>, core::AlignedVector<float>>)
+        f.push_back(&c);
+      else
+        d.push_back(&c);
+    };
+  };
+  a.for_each_column(into(ua), into(ia), into_real(da, fa));
+  b.for_each_column(into(ub), into(ib), into_real(db, fb));
+  ASSERT_EQ(da.size(), db.size());
+  ASSERT_EQ(fa.size(), fb.size());
   for (std::size_t c = 0; c < ua.size(); ++c) EXPECT_TRUE(same_bits(*ua[c], *ub[c])) << c;
   for (std::size_t c = 0; c < ia.size(); ++c) EXPECT_TRUE(same_bits(*ia[c], *ib[c])) << c;
   for (std::size_t c = 0; c < da.size(); ++c) EXPECT_TRUE(same_bits(*da[c], *db[c])) << c;
+  for (std::size_t c = 0; c < fa.size(); ++c) EXPECT_TRUE(same_bits(*fa[c], *fb[c])) << c;
 }
 
 void expect_same_state(core::System& a, core::System& b) {

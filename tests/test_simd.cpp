@@ -19,6 +19,7 @@
 #include <cstring>
 #include <filesystem>
 #include <random>
+#include <utility>
 
 #include "core/io/case_file.hpp"
 #include "core/step/force_blocks.hpp"
@@ -177,6 +178,27 @@ void expect_close_aligned(const AlignedColumns& a, const AlignedColumns& b, doub
   expect_close_of(a, b, tol, what, -1.0);
 }
 
+// State columns of a scene staged in the storage the kernels of one precision use (DESIGN §6:
+// double, or float for the float kernels), and copied back when done (float widens exactly).
+// The float kernels then read and write float columns as in a run.
+struct Staged {
+  std::vector<std::vector<double>*> src;
+  std::vector<core::StateColumn> col;
+  Staged(std::vector<std::vector<double>*> columns, int prec) : src(std::move(columns)) {
+    col.resize(src.size());
+    for (std::size_t c = 0; c < src.size(); ++c) {
+      col[c].set_single(prec == 1);
+      for (double v : *src[c]) col[c].push_back(v);
+      EXPECT_EQ(col[c].single() ? col[c].floats().size() : col[c].doubles().size(), src[c]->size());
+    }
+  }
+  StateSpan operator[](std::size_t c) { return col[c].view(); }
+  ~Staged() {
+    for (std::size_t c = 0; c < src.size(); ++c)
+      for (std::size_t k = 0; k < src[c]->size(); ++k) (*src[c])[k] = std::as_const(col[c])[k];
+  }
+};
+
 class ContactSimd : public ::testing::TestWithParam<std::size_t> {};
 
 TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
@@ -191,7 +213,8 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
         PairScene a = base, b = base;
         Outputs oa(n), ob(n);
         auto run = [&](ContactFn fn, PairScene& s, Outputs& o) {
-          PairView pv{s.i, s.j, s.sx, s.sy, s.fs_x, s.fs_y, s.fs_z, s.u_p, s.active};
+          Staged h({&s.fs_x, &s.fs_y, &s.fs_z, &s.u_p}, prec);
+          PairView pv{s.i, s.j, s.sx, s.sy, h[0], h[1], h[2], h[3], s.active};
           return fn(s.particles(), pv, o.sink((f & 1) != 0), s.tables(), s.lx, s.ly, 1e-7, 0, n);
         };
         const ContactStats sa = run(t.contact[prec][f], a, oa);
@@ -293,9 +316,11 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
         BondScene a = base, b = base;
         Outputs oa(n), ob(n);
         auto run = [&](BondFn fn, BondScene& s, Outputs& o) {
-          BondView bv{s.i,       s.j,   s.sx,   s.sy,   s.model,    s.rbar,
-                      s.n_force, s.s_x, s.s_y,  s.s_z,  s.t_moment, s.b_x,
-                      s.b_y,     s.b_z, s.up_n, s.up_s, s.up_acc,   s.broken};
+          Staged h({&s.n_force, &s.s_x, &s.s_y, &s.s_z, &s.t_moment, &s.b_x, &s.b_y, &s.b_z,
+                    &s.up_n, &s.up_s, &s.up_acc},
+                   prec);
+          BondView bv{s.i,  s.j,  s.sx, s.sy, s.model, s.rbar, h[0],    h[1], h[2],
+                      h[3], h[4], h[5], h[6], h[7],    h[8],   h[9], h[10], s.broken};
           return fn(s.particles(), bv, o.sink(true), s.tables.view(), s.lx, s.ly, 1e-7, 0, n);
         };
         const BondStats sa = run(t.bond[prec][f], a, oa);
@@ -385,7 +410,8 @@ TEST(ForceBlocks, ThreadsIsasAndBlockSizesAgree) {
     for (auto& col : r.c) col.assign(n, 0.0);
     std::vector<DeferredForces> deferred;
     const ParticleForces f{r.c[0], r.c[1], r.c[2], r.c[3], r.c[4], r.c[5]};
-    PairView pv{s.i, s.j, s.sx, s.sy, s.fs_x, s.fs_y, s.fs_z, s.u_p, s.active};
+    Staged h({&s.fs_x, &s.fs_y, &s.fs_z, &s.u_p}, 0);
+    PairView pv{s.i, s.j, s.sx, s.sy, h[0], h[1], h[2], h[3], s.active};
     tbb::task_arena arena(threads);
     arena.execute([&] {
       for (const ContactStats& b : core::run_force_blocks<ContactStats>(
@@ -528,7 +554,7 @@ INSTANTIATE_TEST_SUITE_P(Sizes, IntegrateSimd, ::testing::Values(1, 7, 8, 9, 100
 
 // A bonded block that breaks under a strained top layer, run on a given kernel and thread
 // count; returns the final state for comparison.
-core::System bonded_block(const std::string& kernel) {
+core::System bonded_block_in(const std::string& kernel, Precision precision) {
   const double r = 0.25e-3;
   core::Material m = test::elastic_material(0, 0, 0.4);
   m.youngs_modulus = 5e9;
@@ -565,13 +591,21 @@ core::System bonded_block(const std::string& kernel) {
       }
   core::install_bonds(s);
   s.kernel_request = kernel;
+  s.precision = precision;
   s.force_block = 256;  // 1728 particles: seven force blocks
   s.prepare();
   s.dt = 0.2 * core::critical_time_step(s);
   return s;
 }
 
-core::System granular_pack(const std::string& kernel) {
+core::System bonded_block(const std::string& kernel) {
+  return bonded_block_in(kernel, Precision::f64);
+}
+core::System bonded_block_float(const std::string& kernel) {
+  return bonded_block_in(kernel, Precision::f32);
+}
+
+core::System granular_pack_in(const std::string& kernel, Precision precision) {
   const double r = 0.25e-3;
   core::System s = test::make_system({test::elastic_material(2e5, 1.5e5, 0.5)}, 0.2 * r);
   s.domain.lo = {0, 0, 0};
@@ -592,10 +626,17 @@ core::System granular_pack(const std::string& kernel) {
       }
   s.gravity = {0, 0, -9.81};
   s.kernel_request = kernel;
+  s.precision = precision;
   s.force_block = 256;  // 3136 particles: thirteen force blocks
   s.prepare();
   s.dt = 0.2 * core::critical_time_step(s);
   return s;
+}
+core::System granular_pack(const std::string& kernel) {
+  return granular_pack_in(kernel, Precision::f64);
+}
+core::System granular_pack_float(const std::string& kernel) {
+  return granular_pack_in(kernel, Precision::f32);
 }
 
 template <class Make>
@@ -611,18 +652,29 @@ core::System run_with_threads(Make make, const std::string& kernel, int threads,
 
 void expect_bitwise_equal(const core::System& a, const core::System& b, const std::string& what) {
   ASSERT_EQ(a.particles.size(), b.particles.size());
-  auto same = [](const auto& u, const auto& v) {
+  auto same_raw = [](const auto& u, const auto& v) {
     // memcmp must not see the null data() of an empty column (no bonds in a granular pack).
     return u.size() == v.size() &&
            (u.empty() || std::memcmp(u.data(), v.data(), u.size() * sizeof(u[0])) == 0);
+  };
+  auto same = [&](const auto& u, const auto& v) {
+    if constexpr (std::is_same_v<std::decay_t<decltype(u)>, core::StateColumn>)
+      return u.single() == v.single() && same_raw(u.floats(), v.floats()) &&
+             same_raw(u.doubles(), v.doubles());
+    else
+      return same_raw(u, v);
   };
   EXPECT_TRUE(same(a.particles.id, b.particles.id)) << what;
   EXPECT_TRUE(same(a.particles.x, b.particles.x)) << what;
   EXPECT_TRUE(same(a.particles.z, b.particles.z)) << what;
   EXPECT_TRUE(same(a.particles.vy, b.particles.vy)) << what;
   EXPECT_TRUE(same(a.particles.wx, b.particles.wx)) << what;
-  EXPECT_TRUE(same(a.pairs.fs_x, b.pairs.fs_x)) << what;
-  EXPECT_TRUE(same(a.bonds.n_force, b.bonds.n_force)) << what;
+  for (auto c : {&core::PairList::fs_x, &core::PairList::fs_y, &core::PairList::fs_z,
+                        &core::PairList::u_p})
+    EXPECT_TRUE(same(a.pairs.*c, b.pairs.*c)) << what;
+  for (auto c : {&core::BondList::n_force, &core::BondList::s_x, &core::BondList::b_z,
+                        &core::BondList::t_moment, &core::BondList::up_n, &core::BondList::up_acc})
+    EXPECT_TRUE(same(a.bonds.*c, b.bonds.*c)) << what;
   EXPECT_EQ(a.bonds_broken, b.bonds_broken) << what;
   EXPECT_EQ(a.energy.friction, b.energy.friction) << what;
   EXPECT_EQ(a.energy.damping, b.energy.damping) << what;
@@ -635,6 +687,27 @@ TEST(Threads, OneTwoFourThreadsBitwiseEqualOnBondedBlockWithBreakage) {
   for (int threads : {2, 4})
     expect_bitwise_equal(one, run_with_threads(bonded_block, "auto", threads, 300),
                          std::to_string(threads) + " threads");
+}
+
+// The float kernels keep the contact history and the bond state in float (DESIGN §6), and
+// their sums in double in the same fixed order: 1, 2 and 4 threads give the same bits too.
+TEST(Threads, OneTwoFourThreadsBitwiseEqualInFloatWithFloatState) {
+  for (auto make : {&bonded_block_float, &granular_pack_float}) {
+    const core::System one = run_with_threads(make, "auto", 1, 300);
+    ASSERT_GT(one.particles.size(), 4 * one.force_block) << "needs several force blocks";
+    ASSERT_EQ(one.kernel_set.precision, Precision::f32);
+    // The state is stored in float: the float columns hold it, the double ones are empty.
+    EXPECT_TRUE(one.pairs.single && one.pairs.fs_x.single() && one.pairs.u_p.single());
+    EXPECT_EQ(one.pairs.fs_x.floats().size(), one.pairs.size());
+    EXPECT_TRUE(one.pairs.fs_x.doubles().empty());
+    EXPECT_EQ(one.bonds.n_force.floats().size(), one.bonds.size());
+    EXPECT_TRUE(one.bonds.n_force.doubles().empty() && one.bonds.b_z.doubles().empty());
+    if (one.bonds.size() > 0) EXPECT_GT(one.bonds_broken, 0u) << "the test must break bonds";
+    if (one.bonds.size() == 0) EXPECT_GT(one.counters.sliding, 0u);
+    for (int threads : {2, 4})
+      expect_bitwise_equal(one, run_with_threads(make, "auto", threads, 300),
+                           std::to_string(threads) + " threads, float");
+  }
 }
 
 TEST(Threads, OneTwoFourThreadsBitwiseEqualOnGranularPack) {

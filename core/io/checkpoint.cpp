@@ -317,6 +317,14 @@ class Reader {
     return static_cast<std::size_t>(len);
   }
 
+  // A state column is read in double; System::fit_columns stores it as the run needs.
+  void column(const Node& g, const std::string& name, core::StateColumn& out,
+              std::optional<std::size_t> expected = std::nullopt,
+              const std::string& why = "") const {
+    out.set_single(false);
+    column(g, name, out.doubles(), expected, why);
+  }
+
   // Reads a column of `expected` entries (any length when not given) and verifies its checksum.
   template <class Vec>
   void column(const Node& g, const std::string& name, Vec& out,
@@ -646,9 +654,13 @@ void write_checkpoint(const std::filesystem::path& path, const core::System& s,
     };
     // A column the system does not store (System::fit_columns: it holds zeros) is written as
     // zeros of the list's length, so that the file's layout does not depend on the scene.
+    // State columns are written in double whatever they are stored in (float widens exactly):
+    // one layout for both precisions.
     auto list_columns = [](hid_t g, const std::string& group, std::size_t len) {
       return [g, group, len](const char* name, const auto& col) {
-        if (col.empty() && len > 0)
+        if constexpr (std::is_same_v<std::decay_t<decltype(col)>, core::StateColumn>)
+          put_column(g, group, name, col.widened(len));
+        else if (col.empty() && len > 0)
           put_column(g, group, name, std::decay_t<decltype(col)>(len));
         else
           put_column(g, group, name, col);

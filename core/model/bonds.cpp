@@ -27,7 +27,13 @@ void BondList::set_plastic(bool with_plastic) {
     if (plastic)
       c->resize(size(), 0.0);
     else
-      AlignedVector<double>().swap(*c);
+      c->release();
+}
+
+void BondList::set_single(bool with_float) {
+  single = with_float;
+  for (auto* c : {&n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
+    c->set_single(with_float);
 }
 
 void BondList::compact(std::span<const std::uint8_t> keep) {

@@ -12,6 +12,7 @@
 #include "core/model/aligned.hpp"
 #include "core/model/domain.hpp"
 #include "core/model/particles.hpp"
+#include "core/model/state_column.hpp"
 
 namespace fracdem::core {
 
@@ -21,15 +22,19 @@ struct BondList {
   AlignedVector<std::int8_t> sx, sy;
   AlignedVector<std::uint32_t> model;  // index into the bond-model table
   AlignedVector<double> rbar;          // bond radius R̄ = λ̄ min(R_i, R_j)
-  AlignedVector<double> n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z;
-  AlignedVector<double> up_n, up_s;
-  AlignedVector<double> up_acc;  // Σ|Δu_p| of both springs, the ductility measure (§3.4)
+  // The state, in float when `single` (precision "float"), else in double.
+  StateColumn n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z;
+  StateColumn up_n, up_s;
+  StateColumn up_acc;  // Σ|Δu_p| of both springs, the ductility measure (§3.4)
   // Without bond plasticity (`plastic` false) up_n, up_s and up_acc are not stored: they are
   // empty, and read as 0.
   bool plastic = true;
+  bool single = false;
 
   // Stores the plastic columns (zeros) or frees them (System::select_kernels decides).
   void set_plastic(bool with_plastic);
+  // Stores the state in float (rounding it) or in double (System::fit_columns decides).
+  void set_single(bool with_float);
 
   std::size_t size() const { return i.size(); }
   void add(std::uint32_t bi, std::uint32_t bj, const ParticleStore& p, std::uint32_t model_index,
@@ -47,9 +52,9 @@ struct BondList {
   void for_each_column(F&& f_u32, G&& g_i8, H&& h_f64) {
     for (auto* c : {&i, &j, &id_i, &id_j, &model}) f_u32(*c);
     for (auto* c : {&sx, &sy}) g_i8(*c);
-    for (auto* c :
-         {&rbar, &n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
-      h_f64(*c);  // the plastic columns may be empty
+    h_f64(rbar);
+    for (auto* c : {&n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
+      c->visit(h_f64);  // the stored vector, double or float; the plastic columns may be empty
 
   }
 };

@@ -21,7 +21,12 @@ void PairList::set_plastic(bool with_plastic) {
   if (plastic)
     u_p.resize(size(), 0.0);
   else
-    AlignedVector<double>().swap(u_p);
+    u_p.release();
+}
+
+void PairList::set_single(bool with_float) {
+  single = with_float;
+  for (auto* c : {&fs_x, &fs_y, &fs_z, &u_p}) c->set_single(with_float);
 }
 
 void PairList::push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y) {

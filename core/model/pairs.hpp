@@ -10,6 +10,7 @@
 
 #include "core/model/aligned.hpp"
 #include "core/model/particles.hpp"
+#include "core/model/state_column.hpp"
 
 namespace fracdem::core {
 
@@ -18,12 +19,16 @@ struct PairList {
   AlignedVector<std::int8_t> sx, sy;
   // Contact history: shear force on j, plastic overlap, and whether the pair is in contact.
   // Without contact plasticity (`plastic` false) u_p is not stored: it is empty, and reads as 0.
-  AlignedVector<double> fs_x, fs_y, fs_z, u_p;
+  // Stored in float when `single` (precision "float"), else in double.
+  StateColumn fs_x, fs_y, fs_z, u_p;
   AlignedVector<std::uint8_t> active;
   bool plastic = true;
+  bool single = false;
 
   // Stores u_p (zeros) or frees it, as `with_plastic` says (System::select_kernels decides).
   void set_plastic(bool with_plastic);
+  // Stores the history in float (rounding it) or in double (System::fit_columns decides).
+  void set_single(bool with_float);
   double plastic_overlap(std::size_t k) const { return u_p.empty() ? 0.0 : u_p[k]; }
 
   std::size_t size() const { return i.size(); }

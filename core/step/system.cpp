@@ -155,13 +155,18 @@ void System::select_kernels() {
   // Without friction the kernels store no shear history: the law's values are then 0, which
   // the columns must hold. Without plasticity no plastic state is stored at all.
   if (!kernel_set.features.friction)
-    for (auto* c : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z}) std::fill(c->begin(), c->end(), 0.0);
+    for (auto* c : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z}) c->fill(0.0);
   fit_columns();
 }
 
 void System::fit_columns() {
   pairs.set_plastic(kernel_set.features.contact_plasticity);
   bonds.set_plastic(kernel_set.features.bond_plasticity);
+  // The float kernels keep the contact history and bond state in float (DESIGN §6); their
+  // values are floats already, so switching a restored double column loses nothing.
+  const bool single = kernel_set.precision == kernels::Precision::f32;
+  pairs.set_single(single);
+  bonds.set_single(single);
 }
 
 bool System::walls_need_rebuild() const {
@@ -215,8 +220,9 @@ void System::compute_forces() {
   const kernels::ParticleView pv = particle_view(p);
   const double lx = domain.length(0), ly = domain.length(1);
   const kernels::ContactTables tables = contact_tables();
-  const kernels::PairView pairs_view{pairs.i,    pairs.j,    pairs.sx,  pairs.sy,    pairs.fs_x,
-                                     pairs.fs_y, pairs.fs_z, pairs.u_p, pairs.active};
+  const kernels::PairView pairs_view{pairs.i,           pairs.j,           pairs.sx,
+                                     pairs.sy,          pairs.fs_x.view(), pairs.fs_y.view(),
+                                     pairs.fs_z.view(), pairs.u_p.view(),  pairs.active};
   const auto contact = kernel_set.contact;
   kernels::ContactStats cs;
   // The contact pass zeroes each block's particles first (no separate pass); bonds, walls and
@@ -244,10 +250,24 @@ void System::compute_forces() {
   counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {
     bond_broken.resize(bonds.size());  // the bond kernel writes every entry
-    const kernels::BondView bv{bonds.i,        bonds.j,       bonds.sx,   bonds.sy,  bonds.model,
-                               bonds.rbar,     bonds.n_force, bonds.s_x,  bonds.s_y, bonds.s_z,
-                               bonds.t_moment, bonds.b_x,     bonds.b_y,  bonds.b_z, bonds.up_n,
-                               bonds.up_s,     bonds.up_acc,  bond_broken};
+    const kernels::BondView bv{bonds.i,
+                               bonds.j,
+                               bonds.sx,
+                               bonds.sy,
+                               bonds.model,
+                               bonds.rbar,
+                               bonds.n_force.view(),
+                               bonds.s_x.view(),
+                               bonds.s_y.view(),
+                               bonds.s_z.view(),
+                               bonds.t_moment.view(),
+                               bonds.b_x.view(),
+                               bonds.b_y.view(),
+                               bonds.b_z.view(),
+                               bonds.up_n.view(),
+                               bonds.up_s.view(),
+                               bonds.up_acc.view(),
+                               bond_broken};
     const kernels::BondTables bt = bond_tables.view();
     const auto bond = kernel_set.bond;
     kernels::BondStats bs;

@@ -88,8 +88,10 @@ inline core::System scene() {
 }
 
 // The scene prepared and run for `steps` steps.
-inline core::System run_scene(int steps) {
+inline core::System run_scene(int steps,
+                              kernels::Precision precision = kernels::Precision::f64) {
   core::System s = scene();
+  s.precision = precision;
   s.prepare();
   s.dt = 0.3 * core::critical_time_step(s);
   for (int k = 0; k < steps; ++k) s.advance();
