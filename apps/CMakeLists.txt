@@ -21,6 +21,14 @@ if(BUILD_TESTING)
                    -DCASE=${PROJECT_SOURCE_DIR}/profiles/default.toml -DDIR=${cli_runs}/resume
                    -DINTERVAL=3000 "-DCHECKPOINTS=checkpoint_0000003000.h5;checkpoint_0000009000.h5"
                    -P ${PROJECT_SOURCE_DIR}/tests/cli_resume.cmake)
+  # The same in precision "float": contact history and bond state stored in float, the
+  # checkpoint's columns in double (DESIGN §6).
+  add_test(NAME fracdem_cli.resume_is_bitwise_float
+           COMMAND ${CMAKE_COMMAND} -DFRACDEM=$<TARGET_FILE:fracdem>
+                   -DCASE=${PROJECT_SOURCE_DIR}/profiles/default.toml -DDIR=${cli_runs}/resume_float
+                   -DINTERVAL=3000 "-DCHECKPOINTS=checkpoint_0000003000.h5;checkpoint_0000009000.h5"
+                   "-DSETS=simulation.precision='float'"
+                   -P ${PROJECT_SOURCE_DIR}/tests/cli_resume.cmake)
   # The same with a Morton reorder only at every 3rd neighbour rebuild, and only at the first
   # (simulation.reorder_interval 3 and 0): the checkpoint's build count must bring the resumed
   # run to the same reorders. The packing profile's grains fall (here at 100 g for 3 ms, then

@@ -62,13 +62,14 @@ struct Scene {
 
 // Scenes are built once per (scene, kernel, size) and kept across the interleaved repetitions,
 // so each repetition continues the motion where the last one stopped.
-Scene& scene(bool bonded, const char* kernel, long n) {
+Scene& scene(bool bonded, const char* kernel, kernels::Precision prec, long n) {
   static std::map<std::string, std::unique_ptr<Scene>> cache;
-  auto& slot = cache[std::string(bonded ? "b/" : "g/") + kernel + "/" + std::to_string(n)];
+  auto& slot = cache[std::string(bonded ? "b/" : "g/") + kernel +
+                     (prec == kernels::Precision::f32 ? "-f32/" : "/") + std::to_string(n)];
   if (!slot) {
     const std::size_t before = heap_in_use();
     slot = std::make_unique<Scene>();
-    slot->s = bench::make_scene(bonded, kernel, kernels::Precision::f64, side_of(n));
+    slot->s = bench::make_scene(bonded, kernel, prec, side_of(n));
     slot->heap_bytes = heap_in_use() - before;
   }
   return *slot;
@@ -82,8 +83,9 @@ std::size_t column_bytes(Columns&& for_each) {
   return bytes;
 }
 
-void step(benchmark::State& state, bool bonded, const char* kernel, int threads, long n) {
-  Scene& sc = scene(bonded, kernel, n);
+void step(benchmark::State& state, bool bonded, const char* kernel, kernels::Precision prec,
+          int threads, long n) {
+  Scene& sc = scene(bonded, kernel, prec, n);
   core::System& s = sc.s;
   tbb::task_arena arena(threads);
   const std::size_t builds0 = s.neighbors.rebuild_count();
@@ -109,6 +111,11 @@ void step(benchmark::State& state, bool bonded, const char* kernel, int threads,
       double(column_bytes([&](auto add) { s.particles.for_each_column(add, add); })) / np;
   state.counters["bond_bytes_per_particle"] =
       double(column_bytes([&](auto add) { s.bonds.for_each_column(add, add, add); })) / np;
+  // The pairs' contact history (shear force, plastic overlap): float or double per precision.
+  std::size_t history = 0;
+  for (const auto* c : {&s.pairs.fs_x, &s.pairs.fs_y, &s.pairs.fs_z, &s.pairs.u_p})
+    history += c->bytes();
+  state.counters["history_bytes_per_particle"] = double(history) / np;
   state.counters["dt"] = s.dt;
   state.SetLabel(s.kernel_set.name);
 }
@@ -186,16 +193,19 @@ void register_all() {
   const char* widest = kernels::isa_supported(kernels::parse_isa("avx512")) ? "avx512" : "avx2";
   for (const long n : sizes())
     for (const bool bonded : {false, true})
-      for (const char* kernel : {"scalar", widest}) {
-        // The scalar reference is the LAMMPS and SIMD yardstick at the 100k scene; larger
-        // scenes time only the widest kernel.
-        if (std::string(kernel) == "scalar" && n > 100000) continue;
-        if (!kernels::isa_supported(kernels::parse_isa(kernel))) continue;
-        const std::string name = std::string("step/") + (bonded ? "bonded/" : "granular/") +
-                                 kernel + "/threads:1/n:" + std::to_string(n);
-        benchmark::RegisterBenchmark(name.c_str(), step, bonded, kernel, 1, n)
-            ->Unit(benchmark::kMillisecond);
-      }
+      for (const auto prec : {kernels::Precision::f64, kernels::Precision::f32})
+        for (const char* kernel : {"scalar", widest}) {
+          // The scalar reference is the LAMMPS and SIMD yardstick at the 100k scene; larger
+          // scenes time only the widest kernel. Float (history and bond state stored in
+          // float, issue Step 8 item 3) is the same list with "-f32" after the kernel.
+          if (std::string(kernel) == "scalar" && n > 100000) continue;
+          if (!kernels::isa_supported(kernels::parse_isa(kernel))) continue;
+          const std::string name = std::string("step/") + (bonded ? "bonded/" : "granular/") +
+                                   kernel + (prec == kernels::Precision::f32 ? "-f32" : "") +
+                                   "/threads:1/n:" + std::to_string(n);
+          benchmark::RegisterBenchmark(name.c_str(), step, bonded, kernel, prec, 1, n)
+              ->Unit(benchmark::kMillisecond);
+        }
   if (const char* script = std::getenv("FRACDEM_BENCH_LAMMPS"); script && *script)
     benchmark::RegisterBenchmark("lammps/granular/threads:1", lammps, std::string(script))
         ->Iterations(1)  // one LAMMPS run per repetition; report.py drops the name's suffixes

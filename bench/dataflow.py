@@ -61,15 +61,24 @@ STAGES = [
 ]
 # fmt: on
 
+# Precision "float" (issue Step 8 item 3): the per-item state is stored in float, half the bytes
+# of the rows above: (read, written) bytes fewer per item, by stage. The particle columns, the
+# positions' double differences and the double accumulation are unchanged.
+FLOAT_SAVED = {
+    "contact kernel: pair columns": (12, 12),  # shear history 24 -> 12 B, in and out
+    "bond kernel: bond columns": (32, 32),     # N S T B state 64 -> 32 B, in and out
+}
 
-def per_particle_step(scene, pairs_per_particle, bonds_per_particle):
+
+def per_particle_step(scene, pairs_per_particle, bonds_per_particle, precision="double"):
     """(bytes, flops) per particle-step of a step benchmark on `scene`."""
     mult = {"particle": 1.0, "pair": pairs_per_particle, "bond": bonds_per_particle}
     scenes = {"granular": ("granular",), "bonded": ("granular", "bonded")}[scene]
     b = f = 0.0
-    for sc, _, unit, rd, wr, fl, _ in STAGES:
+    for sc, stage, unit, rd, wr, fl, _ in STAGES:
         if sc in scenes:
-            b += mult[unit] * (rd + wr)
+            saved = FLOAT_SAVED.get(stage, (0, 0)) if precision == "float" else (0, 0)
+            b += mult[unit] * (rd - saved[0] + wr - saved[1])
             f += mult[unit] * fl
     return b, f
 
@@ -79,6 +88,7 @@ if __name__ == "__main__":
     for row in STAGES:
         print(f"{row[0]:9s} {row[1]:36s} {row[2]:8s} {row[3]:5d} {row[4]:5d} {row[5]:5d}")
     for scene, pairs, bonds in (("granular", 3.0, 0.0), ("bonded", 3.0, 3.0)):
-        b, f = per_particle_step(scene, pairs, bonds)
-        print(f"{scene}: {b:.0f} B and {f:.0f} flops per particle-step at {pairs} pairs "
-              f"and {bonds} bonds per particle")
+        for precision in ("double", "float"):
+            b, f = per_particle_step(scene, pairs, bonds, precision)
+            print(f"{scene} ({precision} state): {b:.0f} B and {f:.0f} flops per particle-step "
+                  f"at {pairs} pairs and {bonds} bonds per particle")

@@ -271,9 +271,11 @@ series_interval = 100
 constexpr double k_block_bound = 2e-4;
 
 // Worst |residual| / (energy put in) over the series rows of the crushed block.
-double crushed_block(const char* safety) {
-  const core::CaseSpec spec = core::read_case_text(k_block, "ledger_block.toml",
-                                                   {std::string("simulation.safety=") + safety});
+double crushed_block(const char* safety, const char* precision = "double") {
+  const core::CaseSpec spec = core::read_case_text(
+      k_block, "ledger_block.toml",
+      {std::string("simulation.safety=") + safety,
+       std::string("simulation.precision=\"") + precision + "\""});
   core::System s;
   core::build_system(spec, s);
   s.update_energy();
@@ -298,10 +300,10 @@ double crushed_block(const char* safety) {
     return c.mode == core::CrackMode::ductile;
   });
   std::printf(
-      "[measured] crushed block, safety %s: %d rows, %zu bonds broken (%td ductile), "
+      "[measured] crushed block, safety %s, %s: %d rows, %zu bonds broken (%td ductile), "
       "plastic %.3e J, break %.3e J, damping %.3e J, friction %.3e J, wall work %.3e J; "
       "max |residual| %.2e, max |residual + S - S_0| %.2e of the energy put in\n",
-      safety, rows, s.bonds_broken, ductile, e.plastic, e.bond_break, e.damping, e.friction,
+      safety, precision, rows, s.bonds_broken, ductile, e.plastic, e.bond_break, e.damping, e.friction,
       e.work_walls, worst, worst_s);
   EXPECT_GT(rows, 50);
   EXPECT_GT(broken_rows, 20u) << "rows after breaks began";
@@ -316,6 +318,14 @@ TEST(EnergyLedger, ClosesAtEverySeriesRowOfACrushedBondedBlock) {
   const double coarse = crushed_block("0.2");
   const double fine = crushed_block("0.1");
   EXPECT_LT(fine, 0.4 * coarse) << "the residual must converge faster than first order";
+}
+
+// Precision "float" (float force kernels, contact history and bond state stored in float, sums
+// and positions in double; DESIGN §6): the same account closes within the same bound at every
+// row, with float state read back as it is stored (measured 5.9e-5 of the energy put in at
+// safety 0.2, against 6.6e-5 in double: the float rounding is far below the Δt² defects).
+TEST(EnergyLedger, ClosesAtEverySeriesRowOfACrushedBondedBlockInFloat) {
+  crushed_block("0.2", "float");
 }
 
 // A sphere sliding and spinning on a fixed one under a constant load (it slides first, then

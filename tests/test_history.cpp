@@ -34,12 +34,18 @@ void shuffle_particles(ParticleStore& p, PairList& pairs, std::mt19937_64& rng) 
   }
 }
 
-TEST(History, SurvivesHundredReordersAndRebuilds) {
+// In double and in float storage (precision "float", DESIGN §6): the float history is carried
+// with its bits, and stays in float.
+class HistoryCarry : public ::testing::TestWithParam<bool> {};
+
+TEST_P(HistoryCarry, SurvivesHundredReordersAndRebuilds) {
+  const bool single = GetParam();
   Domain d;
   d.hi = {3e-3, 3e-3, 3e-3};
   d.periodic_x = true;
   ParticleStore p = random_particles(800, d, 0.1e-3, 0.25e-3, 21);
   PairList pairs;
+  pairs.set_single(single);
   NeighborSearch ns({0.05e-3, ReorderPolicy::every, 1});
   ns.rebuild(p, d, pairs, nullptr);
 
@@ -55,6 +61,7 @@ TEST(History, SurvivesHundredReordersAndRebuilds) {
     pairs.fs_y[k] = -2.0 * k;
     pairs.fs_z[k] = 0.5 / (1 + k);
     pairs.u_p[k] = 1e-9 * k;
+    // What the column holds (rounded to float in float storage).
     expect[pair_key(p.id[i], p.id[j])] = {p.id[j], pairs.fs_x[k], pairs.fs_y[k], pairs.fs_z[k],
                                           pairs.u_p[k]};
   }
@@ -87,8 +94,18 @@ TEST(History, SurvivesHundredReordersAndRebuilds) {
       EXPECT_EQ(pairs.u_p[k], it->second.u_p);
     }
     ASSERT_EQ(matched, expect.size());
+    ASSERT_EQ(pairs.fs_x.single(), single);
+    ASSERT_EQ(pairs.u_p.single() ? pairs.u_p.floats().size() : pairs.u_p.doubles().size(),
+              pairs.size());
+  }
+  if (single) {
+    // A value with more than float's bits is stored rounded: the columns are float.
+    EXPECT_NE(pairs.fs_z[0], 0.5 / 3.0);
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Storage, HistoryCarry, ::testing::Values(false, true),
+                         [](const auto& info) { return info.param ? "Float" : "Double"; });
 
 TEST(History, SeparatedPairLosesItsHistory) {
   Domain d;
@@ -131,7 +148,10 @@ TEST(History, InactivePairsCarryNothing) {
   EXPECT_EQ(pairs.fs_x[0], 0.0);
 }
 
-TEST(Reorder, PerIdStateIsIdenticalAfterAReorder) {
+class Reorder : public ::testing::TestWithParam<bool> {};
+
+TEST_P(Reorder, PerIdStateIsIdenticalAfterAReorder) {
+  const bool single = GetParam();  // bond state in float storage
   Domain d;
   d.hi = {4e-3, 4e-3, 4e-3};
   d.periodic_y = true;
@@ -146,9 +166,10 @@ TEST(Reorder, PerIdStateIsIdenticalAfterAReorder) {
     p.flags[k] = k % 5 == 0 ? k_fixed : 0;
   }
   BondList bonds;
+  bonds.set_single(single);
   for (std::uint32_t k = 0; k + 1 < p.size(); k += 3) {
     bonds.add(k, k + 1, p, k % 2, 1e-4 * (1 + k % 7));
-    bonds.n_force.back() = 1.0 * k;
+    bonds.n_force.back() = 1.0 * k + 1.0 / 3.0;
     bonds.s_y.back() = -0.5 * k;
     bonds.b_z.back() = 0.25 * k;
   }
@@ -198,6 +219,15 @@ TEST(Reorder, PerIdStateIsIdenticalAfterAReorder) {
       EXPECT_LE(std::min(bonds.i[k - 1], bonds.j[k - 1]), std::min(bonds.i[k], bonds.j[k]));
     }
   }
+  EXPECT_EQ(bonds.n_force.single(), single);
+  EXPECT_EQ(bonds.b_z.single() ? bonds.b_z.floats().size() : bonds.b_z.doubles().size(),
+            bonds.size());
+  if (single && bonds.size() > 0) {
+    EXPECT_NE(bonds_before.n_force[0], 1.0 / 3.0) << "float storage rounds";
+  }
 }
+
+INSTANTIATE_TEST_SUITE_P(Storage, Reorder, ::testing::Values(false, true),
+                         [](const auto& info) { return info.param ? "Float" : "Double"; });
 
 }  // namespace
