@@ -172,11 +172,24 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(true, k);
   core::BondList& b = s.bonds;
   s.bond_broken.assign(b.size(), 0);
-  const kernels::BondView bv{
-      b.i,           b.j,           b.sx,           b.sy,          b.model,
-      b.rbar,        b.n_force.view(), b.s_x.view(), b.s_y.view(),  b.s_z.view(),
-      b.t_moment.view(), b.b_x.view(), b.b_y.view(), b.b_z.view(), b.up_n.view(),
-      b.up_s.view(), b.up_acc.view(), s.bond_broken};
+  const kernels::BondView bv{b.i,
+                             b.j,
+                             b.sx,
+                             b.sy,
+                             b.model,
+                             b.rbar,
+                             b.n_force.view(),
+                             b.s_x.view(),
+                             b.s_y.view(),
+                             b.s_z.view(),
+                             b.t_moment.view(),
+                             b.b_x.view(),
+                             b.b_y.view(),
+                             b.b_z.view(),
+                             b.up_n.view(),
+                             b.up_s.view(),
+                             b.up_acc.view(),
+                             s.bond_broken};
   core::ParticleStore& p = s.particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;
@@ -294,19 +307,19 @@ void register_all() {
           ->Unit(benchmark::kMillisecond);
       benchmark::RegisterBenchmark(("bonds/" + suffix).c_str(), bonds, k, th)
           ->Unit(benchmark::kMillisecond);
-      if (k.prec == kernels::Precision::f64) {
+      if (k.prec == kernels::Precision::f64)
         benchmark::RegisterBenchmark(("contacts-fulllist/" + suffix).c_str(), contacts_full, k, th)
             ->Unit(benchmark::kMillisecond);
-        for (const char* scene_name : {"granular", "bonded"}) {
-          const bool bonded = scene_name[0] == 'b';
-          benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
-                                       step, bonded, k, th, 1)
-              ->Unit(benchmark::kMillisecond);
-          benchmark::RegisterBenchmark(
-              ("step-fused/" + std::string(scene_name) + "/" + suffix).c_str(), step, bonded, k, th,
-              10)
-              ->Unit(benchmark::kMillisecond);
-        }
+      // Float steps too: history and bond state stored in float (issue Step 8 item 3).
+      for (const char* scene_name : {"granular", "bonded"}) {
+        const bool bonded = scene_name[0] == 'b';
+        benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
+                                     step, bonded, k, th, 1)
+            ->Unit(benchmark::kMillisecond);
+        benchmark::RegisterBenchmark(
+            ("step-fused/" + std::string(scene_name) + "/" + suffix).c_str(), step, bonded, k, th,
+            10)
+            ->Unit(benchmark::kMillisecond);
       }
     }
   for (const char* isa : {"scalar", "avx512"}) {

@@ -22,7 +22,8 @@ with open(out) as f:
     data = json.load(f)
 steps = [b for b in data["benchmarks"] if b["name"].startswith("step/")]
 names = sorted(b["name"] for b in steps)
-assert len(names) == 4 and all(n.endswith("/threads:1/n:1000") for n in names), names
+# granular and bonded, scalar and the widest kernel, double and float state
+assert len(names) == 8 and all(n.endswith("/threads:1/n:1000") for n in names), names
 failed = []
 
 
@@ -50,6 +51,19 @@ for b in steps:
           b["bond_bytes_per_particle"], f"{n}: heap bytes {b['bytes_per_particle']} below columns")
     check((b["bond_bytes_per_particle"] > 0) == bonded, f"{n}: bond bytes {b}")
     check(b["dt"] > 0, f"{n}: dt {b['dt']}")
+# Float state (precision "float"): the contact history and bond state take half the bytes
+# (float capacity grows as double's in elements; the bond list keeps i, j, ids, model, rbar).
+by_name = {b["name"]: b for b in steps}
+for n, b in by_name.items():
+    if "-f32/" not in n:
+        continue
+    d = by_name[n.replace("-f32/", "/")]
+    check(b["history_bytes_per_particle"] <= 0.5 * d["history_bytes_per_particle"] + 1e-9 and
+          b["history_bytes_per_particle"] > 0, f"{n}: history bytes {b['history_bytes_per_particle']}"
+          f" against {d['history_bytes_per_particle']} in double")
+    check(b["bond_bytes_per_particle"] < d["bond_bytes_per_particle"] or
+          d["bond_bytes_per_particle"] == 0, f"{n}: bond bytes {b['bond_bytes_per_particle']}")
+    check(b["bytes_per_particle"] < d["bytes_per_particle"], f"{n}: heap bytes not smaller")
 subprocess.run(["/usr/bin/python3", os.path.join(here, "report.py"), "--write", out], check=True,
                stdout=subprocess.DEVNULL)
 with open(out) as f:

@@ -107,8 +107,8 @@ void expect_bitwise_equal(const core::System& whole, const core::System& resumed
     return u.size() == v.size() &&
            (u.empty() || std::memcmp(u.data(), v.data(), u.size() * sizeof(double)) == 0);
   };
-  for (auto c : {&core::PairList::fs_x, &core::PairList::fs_y, &core::PairList::fs_z,
-                 &core::PairList::u_p})
+  for (auto c :
+       {&core::PairList::fs_x, &core::PairList::fs_y, &core::PairList::fs_z, &core::PairList::u_p})
     EXPECT_TRUE(same(whole.pairs.*c, resumed.pairs.*c));
   for (auto c : {&core::BondList::n_force, &core::BondList::s_x, &core::BondList::s_y,
                  &core::BondList::s_z, &core::BondList::t_moment, &core::BondList::b_x,

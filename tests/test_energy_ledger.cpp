@@ -272,10 +272,10 @@ constexpr double k_block_bound = 2e-4;
 
 // Worst |residual| / (energy put in) over the series rows of the crushed block.
 double crushed_block(const char* safety, const char* precision = "double") {
-  const core::CaseSpec spec = core::read_case_text(
-      k_block, "ledger_block.toml",
-      {std::string("simulation.safety=") + safety,
-       std::string("simulation.precision=\"") + precision + "\""});
+  const core::CaseSpec spec =
+      core::read_case_text(k_block, "ledger_block.toml",
+                           {std::string("simulation.safety=") + safety,
+                            std::string("simulation.precision=\"") + precision + "\""});
   core::System s;
   core::build_system(spec, s);
   s.update_energy();
@@ -303,8 +303,8 @@ double crushed_block(const char* safety, const char* precision = "double") {
       "[measured] crushed block, safety %s, %s: %d rows, %zu bonds broken (%td ductile), "
       "plastic %.3e J, break %.3e J, damping %.3e J, friction %.3e J, wall work %.3e J; "
       "max |residual| %.2e, max |residual + S - S_0| %.2e of the energy put in\n",
-      safety, precision, rows, s.bonds_broken, ductile, e.plastic, e.bond_break, e.damping, e.friction,
-      e.work_walls, worst, worst_s);
+      safety, precision, rows, s.bonds_broken, ductile, e.plastic, e.bond_break, e.damping,
+      e.friction, e.work_walls, worst, worst_s);
   EXPECT_GT(rows, 50);
   EXPECT_GT(broken_rows, 20u) << "rows after breaks began";
   EXPECT_GT(ductile, 0) << "ductility breaks among them";

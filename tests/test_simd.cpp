@@ -319,7 +319,7 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
           Staged h({&s.n_force, &s.s_x, &s.s_y, &s.s_z, &s.t_moment, &s.b_x, &s.b_y, &s.b_z,
                     &s.up_n, &s.up_s, &s.up_acc},
                    prec);
-          BondView bv{s.i,  s.j,  s.sx, s.sy, s.model, s.rbar, h[0],    h[1], h[2],
+          BondView bv{s.i,  s.j,  s.sx, s.sy, s.model, s.rbar, h[0], h[1],  h[2],
                       h[3], h[4], h[5], h[6], h[7],    h[8],   h[9], h[10], s.broken};
           return fn(s.particles(), bv, o.sink(true), s.tables.view(), s.lx, s.ly, 1e-7, 0, n);
         };
@@ -669,11 +669,11 @@ void expect_bitwise_equal(const core::System& a, const core::System& b, const st
   EXPECT_TRUE(same(a.particles.z, b.particles.z)) << what;
   EXPECT_TRUE(same(a.particles.vy, b.particles.vy)) << what;
   EXPECT_TRUE(same(a.particles.wx, b.particles.wx)) << what;
-  for (auto c : {&core::PairList::fs_x, &core::PairList::fs_y, &core::PairList::fs_z,
-                        &core::PairList::u_p})
+  for (auto c :
+       {&core::PairList::fs_x, &core::PairList::fs_y, &core::PairList::fs_z, &core::PairList::u_p})
     EXPECT_TRUE(same(a.pairs.*c, b.pairs.*c)) << what;
   for (auto c : {&core::BondList::n_force, &core::BondList::s_x, &core::BondList::b_z,
-                        &core::BondList::t_moment, &core::BondList::up_n, &core::BondList::up_acc})
+                 &core::BondList::t_moment, &core::BondList::up_n, &core::BondList::up_acc})
     EXPECT_TRUE(same(a.bonds.*c, b.bonds.*c)) << what;
   EXPECT_EQ(a.bonds_broken, b.bonds_broken) << what;
   EXPECT_EQ(a.energy.friction, b.energy.friction) << what;

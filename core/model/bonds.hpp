@@ -55,7 +55,6 @@ struct BondList {
     h_f64(rbar);
     for (auto* c : {&n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
       c->visit(h_f64);  // the stored vector, double or float; the plastic columns may be empty
-
   }
 };
 

@@ -94,7 +94,9 @@ class StateColumn {
   const AlignedVector<double>& doubles() const { return d_; }
   const AlignedVector<float>& floats() const { return f_; }
   // Heap bytes the column holds.
-  std::size_t bytes() const { return d_.capacity() * sizeof(double) + f_.capacity() * sizeof(float); }
+  std::size_t bytes() const {
+    return d_.capacity() * sizeof(double) + f_.capacity() * sizeof(float);
+  }
   kernels::StateSpan view() { return {d_, f_}; }
 
  private:

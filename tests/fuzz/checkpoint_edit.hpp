@@ -88,8 +88,7 @@ inline core::System scene() {
 }
 
 // The scene prepared and run for `steps` steps.
-inline core::System run_scene(int steps,
-                              kernels::Precision precision = kernels::Precision::f64) {
+inline core::System run_scene(int steps, kernels::Precision precision = kernels::Precision::f64) {
   core::System s = scene();
   s.precision = precision;
   s.prepare();
