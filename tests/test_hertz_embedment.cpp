@@ -2,7 +2,7 @@
 // at low closure stress into a bonded block of the calibrated oil shale (profiles/
 // hertz_embedment.toml), the embedment increment of each level against the Hertz sphere on a
 // half-space, delta = (9 F^2 / (16 R E*^2))^(1/3), 1/E* = (1 - nu_r^2)/E_r + (1 - nu_p^2)/E_p,
-// with the rock's measured E_r = 16.76 GPa and nu_r = 0.305 (ucs_oil_shale.toml's calibration,
+// with the rock's measured E_r = 17.03 GPa and nu_r = 0.309 (ucs_oil_shale.toml's calibration,
 // same grains, radius ratio and porosity) and the quartz E_p = 95 GPa, nu_p = 0.074.
 //
 // What is compared: the median sinking of the grains since the seated reference, minus the
@@ -27,7 +27,7 @@ namespace {
 
 const std::string k_profile = std::string(FRACDEM_SOURCE_DIR) + "/profiles/hertz_embedment.toml";
 
-constexpr double k_E_rock = 16.76e9, k_nu_rock = 0.305;  // ucs_oil_shale.toml, measured
+constexpr double k_E_rock = 17.03e9, k_nu_rock = 0.309;  // ucs_oil_shale.toml, measured at 1 /s
 constexpr double k_E_sand = 95e9, k_nu_sand = 0.074;     // quartz, as the profile
 
 double value(const core::NamedValues& v, const std::string& name) {
