@@ -34,7 +34,7 @@ CASES = {
                    ("bonds_broken", "broken bonds")],
     },
     "embedment": {
-        "sweeps": ["embedment", "embedment_threads"],
+        "sweeps": ["embedment_reference", "embedment", "embedment_threads"],
         "headlines": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
                       ("plastic_zone_fraction", "plastic fraction")],
         "default": ("seed", "5"),
@@ -72,12 +72,17 @@ def fnum(s):
 
 
 def read_cpu():
+    """CPU seconds per run folder from every monitor's record (one cpu_times_SWEEP.csv per sweep,
+    cpu_times.csv of an older run script): the monitors watch disjoint folders, so the parts of a
+    folder found in several files (a case resumed by another invocation) add up."""
     cpu = {}
-    path = os.path.join(RUNS, "cpu_times.csv")
-    if os.path.exists(path):
-        with open(path) as f:
+    for name in sorted(os.listdir(RUNS)):
+        if not (name.startswith("cpu_times") and name.endswith(".csv")):
+            continue
+        with open(os.path.join(RUNS, name)) as f:
             for r in csv.DictReader(f):
-                cpu[os.path.normpath(r["out_dir"])] = float(r["cpu_seconds"])
+                d = os.path.normpath(r["out_dir"])
+                cpu[d] = cpu.get(d, 0.0) + float(r["cpu_seconds"])
     return cpu
 
 
@@ -228,13 +233,13 @@ def analyse(name, spec, rows, noise_max):
 
 
 def spreads(name, spec, rows):
-    """Kernel spread (same seed, the three kernels) against seed spread (same kernel, three
+    """Kernel spread (same seed, the kernels run on it) against seed spread (same kernel, three
     seeds), per headline."""
     out = []
     ok = [r for r in rows if r["status"] == "completed"]
-    if name == "ucs":
-        # the kernel x seed grid names scalar and avx2; the seed study's runs are the auto kernel
-        # (avx512 on an AVX-512 CPU)
+    if name in ("ucs", "embedment"):
+        # the kernel x seed grid names scalar (and avx2 for UCS); the seed study's runs are the
+        # auto kernel (avx512 on an AVX-512 CPU)
         by = {}
         for r in ok:
             if r["study"] == "kernel_seed":
@@ -246,18 +251,10 @@ def spreads(name, spec, rows):
         for k, label in spec["spread"]:
             ks = [spread([by[(s, q)][k] for q in kerns if (s, q) in by]) for s in seeds]
             ss = [spread([by[(s, q)][k] for s in seeds if (s, q) in by]) for q in kerns]
+            ks = [x for x in ks if not math.isnan(x)]
+            ss = [x for x in ss if not math.isnan(x)]
             out.append((name, label, max(ks) if ks else math.nan, ks, max(ss) if ss else math.nan,
                         ss))
-    elif name == "embedment":
-        # avx512 is the shipped point (auto picks it on an AVX-512 CPU: the seed-5 run)
-        seed = {r["value"]: r for r in ok if r["study"] in ("seed", "seed_spread")}
-        kern = {r["value"]: r for r in ok if r["study"] == "kernel"}
-        if "5" in seed:
-            kern["auto"] = seed["5"]
-        for k, label in spec["spread"]:
-            ks = spread([r[k] for r in kern.values()])
-            ss = spread([r[k] for r in seed.values()])
-            out.append((name, label, ks, [ks], ss, [ss]))
     return out
 
 
@@ -401,8 +398,8 @@ def main():
                 f" | {pct(r['max_error'], 3)} | "
                 f"{md_front(r) if r['lever'] else 'other packing: seed spread'} |")
         if sp:
-            md.append("\nKernel spread (same seed; scalar, avx2, auto = avx512 here) against seed "
-                      "spread (same kernel, 3 seeds), (max - min) / mean:\n")
+            md.append("\nKernel spread (same seed; the kernel_seed study's kernels and auto = "
+                      "avx512 here) against seed spread (same kernel, 3 seeds), (max - min) / mean:\n")
             md.append("| headline | kernel spread | seed spread | kernel < seed |")
             md.append("| --- | ---: | ---: | --- |")
             for _, label, ks, ksl, ss, ssl in sp:

@@ -6,7 +6,10 @@ share it got, not the code; the CPU time does not depend on the other load (to t
 under 0.5 s of CPU lost at the end of a run). A case interrupted and resumed from its checkpoint
 is several processes on one folder: its CPU time is their sum (the rows of an earlier monitor
 are kept as the folder's earlier parts). Stops when STOPFILE exists.
-usage: cpu_monitor.py ROOT STOPFILE"""
+With OUTCSV and SUBDIRs (bench/accuracy/run --only): only the runs under ROOT/SUBDIR..., into
+OUTCSV, so that two invocations on disjoint sweeps, side by side, keep separate records
+(analyze.py adds up every ROOT/cpu_times*.csv).
+usage: cpu_monitor.py ROOT STOPFILE [OUTCSV SUBDIR...]"""
 import os
 import sys
 import time
@@ -15,7 +18,8 @@ root = os.path.abspath(sys.argv[1])
 stop = sys.argv[2]
 tick = os.sysconf("SC_CLK_TCK")
 seen = {}  # (pid, start time) -> [out_dir, cpu_seconds, first_seen, last_seen]
-out_csv = os.path.join(root, "cpu_times.csv")
+out_csv = os.path.abspath(sys.argv[3]) if len(sys.argv) > 3 else os.path.join(root, "cpu_times.csv")
+subdirs = [os.path.join(root, d) + os.sep for d in sys.argv[4:]] or [root + os.sep]
 
 
 earlier = {}  # folder -> (cpu, wall) recorded before this monitor started (earlier parts)
@@ -52,7 +56,7 @@ while not os.path.exists(stop):
             if len(argv) < 2 or argv[1] != b"run" or b"--out" not in argv:
                 continue
             d = os.path.abspath(os.fsdecode(argv[argv.index(b"--out") + 1]))
-            if not d.startswith(root + os.sep):
+            if not any(d.startswith(p) for p in subdirs):
                 continue
             with open(f"/proc/{pid}/stat") as f:
                 fields = f.read().rsplit(")", 1)[1].split()
