@@ -38,6 +38,10 @@ CASES = {
         "headlines": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
                       ("plastic_zone_fraction", "plastic fraction")],
         "default": ("seed", "5"),
+        # while the 0.02 reference (embedment_reference.toml, ~30 CPU-min) has not completed, the
+        # finest completed safety lever stands in, labelled provisional in every output
+        "fallback_reference": [("safety_finest", "0.05"), ("safety_fine", "0.2"),
+                               ("safety", "0.4")],
         "spread": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
                    ("plastic_zone_fraction", "plastic fraction"), ("bonds_broken", "broken bonds")],
     },
@@ -193,6 +197,12 @@ def is_other_seed(name, r):
 def analyse(name, spec, rows, noise_max):
     heads = spec["headlines"]
     ref = next((r for r in rows if r["study"] == "reference" and r["status"] == "completed"), None)
+    for study, value in ([] if ref else spec.get("fallback_reference", [])):
+        ref = next((r for r in rows if (r["study"], r["value"]) == (study, value)
+                    and r["status"] == "completed"), None)
+        if ref:
+            ref["provisional_reference"] = True
+            break
     dflt = next((r for r in rows if (r["study"], r["value"]) == spec["default"]
                  and r["status"] == "completed"), None)
     for r in rows:
@@ -207,6 +217,9 @@ def analyse(name, spec, rows, noise_max):
         r["cpu_us_per_step"] = (1e6 * r["cpu_seconds"] / r["steps"]
                                 if r["steps"] > 0 else math.nan)
         r["default"] = r is dflt
+        # the run the errors are taken against ("provisional": a stand-in for the reference)
+        r["is_reference"] = ("provisional" if r is ref and r.get("provisional_reference") else
+                             r is ref)
     # one point per distinct run (studies share runs); other packings are no lever
     uniq = {}
     for r in rows:
@@ -314,7 +327,10 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
     handles = [plt.Line2D([], [], color=color[s], marker="o", ls="", label=s) for s in studies]
     h2, l2 = axes[0][0].get_legend_handles_labels()
     axes[0][len(panels) - 1].legend(handles=handles + h2, fontsize=8, loc="best")
-    fig.suptitle(f"{name}: run time against error (the reference, error 0, drawn at {floor:.1g}; "
+    prov = (f"PROVISIONAL reference {ref['study']} {ref['value']}; "
+            if ref.get("provisional_reference") else "")
+    fig.suptitle(f"{name}: run time against error ({prov}the reference, error 0, drawn at "
+                 f"{floor:.1g}; "
                  f"star = shipped default, square = reference)\n{machine()}, shared",
                  fontsize=10)
     fig.tight_layout()
@@ -366,7 +382,13 @@ def main():
         all_rows += rows
         heads = spec["headlines"]
         md.append(f"\n## {name}\n")
-        if ref:
+        if ref and ref.get("provisional_reference"):
+            md.append("Reference: **PROVISIONAL**, the " + ref["study"] + " lever " + ref["value"] +
+                      " (the safety-0.02 reference run had not completed; rerun the analysis when "
+                      "it has): " + ", ".join(
+                f"{l} {fmt_val(k, ref[k])}" for k, l in heads) +
+                f"; {ref['cpu_seconds']:.1f} CPU s.\n")
+        elif ref:
             md.append("Reference (" + ref["value"] + "): " + ", ".join(
                 f"{l} {fmt_val(k, ref[k])}" for k, l in heads) +
                 f"; {ref['cpu_seconds']:.1f} CPU s.\n")
@@ -406,7 +428,7 @@ def main():
                 md.append(f"| {label} | {pct(ks)} (" + ", ".join(pct(x) for x in ksl) + ") | "
                           f"{pct(ss)} (" + ", ".join(pct(x) for x in ssl) + ") | "
                           f"{'–' if math.isnan(ks) or math.isnan(ss) else 'yes' if ks < ss else 'NO'} |")
-    cols = ["case", "study", "value", "run", "status", "default", "lever", "on_front",
+    cols = ["case", "study", "value", "run", "status", "default", "is_reference", "lever", "on_front",
             "on_front_within_noise", "threads",
             "particles", "steps", "cpu_seconds", "wall_clock_seconds", "cpu_speedup_vs_default",
             "cpu_us_per_step"]

@@ -1,9 +1,9 @@
 #!/usr/bin/python3
 """Records the CPU time (user + system, all threads) of every `fracdem run ... --out DIR` process
-whose DIR lies under ROOT, polling /proc every 0.5 s, into ROOT/cpu_times.csv (out dir, CPU
+whose DIR lies under ROOT, polling /proc every 0.1 s, into ROOT/cpu_times.csv (out dir, CPU
 seconds, wall seconds seen). On a shared machine the wall clock of a run measures the scheduler
 share it got, not the code; the CPU time does not depend on the other load (to the last poll:
-under 0.5 s of CPU lost at the end of a run). A case interrupted and resumed from its checkpoint
+under 0.1 s of CPU lost at the end of a run). A case interrupted and resumed from its checkpoint
 is several processes on one folder: its CPU time is their sum (the rows of an earlier monitor
 are kept as the folder's earlier parts). Stops when STOPFILE exists.
 With OUTCSV and SUBDIRs (bench/accuracy/run --only): only the runs under ROOT/SUBDIR..., into
@@ -70,5 +70,5 @@ while not os.path.exists(stop):
     if now - last_flush > 5:
         flush()
         last_flush = now
-    time.sleep(0.5)
+    time.sleep(0.1)
 flush()
