@@ -34,10 +34,14 @@ CASES = {
                    ("bonds_broken", "broken bonds")],
     },
     "embedment": {
-        "sweeps": ["embedment", "embedment_threads"],
+        "sweeps": ["embedment_reference", "embedment", "embedment_threads"],
         "headlines": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
                       ("plastic_zone_fraction", "plastic fraction")],
         "default": ("seed", "5"),
+        # while the 0.02 reference (embedment_reference.toml, ~30 CPU-min) has not completed, the
+        # finest completed safety lever stands in, labelled provisional in every output
+        "fallback_reference": [("safety_finest", "0.05"), ("safety_fine", "0.2"),
+                               ("safety", "0.4")],
         "spread": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
                    ("plastic_zone_fraction", "plastic fraction"), ("bonds_broken", "broken bonds")],
     },
@@ -72,12 +76,17 @@ def fnum(s):
 
 
 def read_cpu():
+    """CPU seconds per run folder from every monitor's record (one cpu_times_SWEEP.csv per sweep,
+    cpu_times.csv of an older run script): the monitors watch disjoint folders, so the parts of a
+    folder found in several files (a case resumed by another invocation) add up."""
     cpu = {}
-    path = os.path.join(RUNS, "cpu_times.csv")
-    if os.path.exists(path):
-        with open(path) as f:
+    for name in sorted(os.listdir(RUNS)):
+        if not (name.startswith("cpu_times") and name.endswith(".csv")):
+            continue
+        with open(os.path.join(RUNS, name)) as f:
             for r in csv.DictReader(f):
-                cpu[os.path.normpath(r["out_dir"])] = float(r["cpu_seconds"])
+                d = os.path.normpath(r["out_dir"])
+                cpu[d] = cpu.get(d, 0.0) + float(r["cpu_seconds"])
     return cpu
 
 
@@ -188,6 +197,12 @@ def is_other_seed(name, r):
 def analyse(name, spec, rows, noise_max):
     heads = spec["headlines"]
     ref = next((r for r in rows if r["study"] == "reference" and r["status"] == "completed"), None)
+    for study, value in ([] if ref else spec.get("fallback_reference", [])):
+        ref = next((r for r in rows if (r["study"], r["value"]) == (study, value)
+                    and r["status"] == "completed"), None)
+        if ref:
+            ref["provisional_reference"] = True
+            break
     dflt = next((r for r in rows if (r["study"], r["value"]) == spec["default"]
                  and r["status"] == "completed"), None)
     for r in rows:
@@ -202,6 +217,9 @@ def analyse(name, spec, rows, noise_max):
         r["cpu_us_per_step"] = (1e6 * r["cpu_seconds"] / r["steps"]
                                 if r["steps"] > 0 else math.nan)
         r["default"] = r is dflt
+        # the run the errors are taken against ("provisional": a stand-in for the reference)
+        r["is_reference"] = ("provisional" if r is ref and r.get("provisional_reference") else
+                             r is ref)
     # one point per distinct run (studies share runs); other packings are no lever
     uniq = {}
     for r in rows:
@@ -228,13 +246,13 @@ def analyse(name, spec, rows, noise_max):
 
 
 def spreads(name, spec, rows):
-    """Kernel spread (same seed, the three kernels) against seed spread (same kernel, three
+    """Kernel spread (same seed, the kernels run on it) against seed spread (same kernel, three
     seeds), per headline."""
     out = []
     ok = [r for r in rows if r["status"] == "completed"]
-    if name == "ucs":
-        # the kernel x seed grid names scalar and avx2; the seed study's runs are the auto kernel
-        # (avx512 on an AVX-512 CPU)
+    if name in ("ucs", "embedment"):
+        # the kernel x seed grid names scalar (and avx2 for UCS); the seed study's runs are the
+        # auto kernel (avx512 on an AVX-512 CPU)
         by = {}
         for r in ok:
             if r["study"] == "kernel_seed":
@@ -246,18 +264,10 @@ def spreads(name, spec, rows):
         for k, label in spec["spread"]:
             ks = [spread([by[(s, q)][k] for q in kerns if (s, q) in by]) for s in seeds]
             ss = [spread([by[(s, q)][k] for s in seeds if (s, q) in by]) for q in kerns]
+            ks = [x for x in ks if not math.isnan(x)]
+            ss = [x for x in ss if not math.isnan(x)]
             out.append((name, label, max(ks) if ks else math.nan, ks, max(ss) if ss else math.nan,
                         ss))
-    elif name == "embedment":
-        # avx512 is the shipped point (auto picks it on an AVX-512 CPU: the seed-5 run)
-        seed = {r["value"]: r for r in ok if r["study"] in ("seed", "seed_spread")}
-        kern = {r["value"]: r for r in ok if r["study"] == "kernel"}
-        if "5" in seed:
-            kern["auto"] = seed["5"]
-        for k, label in spec["spread"]:
-            ks = spread([r[k] for r in kern.values()])
-            ss = spread([r[k] for r in seed.values()])
-            out.append((name, label, ks, [ks], ss, [ss]))
     return out
 
 
@@ -317,7 +327,10 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
     handles = [plt.Line2D([], [], color=color[s], marker="o", ls="", label=s) for s in studies]
     h2, l2 = axes[0][0].get_legend_handles_labels()
     axes[0][len(panels) - 1].legend(handles=handles + h2, fontsize=8, loc="best")
-    fig.suptitle(f"{name}: run time against error (the reference, error 0, drawn at {floor:.1g}; "
+    prov = (f"PROVISIONAL reference {ref['study']} {ref['value']}; "
+            if ref.get("provisional_reference") else "")
+    fig.suptitle(f"{name}: run time against error ({prov}the reference, error 0, drawn at "
+                 f"{floor:.1g}; "
                  f"star = shipped default, square = reference)\n{machine()}, shared",
                  fontsize=10)
     fig.tight_layout()
@@ -369,7 +382,13 @@ def main():
         all_rows += rows
         heads = spec["headlines"]
         md.append(f"\n## {name}\n")
-        if ref:
+        if ref and ref.get("provisional_reference"):
+            md.append("Reference: **PROVISIONAL**, the " + ref["study"] + " lever " + ref["value"] +
+                      " (the safety-0.02 reference run had not completed; rerun the analysis when "
+                      "it has): " + ", ".join(
+                f"{l} {fmt_val(k, ref[k])}" for k, l in heads) +
+                f"; {ref['cpu_seconds']:.1f} CPU s.\n")
+        elif ref:
             md.append("Reference (" + ref["value"] + "): " + ", ".join(
                 f"{l} {fmt_val(k, ref[k])}" for k, l in heads) +
                 f"; {ref['cpu_seconds']:.1f} CPU s.\n")
@@ -401,15 +420,15 @@ def main():
                 f" | {pct(r['max_error'], 3)} | "
                 f"{md_front(r) if r['lever'] else 'other packing: seed spread'} |")
         if sp:
-            md.append("\nKernel spread (same seed; scalar, avx2, auto = avx512 here) against seed "
-                      "spread (same kernel, 3 seeds), (max - min) / mean:\n")
+            md.append("\nKernel spread (same seed; the kernel_seed study's kernels and auto = "
+                      "avx512 here) against seed spread (same kernel, 3 seeds), (max - min) / mean:\n")
             md.append("| headline | kernel spread | seed spread | kernel < seed |")
             md.append("| --- | ---: | ---: | --- |")
             for _, label, ks, ksl, ss, ssl in sp:
                 md.append(f"| {label} | {pct(ks)} (" + ", ".join(pct(x) for x in ksl) + ") | "
                           f"{pct(ss)} (" + ", ".join(pct(x) for x in ssl) + ") | "
                           f"{'–' if math.isnan(ks) or math.isnan(ss) else 'yes' if ks < ss else 'NO'} |")
-    cols = ["case", "study", "value", "run", "status", "default", "lever", "on_front",
+    cols = ["case", "study", "value", "run", "status", "default", "is_reference", "lever", "on_front",
             "on_front_within_noise", "threads",
             "particles", "steps", "cpu_seconds", "wall_clock_seconds", "cpu_speedup_vs_default",
             "cpu_us_per_step"]
