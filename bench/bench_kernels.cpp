@@ -62,9 +62,7 @@ core::System& scene(bool bonded, const KernelArg& k) {
 void contacts(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(false, k);
   core::PairList& pr = s.pairs;
-  const kernels::PairView pv{pr.i,           pr.j,           pr.sx,
-                             pr.sy,          pr.fs_x.view(), pr.fs_y.view(),
-                             pr.fs_z.view(), pr.u_p.view(),  pr.active};
+  const kernels::PairView pv = pr.view();
   core::ParticleStore& p = s.particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;
@@ -172,24 +170,7 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   core::System& s = scene(true, k);
   core::BondList& b = s.bonds;
   s.bond_broken.assign(b.size(), 0);
-  const kernels::BondView bv{b.i,
-                             b.j,
-                             b.sx,
-                             b.sy,
-                             b.model,
-                             b.rbar,
-                             b.n_force.view(),
-                             b.s_x.view(),
-                             b.s_y.view(),
-                             b.s_z.view(),
-                             b.t_moment.view(),
-                             b.b_x.view(),
-                             b.b_y.view(),
-                             b.b_z.view(),
-                             b.up_n.view(),
-                             b.up_s.view(),
-                             b.up_acc.view(),
-                             s.bond_broken};
+  const kernels::BondView bv = b.view(s.bond_broken);
   core::ParticleStore& p = s.particles;
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;
@@ -260,9 +241,7 @@ void features(benchmark::State& state, const char* isa, int index) {
   const kernels::ContactFn fn = t.contact[0][index];
   core::PairList pr = s.pairs;  // a copy: forced features must not alter the shared scene
   pr.set_plastic(true);         // the scene stores no plastic overlap; forced plasticity needs it
-  const kernels::PairView pv{pr.i,           pr.j,           pr.sx,
-                             pr.sy,          pr.fs_x.view(), pr.fs_y.view(),
-                             pr.fs_z.view(), pr.u_p.view(),  pr.active};
+  const kernels::PairView pv = pr.view();
   core::ParticleStore p = s.particles;  // a copy: forces written here must not alter the scene
   const kernels::ParticleForces out{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
   std::vector<kernels::DeferredForces> deferred;

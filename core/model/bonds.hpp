@@ -35,6 +35,27 @@ struct BondList {
   void set_plastic(bool with_plastic);
   // Stores the state in float (rounding it) or in double (System::fit_columns decides).
   void set_single(bool with_float);
+  // The columns as the bond kernels see them; `broken` receives each bond's BondBreak code.
+  kernels::BondView view(std::span<std::uint8_t> broken) {
+    return {i,
+            j,
+            sx,
+            sy,
+            model,
+            rbar,
+            n_force.view(),
+            s_x.view(),
+            s_y.view(),
+            s_z.view(),
+            t_moment.view(),
+            b_x.view(),
+            b_y.view(),
+            b_z.view(),
+            up_n.view(),
+            up_s.view(),
+            up_acc.view(),
+            broken};
+  }
 
   std::size_t size() const { return i.size(); }
   void add(std::uint32_t bi, std::uint32_t bj, const ParticleStore& p, std::uint32_t model_index,

@@ -30,6 +30,10 @@ struct PairList {
   // Stores the history in float (rounding it) or in double (System::fit_columns decides).
   void set_single(bool with_float);
   double plastic_overlap(std::size_t k) const { return u_p.empty() ? 0.0 : u_p[k]; }
+  // The columns as the contact kernels see them.
+  kernels::PairView view() {
+    return {i, j, sx, sy, fs_x.view(), fs_y.view(), fs_z.view(), u_p.view(), active};
+  }
 
   std::size_t size() const { return i.size(); }
   void clear();

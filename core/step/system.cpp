@@ -220,9 +220,7 @@ void System::compute_forces() {
   const kernels::ParticleView pv = particle_view(p);
   const double lx = domain.length(0), ly = domain.length(1);
   const kernels::ContactTables tables = contact_tables();
-  const kernels::PairView pairs_view{pairs.i,           pairs.j,           pairs.sx,
-                                     pairs.sy,          pairs.fs_x.view(), pairs.fs_y.view(),
-                                     pairs.fs_z.view(), pairs.u_p.view(),  pairs.active};
+  const kernels::PairView pairs_view = pairs.view();
   const auto contact = kernel_set.contact;
   kernels::ContactStats cs;
   // The contact pass zeroes each block's particles first (no separate pass); bonds, walls and
@@ -250,24 +248,7 @@ void System::compute_forces() {
   counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {
     bond_broken.resize(bonds.size());  // the bond kernel writes every entry
-    const kernels::BondView bv{bonds.i,
-                               bonds.j,
-                               bonds.sx,
-                               bonds.sy,
-                               bonds.model,
-                               bonds.rbar,
-                               bonds.n_force.view(),
-                               bonds.s_x.view(),
-                               bonds.s_y.view(),
-                               bonds.s_z.view(),
-                               bonds.t_moment.view(),
-                               bonds.b_x.view(),
-                               bonds.b_y.view(),
-                               bonds.b_z.view(),
-                               bonds.up_n.view(),
-                               bonds.up_s.view(),
-                               bonds.up_acc.view(),
-                               bond_broken};
+    const kernels::BondView bv = bonds.view(bond_broken);
     const kernels::BondTables bt = bond_tables.view();
     const auto bond = kernel_set.bond;
     kernels::BondStats bs;
@@ -310,14 +291,13 @@ void System::compute_forces() {
         // felt the bond for the first half-kick only, about half of the step's work on it, so
         // its loss is E_n-1 + (E_n - E_n-1 + W_p)/2: released ½(E_n-1 + E_n), plastic ½W_p
         // (the kernel leaves a breaking bond's W_p out of its sum).
-        const kernels::BondState<double> old{
-            bonds.n_force[k],
-            {bonds.s_x[k], bonds.s_y[k], bonds.s_z[k]},
-            bonds.t_moment[k],
-            {bonds.b_x[k], bonds.b_y[k], bonds.b_z[k]},
-            bonds.plastic ? bonds.up_n[k] : 0.0,
-            bonds.plastic ? bonds.up_s[k] : 0.0,
-            bonds.plastic ? bonds.up_acc[k] : 0.0};
+        const kernels::BondState<double> old{bonds.n_force[k],
+                                             {bonds.s_x[k], bonds.s_y[k], bonds.s_z[k]},
+                                             bonds.t_moment[k],
+                                             {bonds.b_x[k], bonds.b_y[k], bonds.b_z[k]},
+                                             bonds.plastic ? bonds.up_n[k] : 0.0,
+                                             bonds.plastic ? bonds.up_s[k] : 0.0,
+                                             bonds.plastic ? bonds.up_acc[k] : 0.0};
         kernels::BondInput<double> in;
         in.dx = {dx[0], dx[1], dx[2]};
         in.ri = p.radius[i];
