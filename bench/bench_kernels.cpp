@@ -209,7 +209,10 @@ std::size_t state_bytes(core::System& s) {
 // `per_call` steps per advance() call: 1 is the stage runner's step; more lets the end of one
 // step and the start of the next share one pass over the particles (step-fused/...).
 void step(benchmark::State& state, bool bonded, KernelArg k, int threads, int per_call) {
-  core::System& s = scene(bonded, k);
+  // A copy of the built scene: every run starts from the same state. The scene relaxes while it
+  // is stepped, so runs on the shared scene met other contact densities and rebuild rates, and
+  // rates of one kernel at 1 and 2 threads were taken at different states.
+  core::System s = scene(bonded, k);
   tbb::task_arena arena(threads);
   const std::size_t builds0 = s.neighbors.rebuild_count();
   double contacts = 0;  // loaded contacts after each call, for the side-by-side with LAMMPS
