@@ -103,7 +103,7 @@ struct FullList {
   core::StateColumn fs_x, fs_y, fs_z, u_p;  // stored as the half list stores them
   core::AlignedVector<std::uint8_t> active, side;
   explicit FullList(const core::PairList& pr) {
-    for (auto* c : {&fs_x, &fs_y, &fs_z, &u_p}) c->set_single(pr.single);
+    for (auto* c : {&fs_x, &fs_y, &fs_z, &u_p}) c->set_single(pr.fs_x.single());
     // Each particle's pairs in ascending pair order, as 2 * pair + side (side 0: it is i).
     std::size_t n = 0;
     for (std::size_t k = 0; k < pr.size(); ++k) n = std::max<std::size_t>(n, pr.j[k] + 1);

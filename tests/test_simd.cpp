@@ -697,7 +697,7 @@ TEST(Threads, OneTwoFourThreadsBitwiseEqualInFloatWithFloatState) {
     ASSERT_GT(one.particles.size(), 4 * one.force_block) << "needs several force blocks";
     ASSERT_EQ(one.kernel_set.precision, Precision::f32);
     // The state is stored in float: the float columns hold it, the double ones are empty.
-    EXPECT_TRUE(one.pairs.single && one.pairs.fs_x.single() && one.pairs.u_p.single());
+    EXPECT_TRUE(one.pairs.fs_x.single() && one.pairs.u_p.single());
     EXPECT_EQ(one.pairs.fs_x.floats().size(), one.pairs.size());
     EXPECT_TRUE(one.pairs.fs_x.doubles().empty());
     EXPECT_EQ(one.bonds.n_force.floats().size(), one.bonds.size());

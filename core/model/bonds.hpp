@@ -22,14 +22,13 @@ struct BondList {
   AlignedVector<std::int8_t> sx, sy;
   AlignedVector<std::uint32_t> model;  // index into the bond-model table
   AlignedVector<double> rbar;          // bond radius R̄ = λ̄ min(R_i, R_j)
-  // The state, in float when `single` (precision "float"), else in double.
+  // The state, in float with precision "float" (set_single), else in double.
   StateColumn n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z;
   StateColumn up_n, up_s;
   StateColumn up_acc;  // Σ|Δu_p| of both springs, the ductility measure (§3.4)
   // Without bond plasticity (`plastic` false) up_n, up_s and up_acc are not stored: they are
   // empty, and read as 0.
   bool plastic = true;
-  bool single = false;
 
   // Stores the plastic columns (zeros) or frees them (System::select_kernels decides).
   void set_plastic(bool with_plastic);

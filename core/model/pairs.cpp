@@ -25,7 +25,6 @@ void PairList::set_plastic(bool with_plastic) {
 }
 
 void PairList::set_single(bool with_float) {
-  single = with_float;
   for (auto* c : {&fs_x, &fs_y, &fs_z, &u_p}) c->set_single(with_float);
 }
 

@@ -19,11 +19,10 @@ struct PairList {
   AlignedVector<std::int8_t> sx, sy;
   // Contact history: shear force on j, plastic overlap, and whether the pair is in contact.
   // Without contact plasticity (`plastic` false) u_p is not stored: it is empty, and reads as 0.
-  // Stored in float when `single` (precision "float"), else in double.
+  // Stored in float with precision "float" (set_single), else in double.
   StateColumn fs_x, fs_y, fs_z, u_p;
   AlignedVector<std::uint8_t> active;
   bool plastic = true;
-  bool single = false;
 
   // Stores u_p (zeros) or frees it, as `with_plastic` says (System::select_kernels decides).
   void set_plastic(bool with_plastic);
