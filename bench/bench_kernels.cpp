@@ -5,7 +5,8 @@
 //   bonded:   the same lattice bonded to its 6 neighbours (3 bonds per sphere counted once,
 //             ~300k bonds; LAMMPS' bpm/rotational reference scene has 330k).
 // Names are stable across commits: contacts/<kernel>/threads:<n>, bonds/<kernel>/threads:<n>,
-// step/<scene>/<kernel>/threads:<n>, contacts-features/<kernel>/<features>.
+// step/<scene>/<kernel>/threads:<n> (scene granular, granular-frictionless or bonded),
+// contacts-features/<kernel>/<features>.
 #include <benchmark/benchmark.h>
 #include <tbb/task_arena.h>
 
@@ -49,18 +50,19 @@ const KernelArg k_kernels[] = {{"scalar", kernels::Precision::f64, "scalar"},
                                {"scalar", kernels::Precision::f32, "scalar-f32"},
                                {"avx512", kernels::Precision::f32, "avx512-f32"}};
 
-// Scenes are built once per (scene, kernel) and reused across thread counts.
-core::System& scene(bool bonded, const KernelArg& k) {
+// Scenes (bench/scene.hpp: "granular", "granular-frictionless", "bonded") are built once per
+// (scene, kernel) and reused across thread counts.
+core::System& scene(const std::string& name, const KernelArg& k) {
   static std::map<std::string, std::unique_ptr<core::System>> cache;
-  const std::string key = std::string(bonded ? "b/" : "g/") + k.label;
-  auto& slot = cache[key];
+  auto& slot = cache[name + "/" + k.label];
   if (!slot)
-    slot = std::make_unique<core::System>(bench::make_scene(bonded, k.isa, k.prec, k_side));
+    slot = std::make_unique<core::System>(bench::make_scene(
+        name == "bonded", k.isa, k.prec, k_side, name == "granular-frictionless"));
   return *slot;
 }
 
 void contacts(benchmark::State& state, KernelArg k, int threads) {
-  core::System& s = scene(false, k);
+  core::System& s = scene("granular", k);
   core::PairList& pr = s.pairs;
   const kernels::PairView pv = pr.view();
   core::ParticleStore& p = s.particles;
@@ -137,7 +139,7 @@ struct FullList {
 constexpr double k_full_list_bytes_per_pair = 2 * (12 + 2 + 50 + 1);
 
 void contacts_full(benchmark::State& state, KernelArg k, int threads) {
-  core::System& s = scene(false, k);
+  core::System& s = scene("granular", k);
   FullList fl(s.pairs);
   const kernels::PairView pv{fl.i,           fl.j,           fl.sx,
                              fl.sy,          fl.fs_x.view(), fl.fs_y.view(),
@@ -167,7 +169,7 @@ void contacts_full(benchmark::State& state, KernelArg k, int threads) {
 }
 
 void bonds(benchmark::State& state, KernelArg k, int threads) {
-  core::System& s = scene(true, k);
+  core::System& s = scene("bonded", k);
   core::BondList& b = s.bonds;
   s.bond_broken.assign(b.size(), 0);
   const kernels::BondView bv = b.view(s.bond_broken);
@@ -208,11 +210,11 @@ std::size_t state_bytes(core::System& s) {
 
 // `per_call` steps per advance() call: 1 is the stage runner's step; more lets the end of one
 // step and the start of the next share one pass over the particles (step-fused/...).
-void step(benchmark::State& state, bool bonded, KernelArg k, int threads, int per_call) {
+void step(benchmark::State& state, std::string scene_name, KernelArg k, int threads, int per_call) {
   // A copy of the built scene: every run starts from the same state. The scene relaxes while it
   // is stepped, so runs on the shared scene met other contact densities and rebuild rates, and
   // rates of one kernel at 1 and 2 threads were taken at different states.
-  core::System s = scene(bonded, k);
+  core::System s = scene(scene_name, k);
   tbb::task_arena arena(threads);
   const std::size_t builds0 = s.neighbors.rebuild_count();
   double contacts = 0;  // loaded contacts after each call, for the side-by-side with LAMMPS
@@ -238,7 +240,7 @@ void step(benchmark::State& state, bool bonded, KernelArg k, int threads, int pe
 // What each skipped feature saves: the contact kernel on the granular scene's pairs with a
 // feature set forced (friction and plasticity off or on; periodic always needed here).
 void features(benchmark::State& state, const char* isa, int index) {
-  core::System& s = scene(false, k_kernels[2]);
+  core::System& s = scene("granular", k_kernels[2]);
   const kernels::KernelTable t = std::string(isa) == "scalar" ? kernels::kernel_table_scalar()
                                                               : kernels::kernel_table_avx512();
   const kernels::ContactFn fn = t.contact[0][index];
@@ -302,15 +304,18 @@ void register_all() {
             ->Unit(benchmark::kMillisecond);
       // Float steps too: history and bond state stored in float (issue Step 8 item 3).
       for (const char* scene_name : {"granular", "bonded"}) {
-        const bool bonded = scene_name[0] == 'b';
         benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
-                                     step, bonded, k, th, 1)
+                                     step, scene_name, k, th, 1)
             ->Unit(benchmark::kMillisecond);
         benchmark::RegisterBenchmark(
-            ("step-fused/" + std::string(scene_name) + "/" + suffix).c_str(), step, bonded, k, th,
-            10)
+            ("step-fused/" + std::string(scene_name) + "/" + suffix).c_str(), step, scene_name, k,
+            th, 10)
             ->Unit(benchmark::kMillisecond);
       }
+      // A scene that stores no spin or torque columns (issue Step 8 item 2).
+      benchmark::RegisterBenchmark(("step/granular-frictionless/" + suffix).c_str(), step,
+                                   "granular-frictionless", k, th, 1)
+          ->Unit(benchmark::kMillisecond);
     }
   for (const char* isa : {"scalar", "avx512"}) {
     if (!kernels::isa_supported(kernels::parse_isa(isa))) continue;

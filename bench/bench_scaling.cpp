@@ -60,16 +60,18 @@ struct Scene {
   std::size_t heap_bytes = 0;  // every allocation the scene holds after its warm-up steps
 };
 
-// Scenes are built once per (scene, kernel, size) and kept across the interleaved repetitions,
-// so each repetition continues the motion where the last one stopped.
-Scene& scene(bool bonded, const char* kernel, kernels::Precision prec, long n) {
+// Scenes (bench/scene.hpp: "granular", "granular-frictionless", "bonded") are built once per
+// (scene, kernel, size) and kept across the interleaved repetitions, so each repetition
+// continues the motion where the last one stopped.
+Scene& scene(const std::string& name, const char* kernel, kernels::Precision prec, long n) {
   static std::map<std::string, std::unique_ptr<Scene>> cache;
-  auto& slot = cache[std::string(bonded ? "b/" : "g/") + kernel +
-                     (prec == kernels::Precision::f32 ? "-f32/" : "/") + std::to_string(n)];
+  auto& slot = cache[name + "/" + kernel + (prec == kernels::Precision::f32 ? "-f32/" : "/") +
+                     std::to_string(n)];
   if (!slot) {
     const std::size_t before = heap_in_use();
     slot = std::make_unique<Scene>();
-    slot->s = bench::make_scene(bonded, kernel, prec, side_of(n));
+    slot->s = bench::make_scene(name == "bonded", kernel, prec, side_of(n),
+                                name == "granular-frictionless");
     slot->heap_bytes = heap_in_use() - before;
   }
   return *slot;
@@ -83,9 +85,9 @@ std::size_t column_bytes(Columns&& for_each) {
   return bytes;
 }
 
-void step(benchmark::State& state, bool bonded, const char* kernel, kernels::Precision prec,
-          int threads, long n) {
-  Scene& sc = scene(bonded, kernel, prec, n);
+void step(benchmark::State& state, std::string scene_name, const char* kernel,
+          kernels::Precision prec, int threads, long n) {
+  Scene& sc = scene(scene_name, kernel, prec, n);
   core::System& s = sc.s;
   tbb::task_arena arena(threads);
   const std::size_t builds0 = s.neighbors.rebuild_count();
@@ -191,8 +193,8 @@ void register_all() {
   if (kernels::isa_supported(kernels::parse_isa("avx2")))
     benchmark::RegisterBenchmark("compute/fma/avx2/threads:1", fma_avx2);
   const char* widest = kernels::isa_supported(kernels::parse_isa("avx512")) ? "avx512" : "avx2";
-  for (const long n : sizes())
-    for (const bool bonded : {false, true})
+  for (const long n : sizes()) {
+    for (const char* scene_name : {"granular", "bonded"})
       for (const auto prec : {kernels::Precision::f64, kernels::Precision::f32})
         for (const char* kernel : {"scalar", widest}) {
           // The scalar reference is the LAMMPS and SIMD yardstick at the 100k scene; larger
@@ -200,12 +202,21 @@ void register_all() {
           // float, issue Step 8 item 3) is the same list with "-f32" after the kernel.
           if (std::string(kernel) == "scalar" && n > 100000) continue;
           if (!kernels::isa_supported(kernels::parse_isa(kernel))) continue;
-          const std::string name = std::string("step/") + (bonded ? "bonded/" : "granular/") +
-                                   kernel + (prec == kernels::Precision::f32 ? "-f32" : "") +
+          const std::string name = std::string("step/") + scene_name + "/" + kernel +
+                                   (prec == kernels::Precision::f32 ? "-f32" : "") +
                                    "/threads:1/n:" + std::to_string(n);
-          benchmark::RegisterBenchmark(name.c_str(), step, bonded, kernel, prec, 1, n)
+          benchmark::RegisterBenchmark(name.c_str(), step, scene_name, kernel, prec, 1, n)
               ->Unit(benchmark::kMillisecond);
         }
+    // No spin or torque columns (issue Step 8 item 2): the widest kernel, double.
+    if (kernels::isa_supported(kernels::parse_isa(widest)))
+      benchmark::RegisterBenchmark(
+          (std::string("step/granular-frictionless/") + widest + "/threads:1/n:" +
+           std::to_string(n))
+              .c_str(),
+          step, "granular-frictionless", widest, kernels::Precision::f64, 1, n)
+          ->Unit(benchmark::kMillisecond);
+  }
   if (const char* script = std::getenv("FRACDEM_BENCH_LAMMPS"); script && *script)
     benchmark::RegisterBenchmark("lammps/granular/threads:1", lammps, std::string(script))
         ->Iterations(1)  // one LAMMPS run per repetition; report.py drops the name's suffixes

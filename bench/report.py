@@ -67,7 +67,7 @@ def rates(path):
 
 def reference_of(name):
     """The benchmark a ratio is taken against, or None."""
-    m = re.match(r"^(contacts|bonds|step/\w+)/([\w-]+)/threads:(\d+)(/n:\d+)?$", name)
+    m = re.match(r"^(contacts|bonds|step/[\w-]+)/([\w-]+)/threads:(\d+)(/n:\d+)?$", name)
     if m:
         family, kernel, threads, size = m.groups()
         if kernel == "scalar":
@@ -179,7 +179,7 @@ def scaling(r):
     """Cost per particle-step against the particle count, per scene and kernel."""
     groups = {}
     for name, v in r.items():
-        m = re.match(r"^(step/\w+/[\w-]+/threads:\d+)/n:(\d+)$", name)
+        m = re.match(r"^(step/[\w-]+/[\w-]+/threads:\d+)/n:(\d+)$", name)
         if m:
             groups.setdefault(m.group(1), []).append((int(m.group(2)), v))
     out = {}

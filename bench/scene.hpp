@@ -6,6 +6,8 @@
 // side^3 spheres of R = 0.25 mm; bench/lammps/granular.in builds the same granular scene.
 // The scene moves (random velocities of 1e-3 m/s and spins of 1 rad/s; the free z faces
 // relax), so a step benchmark that runs on it rebuilds its neighbours at the scene's own rate.
+//   granular-frictionless: the granular scene with friction 0 and no spins (the same random
+//             draws otherwise): nothing in it can make a torque or a spin.
 #pragma once
 
 #include <random>
@@ -18,13 +20,13 @@ namespace fracdem::bench {
 constexpr double k_radius = 0.25e-3;
 
 inline core::System make_scene(bool bonded, const std::string& kernel, kernels::Precision prec,
-                               int side) {
+                               int side, bool frictionless = false) {
   core::System s;
   core::Material m;
   m.name = "shale";
   m.youngs_modulus = 10e9;
   m.stiffness_ratio = 2.5;
-  m.friction = 0.5;
+  m.friction = frictionless ? 0.0 : 0.5;
   m.damping = bonded ? 0.7 : 0.0;
   s.materials.materials = {m};
   const double a = 2 * k_radius * 0.995;
@@ -52,7 +54,8 @@ inline core::System make_scene(bool bonded, const std::string& kernel, kernels::
         s.particles.vx[k] = 1e-3 * u(rng);
         s.particles.vy[k] = 1e-3 * u(rng);
         s.particles.vz[k] = 1e-3 * u(rng);
-        s.particles.wz[k] = 1.0 * u(rng);
+        const double spin = 1.0 * u(rng);
+        if (!frictionless) s.particles.wz[k] = spin;
       }
   if (bonded) core::install_bonds(s);
   s.kernel_request = kernel;

@@ -22,8 +22,9 @@ with open(out) as f:
     data = json.load(f)
 steps = [b for b in data["benchmarks"] if b["name"].startswith("step/")]
 names = sorted(b["name"] for b in steps)
-# granular and bonded, scalar and the widest kernel, double and float state
-assert len(names) == 8 and all(n.endswith("/threads:1/n:1000") for n in names), names
+# granular and bonded, scalar and the widest kernel, double and float state; granular
+# frictionless, the widest kernel in double
+assert len(names) == 9 and all(n.endswith("/threads:1/n:1000") for n in names), names
 failed = []
 
 
