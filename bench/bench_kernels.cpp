@@ -194,20 +194,6 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   state.SetLabel(s.kernel_set.name);
 }
 
-std::size_t state_bytes(core::System& s) {
-  std::size_t bytes = 0;
-  auto add = [&](const auto& v) { bytes += v.capacity() * sizeof(v[0]); };
-  s.particles.for_each_column(add, add);
-  s.bonds.for_each_column(add, add, add);
-  for (const auto* v : {&s.pairs.i, &s.pairs.j}) add(*v);
-  for (const auto* v : {&s.pairs.sx, &s.pairs.sy}) add(*v);
-  for (const auto* v : {&s.pairs.fs_x, &s.pairs.fs_y, &s.pairs.fs_z, &s.pairs.u_p})
-    bytes += v->bytes();
-  add(s.pairs.active);
-  for (const auto* v : {&s.dfx, &s.dfy, &s.dfz, &s.dtx, &s.dty, &s.dtz}) add(*v);
-  return bytes;
-}
-
 // `per_call` steps per advance() call: 1 is the stage runner's step; more lets the end of one
 // step and the start of the next share one pass over the particles (step-fused/...).
 void step(benchmark::State& state, std::string scene_name, KernelArg k, int threads, int per_call) {
@@ -227,7 +213,7 @@ void step(benchmark::State& state, std::string scene_name, KernelArg k, int thre
   state.counters["particle-steps/s"] =
       benchmark::Counter(double(s.particles.size()) * double(per_call) * state.iterations(),
                          benchmark::Counter::kIsRate);
-  state.counters["bytes_per_particle"] = double(state_bytes(s)) / double(s.particles.size());
+  state.counters["bytes_per_particle"] = double(s.column_bytes()) / double(s.particles.size());
   state.counters["pairs_per_particle"] = double(s.pairs.size()) / double(s.particles.size());
   // Loaded contacts per particle (each counted once), averaged over the run: the scene relaxes
   // while it is stepped, and bench/lammps/run prints the same figure for LAMMPS's run.

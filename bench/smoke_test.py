@@ -45,8 +45,10 @@ for b in steps:
     if bonded:
         check(b["bonds_per_particle"] == 2.9, f"{n}: {b['bonds_per_particle']} bonds/particle")
     check(1.5 < b["pairs_per_particle"] <= 2.9, f"{n}: {b['pairs_per_particle']} pairs/particle")
-    # 18 double and 3 uint32 particle columns, padded; the whole state holds more than them.
-    check(b["particle_bytes_per_particle"] >= 18 * 8 + 3 * 4,
+    # 18 double and 3 uint32 particle columns, padded (12 double without the spin and torque
+    # columns); the whole state holds more than them.
+    columns = 12 if "frictionless" in n else 18
+    check(b["particle_bytes_per_particle"] >= columns * 8 + 3 * 4,
           f"{n}: {b['particle_bytes_per_particle']} particle column bytes")
     check(b["bytes_per_particle"] > b["particle_bytes_per_particle"] +
           b["bond_bytes_per_particle"], f"{n}: heap bytes {b['bytes_per_particle']} below columns")
@@ -65,6 +67,16 @@ for n, b in by_name.items():
     check(b["bond_bytes_per_particle"] < d["bond_bytes_per_particle"] or
           d["bond_bytes_per_particle"] == 0, f"{n}: bond bytes {b['bond_bytes_per_particle']}")
     check(b["bytes_per_particle"] < d["bytes_per_particle"], f"{n}: heap bytes not smaller")
+# Without friction or spins (issue Step 8 item 2) the scene stores no spin and torque columns
+# (48 B per padded particle) and no rotational damping scratch (24 B): the same lattice in double.
+for n, b in by_name.items():
+    if "frictionless" not in n:
+        continue
+    g = by_name[n.replace("granular-frictionless", "granular")]
+    drop = g["particle_bytes_per_particle"] - b["particle_bytes_per_particle"]
+    check(48 <= drop < 48 * 1.02, f"{n}: particle columns {drop} B/particle fewer, expected 48")
+    check(g["bytes_per_particle"] - b["bytes_per_particle"] >= 72,
+          f"{n}: heap {b['bytes_per_particle']} against {g['bytes_per_particle']} with friction")
 subprocess.run(["/usr/bin/python3", os.path.join(here, "report.py"), "--write", out], check=True,
                stdout=subprocess.DEVNULL)
 with open(out) as f:

@@ -56,7 +56,9 @@ std::string feature_name(const SceneFeatures& f) {
   add(f.contact_plasticity, "contact-plasticity");
   add(f.bond_plasticity, "bond-plasticity");
   add(f.periodic, "periodic");
-  return n.empty() ? "elastic" : n;
+  if (n.empty()) n = "elastic";
+  if (!f.rotation) n += "+no-rotation";
+  return n;
 }
 
 KernelSet select_kernels(const SceneFeatures& f, Isa isa, Precision precision) {
@@ -74,11 +76,12 @@ KernelSet select_kernels(const SceneFeatures& f, Isa isa, Precision precision) {
   k.width = p ? t.width_f32 : t.width_f64;
   k.contact = t.contact[p][contact_index(f.friction, f.contact_plasticity, f.periodic)];
   k.bond = t.bond[p][bond_index(f.bond_plasticity, f.periodic)];
-  k.kick = t.kick;
-  k.damp = t.damp;
-  k.kick_drift = t.kick_drift;
-  k.damp_kick = t.damp_kick;
-  k.fused = t.fused;
+  const int r = f.rotation ? 1 : 0;
+  k.kick = t.kick[r];
+  k.damp = t.damp[r];
+  k.kick_drift = t.kick_drift[r];
+  k.damp_kick = t.damp_kick[r];
+  k.fused = t.fused[r];
   k.name = std::string(isa_name(isa)) + (p ? "/f32/" : "/f64/") + feature_name(f);
   return k;
 }

@@ -5,7 +5,8 @@
 //
 // Compiled combinations (all of them, the product is small):
 //   contact: friction x plasticity x periodic (8), bond: plasticity x periodic (4),
-//   each in double and in float (positions differenced in double); integration in double.
+//   each in double and in float (positions differenced in double); integration in double,
+//   with and without the rotational degrees of freedom (2).
 // The force kernels add straight into the particles (views.hpp ForceSink); there is no
 // per-item force output and no gather.
 #pragma once
@@ -42,12 +43,15 @@ using FusedFn = FusedWork (*)(const DynamicsView&, cspan damping, bool damp, con
                               const DampingView&, double h, bool track_energy, const DriftView&,
                               std::size_t begin, std::size_t end);
 
-// What a scene needs from the force kernels.
+// What a scene needs from the force and integration kernels. Without rotation nothing can make
+// a torque or a spin: no spin or torque columns are stored, and the integration moves the
+// three translational degrees of freedom only.
 struct SceneFeatures {
   bool friction = true;
   bool contact_plasticity = true;
   bool bond_plasticity = true;
   bool periodic = true;
+  bool rotation = true;
 };
 
 inline constexpr int contact_index(bool friction, bool plasticity, bool periodic) {
@@ -62,11 +66,12 @@ struct KernelTable {
   std::size_t width_f64 = 1, width_f32 = 1;
   ContactFn contact[2][8] = {};  // [precision][contact_index]
   BondFn bond[2][4] = {};        // [precision][bond_index]
-  KickFn kick = nullptr;
-  DampFn damp = nullptr;
-  KickDriftFn kick_drift = nullptr;  // first half of a step: half-kick, drift, skin test
-  DampKickFn damp_kick = nullptr;    // second half: damping, half-kick
-  FusedFn fused = nullptr;           // second half, then the next step's first half
+  // Integration, [rotation]: 0 translation only, 1 with the rotational degrees of freedom.
+  KickFn kick[2] = {};
+  DampFn damp[2] = {};
+  KickDriftFn kick_drift[2] = {};  // first half of a step: half-kick, drift, skin test
+  DampKickFn damp_kick[2] = {};    // second half: damping, half-kick
+  FusedFn fused[2] = {};           // second half, then the next step's first half
 };
 
 KernelTable kernel_table_scalar();
@@ -86,7 +91,7 @@ struct KernelSet {
   KickDriftFn kick_drift = nullptr;
   DampKickFn damp_kick = nullptr;
   FusedFn fused = nullptr;
-  std::string name;  // e.g. "avx512/f64/friction+plasticity+periodic"
+  std::string name;  // e.g. "avx512/f64/friction+plasticity+periodic", "avx512/f64/periodic+no-rotation"
 };
 
 bool isa_supported(Isa isa);  // by this CPU

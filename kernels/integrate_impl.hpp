@@ -1,8 +1,11 @@
 // Velocity-Verlet half-kick, drift and local damping loops (DESIGN §3.5, §3.6), written once
 // for scalars (B = double) and SIMD batches. Particles are contiguous, columns 64-byte aligned
 // and padded, so blocks run whole batches over [begin, end) with end a multiple of W within
-// the padded size; padding entries are flagged not free and stay inert.
-// Cost per particle: kick ~20 flops, damping ~24, drift 6.
+// the padded size; padding entries are flagged not free and stay inert. Every loop is a
+// template on Rotation: without it (a scene that stores no spin or torque columns) only the
+// three translational degrees of freedom are read and moved.
+// Cost per particle: kick ~20 flops, damping ~24, drift 6 (about half the kick and damping
+// without rotation).
 #pragma once
 
 #include <cstddef>
@@ -18,6 +21,10 @@ inline namespace FRACDEM_ISA {
 inline constexpr std::uint32_t k_not_free =
     core::k_fixed | core::k_prescribed_velocity | core::k_padding;
 
+// Degrees of freedom per particle: v (then w with Rotation), in the order f, t of the views.
+template <bool Rotation>
+inline constexpr int k_dofs = Rotation ? 6 : 3;
+
 // -alpha |f| sign(v): the damping part of one degree of freedom.
 template <class B>
 inline B damping_part(const B& alpha, const B& f, const B& v) {
@@ -30,7 +37,7 @@ inline B damping_part(const B& alpha, const B& f, const B& v) {
 // Local damping acts on the total unbalanced force (DESIGN §3.5), gravity included: a grain
 // resting under gravity on its contacts then feels no damping, one falling freely is damped.
 // One batch of particles [k, k + W); the removed part goes to `d` when it has columns.
-template <class B>
+template <class B, bool Rotation>
 FRACDEM_INLINE void damp_batch(const DynamicsView& s, cspan damping, const double g[3],
                                const DampingView& d, std::size_t k) {
   using L = Lanes<B>;
@@ -50,7 +57,7 @@ FRACDEM_INLINE void damp_batch(const DynamicsView& s, cspan damping, const doubl
     const B im = L::load(s.inv_mass.data() + k);
     mass = select(im > zero, one / im, zero);  // padding and walls carry no weight
   }
-  for (int c = 0; c < 6; ++c) {
+  for (int c = 0; c < k_dofs<Rotation>; ++c) {
     const B fc = L::load(f[c].data() + k);
     const B total = c < 3 && gravity ? fc + mass * gb[c] : fc;
     const B dc = damping_part(a, total, L::load(v[c].data() + k));
@@ -79,7 +86,7 @@ struct KickSums {
 // v += h (F/m + g), w += h T/I for the free particles of one batch. With track_energy, adds
 // the work of gravity and of the damping forces in `d` over this half-kick (exact for a
 // half-kick: h F . (v_before + v_after)/2).
-template <class B>
+template <class B, bool Rotation>
 FRACDEM_INLINE void kick_batch(const DynamicsView& s, double h, const double g[3],
                                const DampingView& d, bool track_energy, std::size_t k,
                                KickSums<B>& sums) {
@@ -88,11 +95,13 @@ FRACDEM_INLINE void kick_batch(const DynamicsView& s, double h, const double g[3
   const B gb[3] = {B(g[0]), B(g[1]), B(g[2])};
   const bool with_damping = track_energy && !d.fx.empty();
   const B free = clear_lanes<B>(s.flags.data() + k, k_not_free);
-  const B im = L::load(s.inv_mass.data() + k), ii = L::load(s.inv_inertia.data() + k);
+  const B im = L::load(s.inv_mass.data() + k);
+  B ii = zero;
+  if constexpr (Rotation) ii = L::load(s.inv_inertia.data() + k);
   mspan v[6] = {s.vx, s.vy, s.vz, s.wx, s.wy, s.wz};
   mspan f[6] = {s.fx, s.fy, s.fz, s.tx, s.ty, s.tz};
   mspan dv[6] = {d.fx, d.fy, d.fz, d.tx, d.ty, d.tz};
-  for (int c = 0; c < 6; ++c) {
+  for (int c = 0; c < k_dofs<Rotation>; ++c) {
     const B v0 = L::load(v[c].data() + k);
     const B acc = c < 3 ? L::load(f[c].data() + k) * im + gb[c] : L::load(f[c].data() + k) * ii;
     const B v1 = select(free > zero, v0 + hb * acc, v0);
@@ -143,36 +152,36 @@ FRACDEM_INLINE std::size_t count_moved(const DriftView& m, std::size_t k) {
   return moved;
 }
 
-template <class B>
+template <class B, bool Rotation>
 void damp_block(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d,
                 std::size_t begin, std::size_t end) {
-  for (std::size_t k = begin; k < end; k += Lanes<B>::W) damp_batch<B>(s, damping, g, d, k);
+  for (std::size_t k = begin; k < end; k += Lanes<B>::W) damp_batch<B, Rotation>(s, damping, g, d, k);
 }
 
-template <class B>
+template <class B, bool Rotation>
 KickWork kick_block(const DynamicsView& s, double h, const double g[3], const DampingView& d,
                     bool track_energy, std::size_t begin, std::size_t end) {
   KickSums<B> sums;
   for (std::size_t k = begin; k < end; k += Lanes<B>::W)
-    kick_batch<B>(s, h, g, d, track_energy, k, sums);
+    kick_batch<B, Rotation>(s, h, g, d, track_energy, k, sums);
   return sums.total();
 }
 
 // The second half of a step in one pass: damping on the new forces, then the half-kick.
-template <class B>
+template <class B, bool Rotation>
 KickWork damp_kick_block(const DynamicsView& s, cspan damping, const double g[3],
                          const DampingView& d, double h, bool track_energy, std::size_t begin,
                          std::size_t end) {
   KickSums<B> sums;
   for (std::size_t k = begin; k < end; k += Lanes<B>::W) {
-    damp_batch<B>(s, damping, g, d, k);
-    kick_batch<B>(s, h, g, d, track_energy, k, sums);
+    damp_batch<B, Rotation>(s, damping, g, d, k);
+    kick_batch<B, Rotation>(s, h, g, d, track_energy, k, sums);
   }
   return sums.total();
 }
 
 // The first half of a step in one pass: half-kick, drift, and the neighbour-skin test.
-template <class B>
+template <class B, bool Rotation>
 KickWork kick_drift_block(const DynamicsView& s, double h, const double g[3], const DampingView& d,
                           bool track_energy, const DriftView& m, std::size_t begin,
                           std::size_t end) {
@@ -180,7 +189,7 @@ KickWork kick_drift_block(const DynamicsView& s, double h, const double g[3], co
   std::size_t moved = 0;
   const bool check = !m.x0.empty();
   for (std::size_t k = begin; k < end; k += Lanes<B>::W) {
-    kick_batch<B>(s, h, g, d, track_energy, k, sums);
+    kick_batch<B, Rotation>(s, h, g, d, track_energy, k, sums);
     drift_batch<B>(m.x, m.y, m.z, s.vx, s.vy, s.vz, s.flags, m.dt, k);
     if (check) moved += count_moved<B>(m, k);
   }
@@ -194,7 +203,7 @@ KickWork kick_drift_block(const DynamicsView& s, double h, const double g[3], co
 // next step's half-kick, drift and skin test. Per particle the same operations in the same
 // order as damp_kick_block (kick_block) followed by kick_drift_block, so the same bits, with
 // the velocities, forces and masses read once instead of twice.
-template <class B>
+template <class B, bool Rotation>
 FusedWork damp_kick_kick_drift_block(const DynamicsView& s, cspan damping, bool damp,
                                      const double g[3], const DampingView& d, double h,
                                      bool track_energy, const DriftView& m, std::size_t begin,
@@ -203,9 +212,9 @@ FusedWork damp_kick_kick_drift_block(const DynamicsView& s, cspan damping, bool 
   std::size_t moved = 0;
   const bool check = !m.x0.empty();
   for (std::size_t k = begin; k < end; k += Lanes<B>::W) {
-    if (damp) damp_batch<B>(s, damping, g, d, k);
-    kick_batch<B>(s, h, g, d, track_energy, k, first);
-    kick_batch<B>(s, h, g, d, track_energy, k, second);
+    if (damp) damp_batch<B, Rotation>(s, damping, g, d, k);
+    kick_batch<B, Rotation>(s, h, g, d, track_energy, k, first);
+    kick_batch<B, Rotation>(s, h, g, d, track_energy, k, second);
     drift_batch<B>(m.x, m.y, m.z, s.vx, s.vy, s.vz, s.flags, m.dt, k);
     if (check) moved += count_moved<B>(m, k);
   }

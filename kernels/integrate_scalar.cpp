@@ -7,7 +7,10 @@
 namespace fracdem::kernels {
 
 void damp_scalar(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d) {
-  damp_block<double>(s, damping, g, d, 0, s.flags.size());
+  if (s.tx.empty())
+    damp_block<double, false>(s, damping, g, d, 0, s.flags.size());
+  else
+    damp_block<double, true>(s, damping, g, d, 0, s.flags.size());
 }
 
 }  // namespace fracdem::kernels

@@ -11,6 +11,8 @@
 
 namespace fracdem::kernels {
 
+// Spans over the padded particle columns. wx..wz, tx..tz are empty in a scene without
+// rotation (SceneFeatures::rotation), and the kernels chosen for it do not read them.
 struct DynamicsView {
   mspan vx, vy, vz, wx, wy, wz;
   mspan fx, fy, fz, tx, ty, tz;
@@ -47,7 +49,7 @@ struct DriftView {
 
 // F_k <- F_k - alpha |F_k + m g_k| sign(v_k) per degree of freedom (the total unbalanced
 // force, gravity included), alpha = damping[material]; the removed part is written to `d`
-// (when d is non-empty).
+// (when d is non-empty). The rotational degrees of freedom too when s.tx is non-empty.
 void damp_scalar(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d);
 
 }  // namespace fracdem::kernels

@@ -38,11 +38,16 @@ void fill_f64(KernelTable& t) {
   t.width_f64 = Lanes<F64>::W;
   fill_contact<F64>(t.contact[0], std::make_integer_sequence<int, 8>{});
   fill_bond<F64>(t.bond[0], std::make_integer_sequence<int, 4>{});
-  t.kick = &kick_block<B64>;
-  t.damp = &damp_block<B64>;
-  t.kick_drift = &kick_drift_block<B64>;
-  t.damp_kick = &damp_kick_block<B64>;
-  t.fused = &damp_kick_kick_drift_block<B64>;
+  t.kick[0] = &kick_block<B64, false>;
+  t.kick[1] = &kick_block<B64, true>;
+  t.damp[0] = &damp_block<B64, false>;
+  t.damp[1] = &damp_block<B64, true>;
+  t.kick_drift[0] = &kick_drift_block<B64, false>;
+  t.kick_drift[1] = &kick_drift_block<B64, true>;
+  t.damp_kick[0] = &damp_kick_block<B64, false>;
+  t.damp_kick[1] = &damp_kick_block<B64, true>;
+  t.fused[0] = &damp_kick_kick_drift_block<B64, false>;
+  t.fused[1] = &damp_kick_kick_drift_block<B64, true>;
 }
 
 // The float force kernels (number type F32).

@@ -49,11 +49,12 @@ double shadow(const core::System& s) {
                          p.fz[k] + m * s.gravity[2]};
     const double fs[3] = {p.fx[k] - (damped ? s.dfx[k] : 0.0), p.fy[k] - (damped ? s.dfy[k] : 0.0),
                           p.fz[k] - (damped ? s.dfz[k] : 0.0)};
+    for (int a = 0; a < 3; ++a) sum += p.inv_mass[k] * fs[a] * f[a];
+    if (!p.rotation()) continue;  // no torque in the scene (System::fit_columns)
     const double t[3] = {p.tx[k], p.ty[k], p.tz[k]};
     const double ts[3] = {p.tx[k] - (damped ? s.dtx[k] : 0.0), p.ty[k] - (damped ? s.dty[k] : 0.0),
                           p.tz[k] - (damped ? s.dtz[k] : 0.0)};
-    for (int a = 0; a < 3; ++a)
-      sum += p.inv_mass[k] * fs[a] * f[a] + p.inv_inertia[k] * ts[a] * t[a];
+    for (int a = 0; a < 3; ++a) sum += p.inv_inertia[k] * ts[a] * t[a];
   }
   return s.dt * s.dt / 8.0 * sum;
 }

@@ -497,12 +497,17 @@ struct DynamicsScene {
     }
     if (n > 3) x[n / 2] += 1e-3;  // one particle past the skin since the build
   }
-  DynamicsView view() {
-    auto m = [&](int k) { return mspan(c[k]); };
+  // Without rotation the spin and torque spans are empty, as a scene that stores no such columns
+  // gives them (the columns here stay untouched).
+  DynamicsView view(bool rotation = true) {
+    auto m = [&](int k) { return rotation || k % 6 < 3 ? mspan(c[k]) : mspan(); };
     return {m(0), m(1), m(2),  m(3),  m(4),  m(5),  m(6),  m(7),
             m(8), m(9), m(10), m(11), c[12], c[13], flags, material};
   }
-  DampingView damping() { return {d[0], d[1], d[2], d[3], d[4], d[5]}; }
+  DampingView damping(bool rotation = true) {
+    auto m = [&](int k) { return rotation || k < 3 ? mspan(d[k]) : mspan(); };
+    return {m(0), m(1), m(2), m(3), m(4), m(5)};
+  }
   DriftView drift(bool test) {
     const std::size_t m = test ? n : 0;
     return {x, y, z, cspan(x0.data(), m), cspan(y0.data(), m), cspan(z0.data(), m), 1e-6, 1e-8, m};
@@ -514,40 +519,65 @@ TEST_P(IntegrateSimd, EveryIsaMatchesScalar) {
   const double g[3] = {0.0, -3.0, -9.81};
   const std::vector<double> alpha{0.3, 0.7};
   const KernelTable ref = kernel_table_scalar();
-  for (Isa isa : compiled_isas()) {
-    const KernelTable t = table_of(isa);
-    const double tol = isa == Isa::avx512 ? 1e-15 : 0.0;
-    const DynamicsScene base(n, 31 + n);
-    DynamicsScene a = base, b = base;
-    const std::string what = std::string(isa_name(isa)) + " n " + std::to_string(n);
-    // Second half of a step (damping + half-kick), then the first half of the next one.
-    const KickWork wa1 = t.damp_kick(a.view(), alpha, g, a.damping(), 1e-6, true, 0, a.np);
-    const KickWork wb1 = ref.damp_kick(b.view(), alpha, g, b.damping(), 1e-6, true, 0, b.np);
-    const KickWork wa2 = t.kick_drift(a.view(), 1e-6, g, a.damping(), true, a.drift(true), 0, a.np);
-    const KickWork wb2 =
-        ref.kick_drift(b.view(), 1e-6, g, b.damping(), true, b.drift(true), 0, b.np);
-    for (int k = 0; k < 14; ++k)
-      expect_close_aligned({&a.c[k]}, {&b.c[k]}, tol, what + " dynamics");
-    for (int k = 0; k < 6; ++k) expect_close_aligned({&a.d[k]}, {&b.d[k]}, tol, what + " damping");
-    expect_close_aligned({&a.x, &a.y, &a.z}, {&b.x, &b.y, &b.z}, tol, what + " positions");
-    EXPECT_NEAR(wa1.damping + wa2.damping, wb1.damping + wb2.damping,
-                1e-12 * std::abs(wb1.damping + wb2.damping))
-        << what;
-    EXPECT_NEAR(wa1.gravity + wa2.gravity, wb1.gravity + wb2.gravity,
-                1e-12 * std::abs(wb1.gravity + wb2.gravity))
-        << what;
-    EXPECT_EQ(wa2.moved > 0, wb2.moved > 0) << what;
-    EXPECT_EQ(wb2.moved > 0, n > 3) << what << ": the displaced particle must be seen";
-    // Without damping columns to book (track_energy off) and without the skin test.
-    DynamicsScene c = base, e = base;
-    t.kick(c.view(), 1e-6, g, c.damping(), false, 0, c.np);
-    ref.kick(e.view(), 1e-6, g, e.damping(), false, 0, e.np);
-    EXPECT_EQ(t.kick_drift(c.view(), 1e-6, g, c.damping(), false, c.drift(false), 0, c.np).moved,
-              0u);
-    ref.kick_drift(e.view(), 1e-6, g, e.damping(), false, e.drift(false), 0, e.np);
-    for (int k = 0; k < 6; ++k) expect_close_aligned({&c.c[k]}, {&e.c[k]}, tol, what + " kick");
-    expect_close_aligned({&c.x, &c.y, &c.z}, {&e.x, &e.y, &e.z}, tol, what + " drift");
-  }
+  for (Isa isa : compiled_isas())
+    for (const int rot : {1, 0}) {
+      const KernelTable t = table_of(isa);
+      const double tol = isa == Isa::avx512 ? 1e-15 : 0.0;
+      DynamicsScene base(n, 31 + n);
+      DynamicsScene a = base, b = base;
+      const std::string what =
+          std::string(isa_name(isa)) + " n " + std::to_string(n) + (rot ? "" : " no rotation");
+      // Second half of a step (damping + half-kick), then the first half of the next one.
+      const KickWork wa1 = t.damp_kick[rot](a.view(rot), alpha, g, a.damping(rot), 1e-6, true, 0,
+                                            a.np);
+      const KickWork wb1 = ref.damp_kick[rot](b.view(rot), alpha, g, b.damping(rot), 1e-6, true, 0,
+                                              b.np);
+      const KickWork wa2 =
+          t.kick_drift[rot](a.view(rot), 1e-6, g, a.damping(rot), true, a.drift(true), 0, a.np);
+      const KickWork wb2 =
+          ref.kick_drift[rot](b.view(rot), 1e-6, g, b.damping(rot), true, b.drift(true), 0, b.np);
+      for (int k = 0; k < 14; ++k)
+        expect_close_aligned({&a.c[k]}, {&b.c[k]}, tol, what + " dynamics");
+      for (int k = 0; k < 6; ++k)
+        expect_close_aligned({&a.d[k]}, {&b.d[k]}, tol, what + " damping");
+      expect_close_aligned({&a.x, &a.y, &a.z}, {&b.x, &b.y, &b.z}, tol, what + " positions");
+      EXPECT_NEAR(wa1.damping + wa2.damping, wb1.damping + wb2.damping,
+                  1e-12 * std::abs(wb1.damping + wb2.damping))
+          << what;
+      EXPECT_NEAR(wa1.gravity + wa2.gravity, wb1.gravity + wb2.gravity,
+                  1e-12 * std::abs(wb1.gravity + wb2.gravity))
+          << what;
+      EXPECT_EQ(wa2.moved > 0, wb2.moved > 0) << what;
+      EXPECT_EQ(wb2.moved > 0, n > 3) << what << ": the displaced particle must be seen";
+      if (!rot) {
+        // The translational degrees of freedom do not depend on the rotational ones: the same
+        // bits as with rotation, and the spin, torque and their damping columns not touched.
+        DynamicsScene full = base;
+        t.damp_kick[1](full.view(), alpha, g, full.damping(), 1e-6, true, 0, full.np);
+        t.kick_drift[1](full.view(), 1e-6, g, full.damping(), true, full.drift(true), 0, full.np);
+        for (int k : {0, 1, 2, 6, 7, 8})
+          expect_close_aligned({&a.c[k]}, {&full.c[k]}, 0.0, what + " against rotation");
+        for (int k = 0; k < 3; ++k)
+          expect_close_aligned({&a.d[k]}, {&full.d[k]}, 0.0, what + " damping against rotation");
+        expect_close_aligned({&a.x, &a.y, &a.z}, {&full.x, &full.y, &full.z}, 0.0,
+                             what + " positions against rotation");
+        for (int k : {3, 4, 5, 9, 10, 11})
+          expect_close_aligned({&a.c[k]}, {&base.c[k]}, 0.0, what + " rotation untouched");
+        for (int k = 3; k < 6; ++k)
+          expect_close_aligned({&a.d[k]}, {&base.d[k]}, 0.0, what + " damping untouched");
+      }
+      // Without damping columns to book (track_energy off) and without the skin test.
+      DynamicsScene c = base, e = base;
+      t.kick[rot](c.view(rot), 1e-6, g, c.damping(rot), false, 0, c.np);
+      ref.kick[rot](e.view(rot), 1e-6, g, e.damping(rot), false, 0, e.np);
+      EXPECT_EQ(
+          t.kick_drift[rot](c.view(rot), 1e-6, g, c.damping(rot), false, c.drift(false), 0, c.np)
+              .moved,
+          0u);
+      ref.kick_drift[rot](e.view(rot), 1e-6, g, e.damping(rot), false, e.drift(false), 0, e.np);
+      for (int k = 0; k < 6; ++k) expect_close_aligned({&c.c[k]}, {&e.c[k]}, tol, what + " kick");
+      expect_close_aligned({&c.x, &c.y, &c.z}, {&e.x, &e.y, &e.z}, tol, what + " drift");
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(Sizes, IntegrateSimd, ::testing::Values(1, 7, 8, 9, 1000, 10007));

@@ -334,10 +334,15 @@ TEST(Stability, DecayedSubnormalHistoriesStayFiniteOnEveryKernel) {
         for (double v : {s.pairs.fs_x[c], s.pairs.fs_y[c], s.pairs.fs_z[c]})
           ASSERT_TRUE(std::isfinite(v)) << what << ": pair " << c;
       const auto& p = s.particles;
-      for (std::size_t k = 0; k < p.size(); ++k)
-        for (double v : {p.vx[k], p.vy[k], p.vz[k], p.wx[k], p.wy[k], p.wz[k]})
+      for (std::size_t k = 0; k < p.size(); ++k) {
+        for (double v : {p.vx[k], p.vy[k], p.vz[k]})
           ASSERT_TRUE(std::isfinite(v))
               << what << (bonded ? " bonded" : " contacts") << ": particle " << k;
+        if (p.rotation())
+          for (double v : {p.wx[k], p.wy[k], p.wz[k]})
+            ASSERT_TRUE(std::isfinite(v))
+                << what << (bonded ? " bonded" : " contacts") << ": particle " << k;
+      }
     }
   }
 }
@@ -457,11 +462,13 @@ TEST(Stability, IdenticalRunsAreBitwiseEqual) {
     b.advance();
   }
   ASSERT_EQ(a.particles.size(), b.particles.size());
+  ASSERT_EQ(a.particles.rotation(), b.particles.rotation());
   const std::size_t n = a.particles.size() * sizeof(double);
   for (auto col : {&core::ParticleStore::x, &core::ParticleStore::y, &core::ParticleStore::z,
                    &core::ParticleStore::vx, &core::ParticleStore::vy, &core::ParticleStore::vz,
                    &core::ParticleStore::wx, &core::ParticleStore::wy, &core::ParticleStore::wz})
-    EXPECT_EQ(std::memcmp((a.particles.*col).data(), (b.particles.*col).data(), n), 0);
+    if (!(a.particles.*col).empty())  // no spins without rotation (System::fit_columns)
+      EXPECT_EQ(std::memcmp((a.particles.*col).data(), (b.particles.*col).data(), n), 0);
   EXPECT_EQ(a.energy.friction, b.energy.friction);
 }
 

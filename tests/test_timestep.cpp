@@ -164,7 +164,8 @@ double kinetic(const core::System& s) {
   double e = 0.0;
   for (std::size_t k = 0; k < p.size(); ++k) {
     e += 0.5 / p.inv_mass[k] * (p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-    e += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
+    if (p.rotation())
+      e += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
   }
   return e;
 }

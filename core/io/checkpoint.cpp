@@ -672,12 +672,13 @@ void write_checkpoint(const std::filesystem::path& path, const core::System& s,
       h5::write_attr(g, "padded_size", static_cast<std::int64_t>(s.particles.padded_size()));
       h5::write_attr(g, "next_id", std::int64_t{s.particles.next_id()});
       seal(g, "/particles");
-      particle_columns(s.particles, columns(g, "/particles"));
+      // Without rotation the spin and torque columns are written as zeros (padded length).
+      particle_columns(s.particles, list_columns(g, "/particles", s.particles.padded_size()));
     }
     {
       h5::Handle g = h5::create_group(file, "scratch");
       seal(g, "/scratch");
-      scratch_columns(s, columns(g, "/scratch"));
+      scratch_columns(s, list_columns(g, "/scratch", s.dfx.size()));  // dtx.. like the spins
     }
     {
       h5::Handle g = h5::create_group(file, "pairs");
@@ -1081,7 +1082,9 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   s.track_energy = track_energy;
   s.bonds_broken = bonds_broken;
   s.counters = counters;
-  s.fit_columns();  // the lists were read with every column
+  // The lists and particles were read with every column, and prepare() above saw neither the
+  // bonds nor the spins: choose the kernels (and so the columns) for the restored state.
+  s.select_kernels();
   return extras;
 }
 

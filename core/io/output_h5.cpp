@@ -237,7 +237,14 @@ void ResultWriter::write_frame(const core::System& s) try {
   vec3("position", p.x, p.y, p.z);
   if (writes("radius")) scalar("radius", p.radius);
   if (writes("velocity")) vec3("velocity", p.vx, p.vy, p.vz);
-  if (writes("angular_velocity")) vec3("angular_velocity", p.wx, p.wy, p.wz);
+  if (writes("angular_velocity")) {
+    if (p.rotation()) {
+      vec3("angular_velocity", p.wx, p.wy, p.wz);
+    } else {  // nothing in the scene spins (System::fit_columns stores no spin)
+      const std::vector<double> zero(p.size(), 0.0);
+      vec3("angular_velocity", zero, zero, zero);
+    }
+  }
   if (writes("material")) scalar("material", p.material);
   if (writes("id")) scalar("id", p.id);
   if (writes("plastic")) scalar("plastic", plastic_flags(s));

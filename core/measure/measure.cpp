@@ -18,7 +18,8 @@ double kinetic_energy(const System& s) {
   for (std::size_t k = 0; k < p.size(); ++k) {
     if (p.flags[k] & k_fixed) continue;
     ke += 0.5 / p.inv_mass[k] * (p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-    ke += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
+    if (p.rotation())  // else no spin
+      ke += 0.5 / p.inv_inertia[k] * (p.wx[k] * p.wx[k] + p.wy[k] * p.wy[k] + p.wz[k] * p.wz[k]);
   }
   return ke;
 }

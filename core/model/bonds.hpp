@@ -70,10 +70,21 @@ struct BondList {
 
   template <class F, class G, class H>
   void for_each_column(F&& f_u32, G&& g_i8, H&& h_f64) {
-    for (auto* c : {&i, &j, &id_i, &id_j, &model}) f_u32(*c);
-    for (auto* c : {&sx, &sy}) g_i8(*c);
-    h_f64(rbar);
-    for (auto* c : {&n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
+    each_column(*this, f_u32, g_i8, h_f64);
+  }
+  template <class F, class G, class H>
+  void for_each_column(F&& f_u32, G&& g_i8, H&& h_f64) const {
+    each_column(*this, f_u32, g_i8, h_f64);
+  }
+
+ private:
+  template <class Self, class F, class G, class H>
+  static void each_column(Self& b, F& f_u32, G& g_i8, H& h_f64) {
+    for (auto* c : {&b.i, &b.j, &b.id_i, &b.id_j, &b.model}) f_u32(*c);
+    for (auto* c : {&b.sx, &b.sy}) g_i8(*c);
+    h_f64(b.rbar);
+    for (auto* c : {&b.n_force, &b.s_x, &b.s_y, &b.s_z, &b.t_moment, &b.b_x, &b.b_y, &b.b_z,
+                    &b.up_n, &b.up_s, &b.up_acc})
       c->visit(h_f64);  // the stored vector, double or float; the plastic columns may be empty
   }
 };

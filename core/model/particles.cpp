@@ -28,8 +28,9 @@ std::size_t ParticleStore::add(double px, double py, double pz, double r, double
   x[k] = px;
   y[k] = py;
   z[k] = pz;
-  vx[k] = vy[k] = vz[k] = wx[k] = wy[k] = wz[k] = 0.0;
-  fx[k] = fy[k] = fz[k] = tx[k] = ty[k] = tz[k] = 0.0;
+  vx[k] = vy[k] = vz[k] = 0.0;
+  fx[k] = fy[k] = fz[k] = 0.0;
+  if (rotation_) wx[k] = wy[k] = wz[k] = tx[k] = ty[k] = tz[k] = 0.0;
   radius[k] = r;
   const double mass = density * 4.0 / 3.0 * std::numbers::pi * r * r * r;
   inv_mass[k] = 1.0 / mass;
@@ -38,6 +39,16 @@ std::size_t ParticleStore::add(double px, double py, double pz, double r, double
   id[k] = next_id_++;
   flags[k] = particle_flags;
   return k;
+}
+
+void ParticleStore::set_rotation(bool with_rotation) {
+  rotation_ = with_rotation;
+  for (auto* c : {&wx, &wy, &wz, &tx, &ty, &tz}) {
+    if (rotation_)
+      c->resize(padded_size(), 0.0);
+    else
+      AlignedVector<double>().swap(*c);
+  }
 }
 
 void ParticleStore::clear() {

@@ -2,6 +2,8 @@
 // One aligned, padded column per scalar field. Padding entries [size(), padded_size()) are inert:
 // zero radius, zero inverse mass and inertia, flag k_padding, and never enter a pair list.
 // A particle is named by its stable id; its index changes at every Morton reorder.
+// The rotation columns (spin wx wy wz, torque tx ty tz) are stored only while rotation() is on:
+// a scene in which nothing can make a torque or a spin frees them (System::fit_columns).
 #pragma once
 
 #include <cstdint>
@@ -22,7 +24,7 @@ inline constexpr std::uint32_t k_yielded = 1u << 4;
 using ParticleId = std::uint32_t;
 
 struct ParticleStore {
-  // Kinematics and loads.
+  // Kinematics and loads. wx..wz and tx..tz are empty without rotation().
   AlignedVector<double> x, y, z;
   AlignedVector<double> vx, vy, vz;
   AlignedVector<double> wx, wy, wz;
@@ -46,23 +48,40 @@ struct ParticleStore {
   // Applies `perm` (new index k holds old particle perm[k]) to every column.
   void permute(std::span<const std::uint32_t> perm);
 
-  // Calls f(column) for every double column, then g(column) for every uint32 column, so that
-  // operations over all columns are written once.
+  // Whether the spin and torque columns are stored (a new store holds them).
+  bool rotation() const { return rotation_; }
+  // Stores the spin and torque columns (zeros) or frees them, as `with_rotation` says
+  // (System::fit_columns decides).
+  void set_rotation(bool with_rotation);
+
+  // Calls f(column) for every stored double column, then g(column) for every uint32 column, so
+  // that operations over all columns are written once.
   template <class F, class G>
   void for_each_column(F&& f, G&& g) {
-    for (auto* c : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &radius,
-                    &inv_mass, &inv_inertia})
-      f(*c);
-    for (auto* c : {&material, &id, &flags}) g(*c);
+    each_column(*this, f, g);
+  }
+  template <class F, class G>
+  void for_each_column(F&& f, G&& g) const {
+    each_column(*this, f, g);
   }
 
   ParticleId next_id() const { return next_id_; }
   void set_next_id(ParticleId v) { next_id_ = v; }
 
  private:
+  template <class Self, class F, class G>
+  static void each_column(Self& p, F& f, G& g) {
+    for (auto* c : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.fx, &p.fy, &p.fz, &p.radius,
+                    &p.inv_mass, &p.inv_inertia})
+      f(*c);
+    if (p.rotation_)
+      for (auto* c : {&p.wx, &p.wy, &p.wz, &p.tx, &p.ty, &p.tz}) f(*c);
+    for (auto* c : {&p.material, &p.id, &p.flags}) g(*c);
+  }
   void resize_padded(std::size_t n);
   std::size_t n_ = 0;
   ParticleId next_id_ = 0;
+  bool rotation_ = true;
 };
 
 }  // namespace fracdem::core

@@ -90,6 +90,13 @@ class StateColumn {
     else
       f(d_);
   }
+  template <class F>
+  void visit(F&& f) const {
+    if (single_)
+      f(f_);
+    else
+      f(d_);
+  }
   AlignedVector<double>& doubles() { return d_; }  // the column in double mode
   const AlignedVector<double>& doubles() const { return d_; }
   const AlignedVector<float>& floats() const { return f_; }

@@ -41,6 +41,7 @@ WallStats wall_forces(std::vector<Wall>& walls, ParticleStore& p, const Material
                       double dt) {
   using kernels::Vec3;
   WallStats stats;
+  const bool spins = p.rotation();
   for (auto& w : walls) {
     // Velocity Verlet moves the particles' kinetic energy by the trapezoid of the step's end
     // forces, ½(F_n + F_n+1)·Δx; the wall's work is booked the same way, ½(F_n + F_n+1)·v Δt,
@@ -67,7 +68,8 @@ WallStats wall_forces(std::vector<Wall>& walls, ParticleStore& p, const Material
       in.vi = vw;
       in.vj = {p.vx[k], p.vy[k], p.vz[k]};
       in.wi = {0, 0, 0};
-      in.wj = {p.wx[k], p.wy[k], p.wz[k]};
+      // Without the rotation columns the spin is 0, and so is the moment (no grain friction).
+      in.wj = spins ? Vec3<double>{p.wx[k], p.wy[k], p.wz[k]} : Vec3<double>{0, 0, 0};
       in.kn = series(w.kn, mat.kn_of(r));
       in.ks = series(w.ks, mat.ks_of(r));
       in.mu = std::min(w.friction, mat.friction);
@@ -89,9 +91,11 @@ WallStats wall_forces(std::vector<Wall>& walls, ParticleStore& p, const Material
       p.fx[k] += out.f.x;
       p.fy[k] += out.f.y;
       p.fz[k] += out.f.z;
-      p.tx[k] += out.tj.x;
-      p.ty[k] += out.tj.y;
-      p.tz[k] += out.tj.z;
+      if (spins) {
+        p.tx[k] += out.tj.x;
+        p.ty[k] += out.tj.y;
+        p.tz[k] += out.tj.z;
+      }
       for (int a = 0; a < 3; ++a) w.force[a] -= (a == 0 ? out.f.x : a == 1 ? out.f.y : out.f.z);
       normal_force += kernels::dot(out.f, nw);
       w.contact_stiffness += in.kn;

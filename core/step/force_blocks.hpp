@@ -47,9 +47,9 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
   std::vector<R> out(nb);
   auto run = [&](std::size_t b) {
     const std::size_t begin = b * block, end = std::min(n, begin + block);
-    if (zero_first)
+    if (zero_first)  // the torque columns too, when stored: bonds and walls add to them
       for (const kernels::mspan& c : {f.fx, f.fy, f.fz, f.tx, f.ty, f.tz})
-        std::fill(c.begin() + begin, c.begin() + end, 0.0);
+        if (!c.empty()) std::fill(c.begin() + begin, c.begin() + end, 0.0);
     kernels::DeferredForces& d = deferred[b];
     d.clear();
     const kernels::ForceSink sink{f, begin, end, &d, torques};

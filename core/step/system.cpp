@@ -22,11 +22,14 @@ namespace {
 constexpr std::uint32_t k_not_free = k_fixed | k_prescribed_velocity | k_padding;
 
 // Over the padded columns: the SIMD kick, damping and drift run whole batches, and padding
-// entries are flagged inert.
+// entries are flagged inert. A column that is not stored (spin and torque without rotation)
+// gives an empty span.
 kernels::DynamicsView dynamics_view(ParticleStore& p) {
   const std::size_t n = p.padded_size();
-  auto m = [n](AlignedVector<double>& v) { return kernels::mspan(v.data(), n); };
-  auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
+  auto m = [n](AlignedVector<double>& v) { return kernels::mspan(v.data(), v.empty() ? 0 : n); };
+  auto c = [n](const AlignedVector<double>& v) {
+    return kernels::cspan(v.data(), v.empty() ? 0 : n);
+  };
   return {m(p.vx),
           m(p.vy),
           m(p.vz),
@@ -80,7 +83,9 @@ double bond_energy(const kernels::BondParams<double>& bp, double n, double sx, d
 
 kernels::ParticleView particle_view(const ParticleStore& p) {
   const std::size_t n = p.size();
-  auto c = [n](const AlignedVector<double>& v) { return kernels::cspan(v.data(), n); };
+  auto c = [n](const AlignedVector<double>& v) {
+    return kernels::cspan(v.data(), v.empty() ? 0 : n);
+  };
   return {c(p.x),
           c(p.y),
           c(p.z),
@@ -136,7 +141,9 @@ void System::prepare() {
   dt = 0.0;
   compute_forces();
   dt = dt_run;
-  for (auto* c : {&dfx, &dfy, &dfz, &dtx, &dty, &dtz}) c->assign(particles.padded_size(), 0.0);
+  for (auto* c : {&dfx, &dfy, &dfz}) c->assign(particles.padded_size(), 0.0);
+  for (auto* c : {&dtx, &dty, &dtz})
+    if (particles.rotation()) c->assign(particles.padded_size(), 0.0);
   damp_all();
   has_prescribed_ = std::any_of(particles.flags.begin(), particles.flags.begin() + particles.size(),
                                 [](std::uint32_t f) { return (f & k_prescribed_velocity) != 0; });
@@ -162,6 +169,16 @@ void System::select_kernels() {
 void System::fit_columns() {
   pairs.set_plastic(kernel_set.features.contact_plasticity);
   bonds.set_plastic(kernel_set.features.bond_plasticity);
+  // Without rotation no spin, torque or rotational damping is stored. Switched on (a stage
+  // turns friction on), the columns start at zero: what they held, since nothing wrote them.
+  const bool rotation = kernel_set.features.rotation;
+  particles.set_rotation(rotation);
+  for (auto* c : {&dtx, &dty, &dtz}) {
+    if (!rotation)
+      AlignedVector<double>().swap(*c);
+    else if (!dfx.empty())  // sized like dfx once prepare() has made the scratch
+      c->resize(dfx.size(), 0.0);
+  }
   // The float kernels keep the contact history and bond state in float (DESIGN §6); their
   // values are floats already, so switching a restored double column loses nothing.
   const bool single = kernel_set.precision == kernels::Precision::f32;
@@ -179,12 +196,15 @@ bool System::walls_need_rebuild() const {
 }
 
 void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step) {
+  const bool spins = p.rotation();
   for (std::size_t k = 0; k < p.size(); ++k) {
     const double c[3] = {p.x[k], p.y[k], p.z[k]};
-    const double v[6] = {p.vx[k], p.vy[k], p.vz[k], p.wx[k], p.wy[k], p.wz[k]};
+    const double v[3] = {p.vx[k], p.vy[k], p.vz[k]};
     bool finite = true;
     for (double q : c) finite = finite && std::isfinite(q);
     for (double q : v) finite = finite && std::isfinite(q);
+    if (spins)
+      for (double q : {p.wx[k], p.wy[k], p.wz[k]}) finite = finite && std::isfinite(q);
     const char* what = finite ? nullptr : "a non-finite position or velocity";
     for (int a = 0; a < 3 && !what; ++a)
       // Along a periodic axis too: coordinates are wrapped at every rebuild, so one a box
@@ -247,6 +267,8 @@ void System::compute_forces() {
 
   counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {
+    if (!p.rotation())  // scene_features asks for rotation where there are bonds
+      throw std::logic_error("bonds without the rotation columns: call select_kernels()");
     bond_broken.resize(bonds.size());  // the bond kernel writes every entry
     const kernels::BondView bv = bonds.view(bond_broken);
     const kernels::BondTables bt = bond_tables.view();
@@ -333,6 +355,12 @@ void System::compute_forces() {
     p.fx[k] += l.force[0];
     p.fy[k] += l.force[1];
     p.fz[k] += l.force[2];
+    if (!p.rotation()) {
+      if (l.moment[0] != 0 || l.moment[1] != 0 || l.moment[2] != 0)
+        throw std::logic_error("an external moment without the rotation columns: call "
+                               "select_kernels() after adding it");
+      continue;
+    }
     p.tx[k] += l.moment[0];
     p.ty[k] += l.moment[1];
     p.tz[k] += l.moment[2];
@@ -349,10 +377,15 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
     // Prescribed-velocity particles push the rest with -F: work -F . v over the half step.
     double w = 0.0;
     if (!has_prescribed_) return w;  // most scenes have none: skip the serial scan
+    const bool spins = p.rotation();
     for (std::size_t k = 0; k < p.size(); ++k)
-      if ((p.flags[k] & (k_prescribed_velocity | k_fixed)) == k_prescribed_velocity)
-        w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k] + p.tx[k] * p.wx[k] +
-                  p.ty[k] * p.wy[k] + p.tz[k] * p.wz[k]);
+      if ((p.flags[k] & (k_prescribed_velocity | k_fixed)) == k_prescribed_velocity) {
+        if (spins)
+          w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k] +
+                    p.tx[k] * p.wx[k] + p.ty[k] * p.wy[k] + p.tz[k] * p.wz[k]);
+        else
+          w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k]);
+      }
     return w;
   };
   // The drift and its neighbour-skin test (none when the list is stale: it is rebuilt anyway).
@@ -383,9 +416,13 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
       for (const ExternalLoad& l : loads) {
         const std::uint32_t q = load_index(l.id);
         if (p.flags[q] & k_fixed) continue;
-        energy.work_boundary +=
-            dt * (l.force[0] * p.vx[q] + l.force[1] * p.vy[q] + l.force[2] * p.vz[q] +
-                  l.moment[0] * p.wx[q] + l.moment[1] * p.wy[q] + l.moment[2] * p.wz[q]);
+        if (p.rotation())
+          energy.work_boundary +=
+              dt * (l.force[0] * p.vx[q] + l.force[1] * p.vy[q] + l.force[2] * p.vz[q] +
+                    l.moment[0] * p.wx[q] + l.moment[1] * p.wy[q] + l.moment[2] * p.wz[q]);
+        else  // no moment: compute_forces refuses one without the rotation columns
+          energy.work_boundary +=
+              dt * (l.force[0] * p.vx[q] + l.force[1] * p.vy[q] + l.force[2] * p.vz[q]);
       }
     }
     move_walls(walls, dt);
@@ -491,7 +528,7 @@ kernels::KickWork System::kick_all(double h) {
 }
 
 kernels::SceneFeatures scene_features(const System& s) {
-  kernels::SceneFeatures f{false, false, false, s.domain.periodic_x || s.domain.periodic_y};
+  kernels::SceneFeatures f{false, false, false, s.domain.periodic_x || s.domain.periodic_y, false};
   for (const auto& m : s.materials.materials) {
     f.friction = f.friction || m.friction > 0;
     f.contact_plasticity = f.contact_plasticity || m.yield_stress < k_inf;
@@ -499,7 +536,32 @@ kernels::SceneFeatures scene_features(const System& s) {
   for (const auto& b : s.materials.bond_models)
     f.bond_plasticity = f.bond_plasticity || b.yield_tension < k_inf ||
                         b.yield_compression < k_inf || b.yield_shear < k_inf || b.ductility < k_inf;
+  // Every writer of a torque or a spin (DESIGN §3): the contact and wall shear force (a wall's
+  // friction is the smaller of its own and the grain's, so grain friction covers it), the bond
+  // moments and shear, an external moment, and a spin already there (an initial or prescribed
+  // angular velocity; damping only removes what a torque made).
+  const ParticleStore& p = s.particles;
+  auto nonzero = [](const std::array<double, 3>& v) { return v[0] != 0 || v[1] != 0 || v[2] != 0; };
+  f.rotation = s.keep_rotation || f.friction || s.bonds.size() > 0 ||
+               std::any_of(s.loads.begin(), s.loads.end(),
+                           [&](const ExternalLoad& l) { return nonzero(l.moment); });
+  if (!f.rotation && p.rotation())
+    for (std::size_t k = 0; k < p.size() && !f.rotation; ++k)
+      f.rotation = p.wx[k] != 0 || p.wy[k] != 0 || p.wz[k] != 0;
   return f;
+}
+
+std::size_t System::column_bytes() const {
+  std::size_t bytes = 0;
+  auto add = [&](const auto& v) { bytes += v.capacity() * sizeof(v[0]); };
+  particles.for_each_column(add, add);
+  bonds.for_each_column(add, add, add);
+  for (const auto* v : {&pairs.i, &pairs.j}) add(*v);
+  for (const auto* v : {&pairs.sx, &pairs.sy}) add(*v);
+  for (const auto* v : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z, &pairs.u_p}) bytes += v->bytes();
+  add(pairs.active);
+  for (const auto* v : {&dfx, &dfy, &dfz, &dtx, &dty, &dtz}) add(*v);
+  return bytes;
 }
 
 void System::update_energy() {
@@ -580,6 +642,7 @@ std::size_t install_bonds(System& s) {
   }
   s.bonds.update_shifts(p, s.domain);
   s.neighbors.invalidate();
+  if (s.prepared() && added > 0) s.select_kernels();  // bonds need the rotation columns
   return added;
 }
 

@@ -89,6 +89,10 @@ struct System {
   // the contact plastic overlaps per step when contacts can yield, of the bond plastic
   // displacements when bonds can yield or break; nothing in a scene without shale.
   bool track_plastic_zone = true;
+  // Store the spin and torque columns and integrate the rotational degrees of freedom even in a
+  // scene where nothing can make a torque or a spin (scene_features), as every scene did before
+  // those columns were dropped: for tests that compare the two ways bit for bit.
+  bool keep_rotation = false;
   Energy energy;
   std::vector<Crack> cracks;
   std::size_t bonds_broken = 0;
@@ -131,8 +135,14 @@ struct System {
   // a material changes between stages, e.g. friction switched on).
   void select_kernels();
   // Stores only the state columns the chosen kernels use (select_kernels() does it; a restored
-  // checkpoint, read with every column, calls it again): no plastic columns without plasticity.
+  // checkpoint, read with every column, calls it again): no plastic columns without plasticity,
+  // no spin, torque or rotational damping columns without rotation.
   void fit_columns();
+  // Whether prepare() has run.
+  bool prepared() const { return prepared_; }
+  // Bytes held by the particle, pair and bond columns and the damping scratch (capacity), the
+  // state that grows with the scene.
+  std::size_t column_bytes() const;
   // Up to `steps` velocity-Verlet steps (DESIGN §3.6), bitwise the same as as many calls of
   // advance(1); between two of them the end of one step and the start of the next run in one
   // pass over the particles (nothing may change the system in between). With `stop`, it is
@@ -169,12 +179,16 @@ struct System {
 // Read-only kernel view of the real particles' columns.
 kernels::ParticleView particle_view(const ParticleStore& p);
 
-// The force-kernel features a scene needs (DESIGN §6): friction if any material has it,
-// plasticity if any yield stress is finite, periodic if the domain is.
+// The kernel features a scene needs (DESIGN §6): friction if any material has it, plasticity
+// if any yield stress is finite, periodic if the domain is; rotation if anything can make a
+// torque or a spin: friction (of the grains, which a wall's friction needs too: it takes the
+// smaller), a bond, an external moment, a particle with a spin (initial or prescribed), or
+// keep_rotation.
 kernels::SceneFeatures scene_features(const System& s);
 
 // Installs bonds between particle pairs whose materials have a bond model and whose gap is at
-// most g_tol * min(R_i, R_j) (DESIGN §3.3). Returns the number installed.
+// most g_tol * min(R_i, R_j) (DESIGN §3.3). Returns the number installed. On a prepared
+// system it chooses the kernels again (bonds need the rotation columns).
 std::size_t install_bonds(System& s);
 
 // Critical time step 2/√λ, λ a node-split (scaled Gershgorin) bound on ω_max² of the mass-scaled
