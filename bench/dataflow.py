@@ -4,8 +4,9 @@ the kernels' data flow; bench/report.py turns them into each step benchmark's ro
 
 THE ONE PLACE TO UPDATE when the pipeline changes (kernels/, core/step/system.cpp): edit the rows of
 STAGES. Each row is (scene, stage, unit, bytes read, bytes written, flops, what is streamed):
-  scene  "granular" or "bonded": the stages each step benchmark scene runs ("bonded" runs the
-         granular rows too, plus its own);
+  scene  "granular", "bonded" or "frictionless": the stages each step benchmark scene runs
+         ("bonded" runs the granular rows too, plus its own; "frictionless", the granular scene
+         with friction 0 and no spins, runs only its own rows);
   unit   "particle", "pair" or "bond": multiplied by 1, pairs_per_particle or bonds_per_particle
          (the benchmarks' counters) to give per particle-step figures.
 Counting conventions, so that the bound is consistent with the STREAM figure it divides:
@@ -58,6 +59,24 @@ STAGES = [
     # damp_batch inside damp_kick_block: material (4) for the damping table; f t rewritten,
     # the damping forces (48) kept for the energy account. v w f t are the kick's (counted).
     ("bonded", "local damping", "particle", 4, 96, 30, "material in; f,t and df,dt out"),
+    # --- granular-frictionless scene (step/granular-frictionless/...) -------------------------
+    # No friction, bonds, moments or spins: no w, t columns (System::fit_columns), the
+    # translational kick only, and the frictionless contact kernel (no velocities, no history).
+    # kick_drift_block<no rotation>: v f (48) 1/m (8) flags (4) x (24) x0 (24) in; v x out.
+    ("frictionless", "kick + drift + skin test", "particle", 108, 48, 16,
+     "v,f,1/m,flags,x,x0 in; v,x out"),
+    ("frictionless", "force block: zero f", "particle", 0, 24, 0, "f out"),
+    # contact kernel, particle side: x (24) radius (8) material (4) of i and j.
+    ("frictionless", "contact kernel: particle gathers", "particle", 36, 0, 0,
+     "x,R,material through i,j"),
+    # pair side: i j (8) image shifts (2) in; active (1) out. The normal spring ~40 flops (the
+    # separation, its root and quotient, the series spring, the force, |F| for the force sum),
+    # the two accumulations 6.
+    ("frictionless", "contact kernel: pair columns, no friction", "pair", 10, 1, 46,
+     "i,j,sx,sy in; active out"),
+    # deferred entries as in the granular scene (the torque slots are written, not added).
+    ("frictionless", "deferred cross-block adds", "pair", 3, 3, 1, "deferred entries"),
+    ("frictionless", "second half-kick", "particle", 60, 24, 9, "v,f,1/m,flags in; v out"),
 ]
 # fmt: on
 
@@ -73,7 +92,8 @@ FLOAT_SAVED = {
 def per_particle_step(scene, pairs_per_particle, bonds_per_particle, precision="double"):
     """(bytes, flops) per particle-step of a step benchmark on `scene`."""
     mult = {"particle": 1.0, "pair": pairs_per_particle, "bond": bonds_per_particle}
-    scenes = {"granular": ("granular",), "bonded": ("granular", "bonded")}[scene]
+    scenes = {"granular": ("granular",), "bonded": ("granular", "bonded"),
+              "granular-frictionless": ("frictionless",)}[scene]
     b = f = 0.0
     for sc, stage, unit, rd, wr, fl, _ in STAGES:
         if sc in scenes:
@@ -87,7 +107,8 @@ if __name__ == "__main__":
     print(f"{'scene':9s} {'stage':36s} {'unit':8s} {'read':>5s} {'write':>5s} {'flops':>5s}")
     for row in STAGES:
         print(f"{row[0]:9s} {row[1]:36s} {row[2]:8s} {row[3]:5d} {row[4]:5d} {row[5]:5d}")
-    for scene, pairs, bonds in (("granular", 3.0, 0.0), ("bonded", 3.0, 3.0)):
+    for scene, pairs, bonds in (("granular", 3.0, 0.0), ("bonded", 3.0, 3.0),
+                                ("granular-frictionless", 3.0, 0.0)):
         for precision in ("double", "float"):
             b, f = per_particle_step(scene, pairs, bonds, precision)
             print(f"{scene} ({precision} state): {b:.0f} B and {f:.0f} flops per particle-step "

@@ -225,7 +225,8 @@ def roofline(r):
     print(f"{'benchmark':44s} {'B/p-s':>6s} {'fl/p-s':>6s} {'GB/s':>5s} {'bound':>11s} "
           f"{'rate':>6s} {'of bound':>8s}")
     for name, v in r.items():
-        m = re.match(r"^step/(granular|bonded)/([\w-]+)/threads:(\d+)(/n:\d+)?$", name)
+        m = re.match(r"^step/(granular|bonded|granular-frictionless)/([\w-]+)/threads:(\d+)(/n:\d+)?$",
+                     name)
         if not m or "pairs_per_particle" not in v.counters:
             continue
         scene, kernel, threads = m.group(1), m.group(2), int(m.group(3))

@@ -279,11 +279,14 @@ inline bool free_particle(const core::System& s, std::size_t k) {
 }
 
 // Random velocities and spins on every free degree of freedom, uniform in [-v, v] (spins
-// [-v/R, v/R]), so that every mode, the fastest included, starts excited.
+// [-v/R, v/R]), so that every mode, the fastest included, starts excited. A prepared scene
+// without friction or bonds stores no spins (System::fit_columns): they are stored for these,
+// and the kernels chosen again for a scene with spins.
 inline void random_velocities(core::System& s, double v, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   auto& p = s.particles;
+  p.set_rotation(true);
   for (std::size_t k = 0; k < p.size(); ++k) {
     if (!free_particle(s, k)) continue;
     const double w = v / p.radius[k];
@@ -294,6 +297,7 @@ inline void random_velocities(core::System& s, double v, std::uint64_t seed) {
     p.wy[k] = w * u(rng);
     p.wz[k] = w * u(rng);
   }
+  if (s.prepared()) s.select_kernels();
 }
 
 // Walls stop, damping off: the scene then conserves its energy up to friction and plasticity,
