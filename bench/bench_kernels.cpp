@@ -5,7 +5,7 @@
 //   bonded:   the same lattice bonded to its 6 neighbours (3 bonds per sphere counted once,
 //             ~300k bonds; LAMMPS' bpm/rotational reference scene has 330k).
 // Names are stable across commits: contacts/<kernel>/threads:<n>, bonds/<kernel>/threads:<n>,
-// step/<scene>/<kernel>/threads:<n> (scene granular, granular-frictionless or bonded),
+// step/<scene>/<kernel>/threads:<n> (scene granular, granular-frictionless[-kept] or bonded),
 // contacts-features/<kernel>/<features>.
 #include <benchmark/benchmark.h>
 #include <tbb/task_arena.h>
@@ -50,14 +50,16 @@ const KernelArg k_kernels[] = {{"scalar", kernels::Precision::f64, "scalar"},
                                {"scalar", kernels::Precision::f32, "scalar-f32"},
                                {"avx512", kernels::Precision::f32, "avx512-f32"}};
 
-// Scenes (bench/scene.hpp: "granular", "granular-frictionless", "bonded") are built once per
-// (scene, kernel) and reused across thread counts.
+// Scenes (bench/scene.hpp: "granular", "granular-frictionless", "bonded"; and
+// "granular-frictionless-kept", the frictionless scene with its spin and torque columns kept)
+// are built once per (scene, kernel) and reused across thread counts.
 core::System& scene(const std::string& name, const KernelArg& k) {
   static std::map<std::string, std::unique_ptr<core::System>> cache;
   auto& slot = cache[name + "/" + k.label];
   if (!slot)
-    slot = std::make_unique<core::System>(bench::make_scene(
-        name == "bonded", k.isa, k.prec, k_side, name == "granular-frictionless"));
+    slot = std::make_unique<core::System>(
+        bench::make_scene(name == "bonded", k.isa, k.prec, k_side,
+                          name.starts_with("granular-frictionless"), name.ends_with("-kept")));
   return *slot;
 }
 
@@ -298,10 +300,12 @@ void register_all() {
             th, 10)
             ->Unit(benchmark::kMillisecond);
       }
-      // A scene that stores no spin or torque columns (issue Step 8 item 2).
-      benchmark::RegisterBenchmark(("step/granular-frictionless/" + suffix).c_str(), step,
-                                   "granular-frictionless", k, th, 1)
-          ->Unit(benchmark::kMillisecond);
+      // A scene that stores no spin or torque columns (issue Step 8 item 2), and the same scene
+      // with them kept and integrated (as before): the saving, measured in one run.
+      for (const char* scene_name : {"granular-frictionless", "granular-frictionless-kept"})
+        benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
+                                     step, scene_name, k, th, 1)
+            ->Unit(benchmark::kMillisecond);
     }
   for (const char* isa : {"scalar", "avx512"}) {
     if (!kernels::isa_supported(kernels::parse_isa(isa))) continue;

@@ -7,7 +7,9 @@
 // The scene moves (random velocities of 1e-3 m/s and spins of 1 rad/s; the free z faces
 // relax), so a step benchmark that runs on it rebuilds its neighbours at the scene's own rate.
 //   granular-frictionless: the granular scene with friction 0 and no spins (the same random
-//             draws otherwise): nothing in it can make a torque or a spin.
+//             draws otherwise): nothing in it can make a torque or a spin, so it stores no spin
+//             or torque columns; with keep_rotation it keeps them (System::keep_rotation, the
+//             path every scene took before), for an A/B in one run.
 #pragma once
 
 #include <random>
@@ -20,7 +22,7 @@ namespace fracdem::bench {
 constexpr double k_radius = 0.25e-3;
 
 inline core::System make_scene(bool bonded, const std::string& kernel, kernels::Precision prec,
-                               int side, bool frictionless = false) {
+                               int side, bool frictionless = false, bool keep_rotation = false) {
   core::System s;
   core::Material m;
   m.name = "shale";
@@ -60,6 +62,7 @@ inline core::System make_scene(bool bonded, const std::string& kernel, kernels::
   if (bonded) core::install_bonds(s);
   s.kernel_request = kernel;
   s.precision = prec;
+  s.keep_rotation = keep_rotation;
   s.track_energy = false;
   s.prepare();
   s.dt = 0.2 * core::critical_time_step(s);

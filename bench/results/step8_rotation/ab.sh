@@ -7,10 +7,10 @@ NEW=${NEW:-/work/wt-lean/build/release/bench}
 OLD=${OLD:-/tmp/lean_base}
 OUT=${OUT:-bench/results/step8_rotation}; mkdir -p $OUT
 F='^step/(granular-frictionless/(avx512|scalar)|granular/avx512)/threads:1$'
-for r in 1 2 3; do
+for r in 1 2 3 4 5; do
   for which in old new; do
     dir=$OLD; [ $which = new ] && dir=$NEW
-    nice -n 10 $dir/fracdem_bench_kernels --benchmark_filter="$F" --benchmark_min_time=0.5 \
+    nice -n 10 $dir/fracdem_bench_kernels --benchmark_filter="$F" --benchmark_min_time=1 \
       --benchmark_format=json > $OUT/${which}_$r.json 2> $OUT/${which}_$r.err
   done
 done
