@@ -210,11 +210,11 @@ void register_all() {
         }
     // No spin or torque columns (issue Step 8 item 2): the widest kernel, double.
     if (kernels::isa_supported(kernels::parse_isa(widest)))
-      benchmark::RegisterBenchmark(
-          (std::string("step/granular-frictionless/") + widest + "/threads:1/n:" +
-           std::to_string(n))
-              .c_str(),
-          step, "granular-frictionless", widest, kernels::Precision::f64, 1, n)
+      benchmark::RegisterBenchmark((std::string("step/granular-frictionless/") + widest +
+                                    "/threads:1/n:" + std::to_string(n))
+                                       .c_str(),
+                                   step, "granular-frictionless", widest, kernels::Precision::f64,
+                                   1, n)
           ->Unit(benchmark::kMillisecond);
   }
   if (const char* script = std::getenv("FRACDEM_BENCH_LAMMPS"); script && *script)

@@ -91,7 +91,8 @@ struct KernelSet {
   KickDriftFn kick_drift = nullptr;
   DampKickFn damp_kick = nullptr;
   FusedFn fused = nullptr;
-  std::string name;  // e.g. "avx512/f64/friction+plasticity+periodic", "avx512/f64/periodic+no-rotation"
+  // e.g. "avx512/f64/friction+plasticity+periodic", "scalar/f64/elastic+no-rotation"
+  std::string name;
 };
 
 bool isa_supported(Isa isa);  // by this CPU

@@ -155,7 +155,8 @@ FRACDEM_INLINE std::size_t count_moved(const DriftView& m, std::size_t k) {
 template <class B, bool Rotation>
 void damp_block(const DynamicsView& s, cspan damping, const double g[3], const DampingView& d,
                 std::size_t begin, std::size_t end) {
-  for (std::size_t k = begin; k < end; k += Lanes<B>::W) damp_batch<B, Rotation>(s, damping, g, d, k);
+  for (std::size_t k = begin; k < end; k += Lanes<B>::W)
+    damp_batch<B, Rotation>(s, damping, g, d, k);
 }
 
 template <class B, bool Rotation>

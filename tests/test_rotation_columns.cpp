@@ -87,13 +87,12 @@ void expect_same_translation(const core::System& a, const core::System& b,
   EXPECT_TRUE(same_bits(p.fx, q.fx) && same_bits(p.fy, q.fy) && same_bits(p.fz, q.fz)) << what;
   EXPECT_TRUE(same_bits(a.dfx, b.dfx) && same_bits(a.dfy, b.dfy) && same_bits(a.dfz, b.dfz))
       << what;
-  EXPECT_TRUE(same_bits(a.pairs.i, b.pairs.i) && same_bits(a.pairs.active, b.pairs.active))
-      << what;
+  EXPECT_TRUE(same_bits(a.pairs.i, b.pairs.i) && same_bits(a.pairs.active, b.pairs.active)) << what;
   const core::Energy &e = a.energy, &f = b.energy;
-  for (auto m : {&core::Energy::kinetic, &core::Energy::elastic_contact,
-                 &core::Energy::elastic_wall, &core::Energy::work_gravity,
-                 &core::Energy::work_walls, &core::Energy::work_boundary, &core::Energy::damping,
-                 &core::Energy::friction})
+  for (auto m :
+       {&core::Energy::kinetic, &core::Energy::elastic_contact, &core::Energy::elastic_wall,
+        &core::Energy::work_gravity, &core::Energy::work_walls, &core::Energy::work_boundary,
+        &core::Energy::damping, &core::Energy::friction})
     EXPECT_EQ(std::memcmp(&(e.*m), &(f.*m), sizeof(double)), 0)
         << what << ": energy " << e.*m << " against " << f.*m;
   EXPECT_EQ(a.step, b.step) << what;
@@ -163,9 +162,9 @@ TEST(RotationColumns, ColumnBytesDropByTheRotationColumns) {
   run(lean, 100);
   run(kept, 100);
   std::size_t rotation = 0;
-  for (const auto* c : {&kept.particles.wx, &kept.particles.wy, &kept.particles.wz,
-                        &kept.particles.tx, &kept.particles.ty, &kept.particles.tz, &kept.dtx,
-                        &kept.dty, &kept.dtz})
+  for (const auto* c :
+       {&kept.particles.wx, &kept.particles.wy, &kept.particles.wz, &kept.particles.tx,
+        &kept.particles.ty, &kept.particles.tz, &kept.dtx, &kept.dty, &kept.dtz})
     rotation += c->capacity() * sizeof(double);
   EXPECT_GE(rotation, 9 * sizeof(double) * kept.particles.padded_size());
   EXPECT_EQ(kept.column_bytes() - lean.column_bytes(), rotation);

@@ -528,10 +528,10 @@ TEST_P(IntegrateSimd, EveryIsaMatchesScalar) {
       const std::string what =
           std::string(isa_name(isa)) + " n " + std::to_string(n) + (rot ? "" : " no rotation");
       // Second half of a step (damping + half-kick), then the first half of the next one.
-      const KickWork wa1 = t.damp_kick[rot](a.view(rot), alpha, g, a.damping(rot), 1e-6, true, 0,
-                                            a.np);
-      const KickWork wb1 = ref.damp_kick[rot](b.view(rot), alpha, g, b.damping(rot), 1e-6, true, 0,
-                                              b.np);
+      const KickWork wa1 =
+          t.damp_kick[rot](a.view(rot), alpha, g, a.damping(rot), 1e-6, true, 0, a.np);
+      const KickWork wb1 =
+          ref.damp_kick[rot](b.view(rot), alpha, g, b.damping(rot), 1e-6, true, 0, b.np);
       const KickWork wa2 =
           t.kick_drift[rot](a.view(rot), 1e-6, g, a.damping(rot), true, a.drift(true), 0, a.np);
       const KickWork wb2 =

@@ -357,8 +357,9 @@ void System::compute_forces() {
     p.fz[k] += l.force[2];
     if (!p.rotation()) {
       if (l.moment[0] != 0 || l.moment[1] != 0 || l.moment[2] != 0)
-        throw std::logic_error("an external moment without the rotation columns: call "
-                               "select_kernels() after adding it");
+        throw std::logic_error(
+            "an external moment without the rotation columns: call "
+            "select_kernels() after adding it");
       continue;
     }
     p.tx[k] += l.moment[0];
@@ -381,8 +382,8 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
     for (std::size_t k = 0; k < p.size(); ++k)
       if ((p.flags[k] & (k_prescribed_velocity | k_fixed)) == k_prescribed_velocity) {
         if (spins)
-          w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k] +
-                    p.tx[k] * p.wx[k] + p.ty[k] * p.wy[k] + p.tz[k] * p.wz[k]);
+          w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k] + p.tx[k] * p.wx[k] +
+                    p.ty[k] * p.wy[k] + p.tz[k] * p.wz[k]);
         else
           w -= h * (p.fx[k] * p.vx[k] + p.fy[k] * p.vy[k] + p.fz[k] * p.vz[k]);
       }
