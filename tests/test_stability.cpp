@@ -338,10 +338,11 @@ TEST(Stability, DecayedSubnormalHistoriesStayFiniteOnEveryKernel) {
         for (double v : {p.vx[k], p.vy[k], p.vz[k]})
           ASSERT_TRUE(std::isfinite(v))
               << what << (bonded ? " bonded" : " contacts") << ": particle " << k;
-        if (p.rotation())
+        if (p.rotation()) {
           for (double v : {p.wx[k], p.wy[k], p.wz[k]})
             ASSERT_TRUE(std::isfinite(v))
                 << what << (bonded ? " bonded" : " contacts") << ": particle " << k;
+        }
       }
     }
   }
@@ -467,8 +468,9 @@ TEST(Stability, IdenticalRunsAreBitwiseEqual) {
   for (auto col : {&core::ParticleStore::x, &core::ParticleStore::y, &core::ParticleStore::z,
                    &core::ParticleStore::vx, &core::ParticleStore::vy, &core::ParticleStore::vz,
                    &core::ParticleStore::wx, &core::ParticleStore::wy, &core::ParticleStore::wz})
-    if (!(a.particles.*col).empty())  // no spins without rotation (System::fit_columns)
+    if (!(a.particles.*col).empty()) {  // no spins without rotation (System::fit_columns)
       EXPECT_EQ(std::memcmp((a.particles.*col).data(), (b.particles.*col).data(), n), 0);
+    }
   EXPECT_EQ(a.energy.friction, b.energy.friction);
 }
 
