@@ -49,10 +49,11 @@ long steps_per_iteration() {
 
 int side_of(long n) { return std::max(4, int(std::lround(std::cbrt(double(n))))); }
 
-// Heap bytes in use (glibc: small-chunk arena plus mmapped chunks, which hold the columns).
+// Heap bytes in use (glibc: small-chunk arena plus mmapped chunks) and the columns of 2 MiB and
+// more, which core::AlignedAllocator maps itself on huge pages.
 std::size_t heap_in_use() {
   const struct mallinfo2 m = mallinfo2();
-  return m.uordblks + m.hblkhd;
+  return m.uordblks + m.hblkhd + core::huge_bytes_in_use();
 }
 
 struct Scene {
@@ -90,9 +91,13 @@ void step(benchmark::State& state, bool bonded, const char* kernel, kernels::Pre
   tbb::task_arena arena(threads);
   const std::size_t builds0 = s.neighbors.rebuild_count();
   const long k = steps_per_iteration();
+  double contacts = 0;  // loaded contacts summed over the steps
   for (auto _ : state)
     arena.execute([&] {
-      for (long q = 0; q < k; ++q) s.advance();
+      for (long q = 0; q < k; ++q) {
+        s.advance();
+        contacts += double(s.counters.contacts);
+      }
     });
   const double np = double(s.particles.size()), steps = double(k) * double(state.iterations());
   state.counters["particle-steps/s"] = benchmark::Counter(np * steps, benchmark::Counter::kIsRate);
@@ -103,6 +108,9 @@ void step(benchmark::State& state, bool bonded, const char* kernel, kernels::Pre
   state.counters["particles"] = np;
   state.counters["rebuilds_per_step"] = double(s.neighbors.rebuild_count() - builds0) / steps;
   state.counters["pairs_per_particle"] = double(s.pairs.size()) / np;
+  // Loaded contacts per particle (each counted once), averaged over the steps: scenes of other
+  // sizes are compared at equal contact density and rebuild rate.
+  state.counters["contacts_per_particle"] = contacts / steps / np;
   state.counters["bonds_per_particle"] = double(s.bonds.size()) / np;
   // State size: every heap byte the scene holds (particle, pair, history and bond columns,
   // per-item outputs, scratch and the neighbour grid), and the particle and bond columns alone.

@@ -8,6 +8,7 @@ add_library(fracdem_core
   io/units.cpp
   measure/measure.cpp
   measure/measure_fracture.cpp
+  model/aligned.cpp
   model/bonds.cpp
   model/materials.cpp
   model/pairs.cpp

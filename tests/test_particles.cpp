@@ -1,8 +1,11 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <fstream>
 #include <numeric>
 #include <random>
+#include <sstream>
+#include <string>
 
 #include "core/model/aligned.hpp"
 #include "core/model/particles.hpp"
@@ -26,6 +29,45 @@ TEST(Particles, ColumnsAlignedAndPadded) {
       EXPECT_EQ(p.inv_inertia[k], 0.0);
     }
   }
+}
+
+// Columns of k_huge_bytes and more (core/model/aligned.hpp) start on a 2 MiB boundary and, on
+// Linux, sit in a mapping marked for transparent huge pages ("hg" in its VmFlags in
+// /proc/self/smaps), so that a kernel in THP mode `madvise` backs them with 2 MiB pages; they
+// keep their contents through growth and come zeroed; smaller ones stay 64-byte aligned heap
+// blocks.
+TEST(Particles, LargeColumnsAreHugePageAligned) {
+  const std::size_t big = k_huge_bytes / sizeof(double) + 5;
+  AlignedVector<double> v(big, 0.0);
+  ASSERT_EQ(reinterpret_cast<std::uintptr_t>(v.data()) % k_huge_page, 0u);
+  std::iota(v.begin(), v.end(), 0.0);
+  v.resize(3 * big);  // a new mapping: the first `big` values move, the rest are zero
+  ASSERT_EQ(reinterpret_cast<std::uintptr_t>(v.data()) % k_huge_page, 0u);
+  for (std::size_t k = 0; k < big; ++k) ASSERT_EQ(v[k], double(k));
+  for (std::size_t k = big; k < v.size(); ++k) ASSERT_EQ(v[k], 0.0);
+  AlignedVector<float> small(1000);
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(small.data()) % k_align, 0u);
+#if defined(__linux__)
+  // The smaps entry of the mapping that holds v: its VmFlags line must carry "hg".
+  std::ifstream smaps("/proc/self/smaps");
+  if (!smaps) GTEST_SKIP() << "no /proc/self/smaps";
+  const auto at = reinterpret_cast<std::uintptr_t>(v.data());
+  bool inside = false, found = false;
+  for (std::string line; std::getline(smaps, line);) {
+    std::uintptr_t lo = 0, hi = 0;
+    char dash = 0;
+    std::istringstream head(line);
+    if (head >> std::hex >> lo >> dash >> hi && dash == '-') {
+      inside = lo <= at && at < hi;
+      continue;
+    }
+    if (inside && line.rfind("VmFlags:", 0) == 0) {
+      found = true;
+      EXPECT_NE(line.find(" hg"), std::string::npos) << line;
+    }
+  }
+  EXPECT_TRUE(found) << "no mapping holds the column";
+#endif
 }
 
 TEST(Particles, MassAndInertiaOfSolidSphere) {

@@ -394,6 +394,63 @@ struct LatticeScene : PairScene {
   }
 };
 
+// The deferred adds (core/step/force_blocks.hpp) above k_parallel_deferred entries run per
+// receiving block in parallel: every particle must still receive its entries list by list and in
+// list order, so the sums are bitwise those of one serial sweep, with 1, 2 and 4 threads. The
+// entries' magnitudes span 1e-6..1e6 with both signs, so that another order changes the sums
+// (checked: the sweep in reverse order differs for most particles); receivers lie in every
+// block, below and above the list's own (as the 16-item alignment of the block starts gives),
+// and the block size does not divide the particle count.
+TEST(ForceBlocks, ParallelDeferredAddsKeepEachParticlesOrder) {
+  const std::size_t n = 2003, block = 37, lists = (n + block - 1) / block;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::uniform_int_distribution<std::uint32_t> who(0, n - 1);
+  std::vector<DeferredForces> deferred(lists);
+  std::size_t total = 0;
+  for (std::size_t l = 0; l < lists; ++l) {
+    const std::size_t count = 300 + l % 50;
+    for (std::size_t e = 0; e < count; ++e) {
+      // Mostly near the list's own block, as in a Morton-ordered scene; some anywhere.
+      const std::uint32_t q =
+          e % 5 == 0 ? who(rng)
+                     : static_cast<std::uint32_t>(std::min<double>(
+                           n - 1, std::max(0.0, double(l * block) + 3.0 * block * u(rng))));
+      deferred[l].q.push_back(q);
+      for (int c = 0; c < 6; ++c) deferred[l].v.push_back(u(rng) * std::pow(10.0, 6 * u(rng)));
+    }
+    total += count;
+  }
+  ASSERT_GT(total, core::k_parallel_deferred) << "the parallel path must run";
+  auto serial = [&](bool reverse) {
+    std::vector<std::vector<double>> c(6, std::vector<double>(n, 1.0));
+    for (std::size_t l = 0; l < lists; ++l) {
+      const DeferredForces& d = deferred[reverse ? lists - 1 - l : l];
+      for (std::size_t k = 0; k < d.size(); ++k) {
+        const std::size_t e = reverse ? d.size() - 1 - k : k;
+        for (int a = 0; a < 6; ++a) c[a][d.q[e]] += d.v[6 * e + a];
+      }
+    }
+    return c;
+  };
+  const auto ref = serial(false), rev = serial(true);
+  std::size_t differ = 0;
+  for (std::size_t q = 0; q < n; ++q) differ += ref[0][q] != rev[0][q];
+  ASSERT_GT(differ, n / 2) << "the test must be sensitive to the order of the sums";
+  for (const int threads : {1, 2, 4})
+    for (const bool torques : {true, false}) {
+      std::vector<std::vector<double>> c(6, std::vector<double>(n, 1.0));
+      const ParticleForces f{c[0], c[1], c[2], c[3], c[4], c[5]};
+      tbb::task_arena arena(threads);
+      arena.execute([&] { core::add_deferred(deferred, f, torques, n, block); });
+      for (int a = 0; a < 6; ++a) {
+        const std::vector<double> want = a < 3 || torques ? ref[a] : std::vector<double>(n, 1.0);
+        EXPECT_EQ(std::memcmp(c[a].data(), want.data(), n * sizeof(double)), 0)
+            << threads << " threads, column " << a << (torques ? "" : " without torques");
+      }
+    }
+}
+
 TEST(ForceBlocks, ThreadsIsasAndBlockSizesAgree) {
   const LatticeScene base(10);
   const std::size_t n = base.x.size();

@@ -1,5 +1,6 @@
 #include "core/model/particles.hpp"
 
+#include <algorithm>
 #include <numbers>
 #include <stdexcept>
 
@@ -48,14 +49,19 @@ void ParticleStore::clear() {
 void ParticleStore::permute(std::span<const std::uint32_t> perm) {
   if (perm.size() != n_)
     throw std::invalid_argument("permutation size differs from particle count");
-  auto apply = [&](auto& col) {
-    auto tmp = col;
+  // One scratch column per type, swapped with each column in turn: every column after the
+  // first reuses the buffer the one before it gave up (a fresh buffer per column would fault in
+  // its pages at every reorder, ~21 x 16 MB at 2M particles).
+  AlignedVector<double> tmp_d(padded_size());
+  AlignedVector<std::uint32_t> tmp_u(padded_size());
+  auto apply = [&](auto& col, auto& tmp) {
     for_blocks(n_, [&](std::size_t b, std::size_t e) {
       for (std::size_t k = b; k < e; ++k) tmp[k] = col[perm[k]];
     });
+    std::copy(col.begin() + n_, col.end(), tmp.begin() + n_);  // the padding entries
     col.swap(tmp);
   };
-  for_each_column(apply, apply);
+  for_each_column([&](auto& c) { apply(c, tmp_d); }, [&](auto& c) { apply(c, tmp_u); });
 }
 
 }  // namespace fracdem::core

@@ -4,11 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
 #include <sstream>
 #include <stdexcept>
 
 #include "core/step/morton.hpp"
+#include "core/step/parallel.hpp"
 
 namespace fracdem::core {
 
@@ -72,14 +72,16 @@ void bin_particles(const ParticleStore& p, CellGrid& g) {
   const std::size_t n = p.size();
   g.cell_of.resize(n);
   const AlignedVector<double>* col[3] = {&p.x, &p.y, &p.z};
-  for (std::size_t k = 0; k < n; ++k) {
-    std::uint32_t c[3];
-    for (int a = 0; a < 3; ++a) {
-      const double f = std::floor(((*col[a])[k] - g.origin[a]) / g.width[a]);
-      c[a] = static_cast<std::uint32_t>(std::clamp(f, 0.0, double(g.n[a] - 1)));
+  for_blocks(n, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      std::uint32_t c[3];
+      for (int a = 0; a < 3; ++a) {
+        const double f = std::floor(((*col[a])[k] - g.origin[a]) / g.width[a]);
+        c[a] = static_cast<std::uint32_t>(std::clamp(f, 0.0, double(g.n[a] - 1)));
+      }
+      g.cell_of[k] = g.linear(c[0], c[1], c[2]);
     }
-    g.cell_of[k] = g.linear(c[0], c[1], c[2]);
-  }
+  });
   g.cell_start.assign(g.cells() + 1, 0);
   for (std::size_t k = 0; k < n; ++k) ++g.cell_start[g.cell_of[k] + 1];
   for (std::size_t c = 0; c < g.cells(); ++c) g.cell_start[c + 1] += g.cell_start[c];
@@ -92,12 +94,14 @@ void bin_particles(const ParticleStore& p, CellGrid& g) {
 std::vector<std::uint32_t> morton_permutation(const ParticleStore& p, const CellGrid& g) {
   const std::size_t n = p.size();
   std::vector<std::uint64_t> key(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    const auto c = g.coords(g.cell_of[k]);
-    key[k] = morton_encode(c[0], c[1], c[2]);
-  }
   std::vector<std::uint32_t> perm(n);
-  std::iota(perm.begin(), perm.end(), 0u);
+  for_blocks(n, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      const auto c = g.coords(g.cell_of[k]);
+      key[k] = morton_encode(c[0], c[1], c[2]);
+      perm[k] = static_cast<std::uint32_t>(k);
+    }
+  });
   // A strict total order (ids are unique): the parallel sort gives the serial permutation.
   tbb::parallel_sort(perm.begin(), perm.end(), [&](std::uint32_t a, std::uint32_t b) {
     return key[a] != key[b] ? key[a] < key[b] : p.id[a] < p.id[b];

@@ -1,5 +1,11 @@
 #include "core/step/force_blocks.hpp"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <utility>
+
 namespace fracdem::core {
 
 std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
@@ -24,20 +30,90 @@ std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
   return start;
 }
 
+namespace {
+
+// Adds entries [e_begin, e_end) of d, in that order (or those listed in `order`).
+void add_entries(const kernels::DeferredForces& d, const std::uint32_t* order, std::size_t e_begin,
+                 std::size_t e_end, const kernels::ParticleForces& f, bool torques) {
+  for (std::size_t k = e_begin; k < e_end; ++k) {
+    const std::size_t e = order ? order[k] : k;
+    const std::uint32_t q = d.q[e];
+    const double* v = &d.v[6 * e];
+    f.fx[q] += v[0];
+    f.fy[q] += v[1];
+    f.fz[q] += v[2];
+    if (!torques) continue;
+    f.tx[q] += v[3];
+    f.ty[q] += v[4];
+    f.tz[q] += v[5];
+  }
+}
+
+// One list's entries for one receiving block: positions [begin, end) of the list's order.
+struct Run {
+  std::uint32_t list, begin, end;
+};
+
+}  // namespace
+
 void add_deferred(std::span<const kernels::DeferredForces> deferred,
-                  const kernels::ParticleForces& f, bool torques) {
-  for (const kernels::DeferredForces& d : deferred)
-    for (std::size_t e = 0; e < d.size(); ++e) {
-      const std::uint32_t q = d.q[e];
-      const double* v = &d.v[6 * e];
-      f.fx[q] += v[0];
-      f.fy[q] += v[1];
-      f.fz[q] += v[2];
-      if (!torques) continue;
-      f.tx[q] += v[3];
-      f.ty[q] += v[4];
-      f.tz[q] += v[5];
+                  const kernels::ParticleForces& f, bool torques, std::size_t n,
+                  std::size_t block) {
+  std::size_t total = 0;
+  for (const kernels::DeferredForces& d : deferred) total += d.size();
+  const std::size_t nb = (n + block - 1) / block;
+  if (total < k_parallel_deferred || nb < 2) {
+    for (const kernels::DeferredForces& d : deferred)
+      add_entries(d, nullptr, 0, d.size(), f, torques);
+    return;
+  }
+  // Per list: its entries ordered by receiving block, in list order within one (a stable
+  // counting sort), and the runs of one receiving block each.
+  const std::size_t lists = deferred.size();
+  std::vector<std::vector<std::uint32_t>> order(lists);
+  std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> runs(lists);  // block, end
+  tbb::parallel_for(std::size_t{0}, lists, [&](std::size_t l) {
+    const kernels::DeferredForces& d = deferred[l];
+    std::vector<std::uint32_t> blocks(d.size());  // each entry's receiving block
+    for (std::size_t e = 0; e < d.size(); ++e)
+      blocks[e] = static_cast<std::uint32_t>(d.q[e] / block);
+    std::vector<std::uint32_t> distinct = blocks;
+    std::sort(distinct.begin(), distinct.end());
+    distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+    std::vector<std::uint32_t> fill(distinct.size() + 1, 0);
+    auto slot = [&](std::uint32_t b) {
+      return std::lower_bound(distinct.begin(), distinct.end(), b) - distinct.begin();
+    };
+    std::vector<std::uint32_t> where(d.size());
+    for (std::size_t e = 0; e < d.size(); ++e) ++fill[(where[e] = slot(blocks[e])) + 1];
+    for (std::size_t s = 0; s < distinct.size(); ++s) fill[s + 1] += fill[s];
+    auto& r = runs[l];
+    for (std::size_t s = 0; s < distinct.size(); ++s) r.emplace_back(distinct[s], fill[s + 1]);
+    auto& o = order[l];
+    o.resize(d.size());
+    for (std::size_t e = 0; e < d.size(); ++e) o[fill[where[e]]++] = static_cast<std::uint32_t>(e);
+  });
+  // Per receiving block, its runs in list order.
+  std::vector<std::uint32_t> start(nb + 1, 0);
+  for (const auto& r : runs)
+    for (const auto& [b, end] : r) ++start[b + 1];
+  for (std::size_t b = 0; b < nb; ++b) start[b + 1] += start[b];
+  std::vector<Run> by_block(start.back());
+  std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+  for (std::size_t l = 0; l < lists; ++l) {
+    std::uint32_t begin = 0;
+    for (const auto& [b, end] : runs[l]) {
+      by_block[fill[b]++] = {static_cast<std::uint32_t>(l), begin, end};
+      begin = end;
     }
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& range) {
+    for (std::size_t b = range.begin(); b != range.end(); ++b)
+      for (std::uint32_t k = start[b]; k < start[b + 1]; ++k) {
+        const Run& r = by_block[k];
+        add_entries(deferred[r.list], order[r.list].data(), r.begin, r.end, f, torques);
+      }
+  });
 }
 
 }  // namespace fracdem::core

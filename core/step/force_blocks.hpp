@@ -29,9 +29,16 @@ std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
                                             std::span<const std::uint32_t> i,
                                             std::span<const std::uint32_t> j, bool lower_is_i);
 
+// Below this many deferred entries in all the lists, one serial sweep is cheaper than routing
+// them by receiving block (both give the same sums).
+inline constexpr std::size_t k_parallel_deferred = 8192;
+
 // Adds the deferred contributions to `f`, list by list in order (torques with `torques`).
+// Every particle receives its entries in that order, so the sums are those of one serial
+// sweep; the particle blocks of `block` particles (of n) that receive entries are summed in
+// parallel, each from its own entries of every list, taken list by list and in list order.
 void add_deferred(std::span<const kernels::DeferredForces> deferred,
-                  const kernels::ParticleForces& f, bool torques);
+                  const kernels::ParticleForces& f, bool torques, std::size_t n, std::size_t block);
 
 // Runs kernel(sink, item_begin, item_end) for every force block of the n particles of `f`
 // (zeroing the block's particles first with zero_first), then adds the deferred entries.
@@ -61,7 +68,7 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
       for (std::size_t b = r.begin(); b != r.end(); ++b) run(b);
     });
-  add_deferred(deferred, f, torques);
+  add_deferred(deferred, f, torques, n, block);
   return out;
 }
 

@@ -134,10 +134,12 @@ RebuildStats NeighborSearch::rebuild(ParticleStore& p, const Domain& d, PairList
   const std::size_t n = p.size();
   archive_.record(pairs, p.id);
 
-  for (std::size_t k = 0; k < n; ++k) {
-    d.wrap(0, p.x[k]);
-    d.wrap(1, p.y[k]);
-  }
+  for_blocks(n, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      d.wrap(0, p.x[k]);
+      d.wrap(1, p.y[k]);
+    }
+  });
 
   grid_ = make_cell_grid(p, d, 2.0 * max_radius(p) + s_.skin);
   bin_particles(p, grid_);
