@@ -9,7 +9,11 @@ rows = {}
 for f in sorted(glob.glob(os.path.join(d, "*.json"))):
     scene, n, tag = os.path.basename(f).split(".")[0].split("_")
     n = int(n)
-    for b in json.load(open(f))["benchmarks"]:
+    try:
+        benchmarks = json.load(open(f))["benchmarks"]
+    except (json.JSONDecodeError, KeyError):  # a run still writing, or one that failed
+        continue
+    for b in benchmarks:
         if not b["name"].startswith("step/"):
             continue
         rows.setdefault((scene, n, tag), []).append(b)
