@@ -179,32 +179,20 @@ bool System::walls_need_rebuild() const {
 }
 
 void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step) {
-  auto problem = [&](std::size_t k) -> const char* {
+  for (std::size_t k = 0; k < p.size(); ++k) {
     const double c[3] = {p.x[k], p.y[k], p.z[k]};
     const double v[6] = {p.vx[k], p.vy[k], p.vz[k], p.wx[k], p.wy[k], p.wz[k]};
     bool finite = true;
     for (double q : c) finite = finite && std::isfinite(q);
     for (double q : v) finite = finite && std::isfinite(q);
-    if (!finite) return "a non-finite position or velocity";
-    for (int a = 0; a < 3; ++a)
+    const char* what = finite ? nullptr : "a non-finite position or velocity";
+    for (int a = 0; a < 3 && !what; ++a)
       // Along a periodic axis too: coordinates are wrapped at every rebuild, so one a box
       // length out has jumped that far in a few steps (and would overflow the wrap's count).
-      if (c[a] < d.lo[a] - d.length(a) || c[a] > d.hi[a] + d.length(a)) return "left the domain";
-    return nullptr;
-  };
-  // Blocks scan in parallel; the first offending particle in index order is reported, as a
-  // serial scan would.
-  const std::size_t none = p.size();
-  const std::vector<std::size_t> first =
-      map_blocks<std::size_t>(p.size(), [&](std::size_t begin, std::size_t end) {
-        for (std::size_t k = begin; k < end; ++k)
-          if (problem(k)) return k;
-        return none;
-      });
-  for (const std::size_t k : first) {
-    if (k == none) continue;
+      if (c[a] < d.lo[a] - d.length(a) || c[a] > d.hi[a] + d.length(a)) what = "left the domain";
+    if (!what) continue;
     throw InstabilityError("step " + std::to_string(step) + ": particle id " +
-                           std::to_string(p.id[k]) + " has " + problem(k) +
+                           std::to_string(p.id[k]) + " has " + what +
                            "; the run is unstable: lower the time-step safety factor "
                            "([simulation] safety) or check stiffness and loading rates");
   }
