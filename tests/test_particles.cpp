@@ -49,6 +49,9 @@ TEST(Particles, LargeColumnsAreHugePageAligned) {
   EXPECT_EQ(reinterpret_cast<std::uintptr_t>(small.data()) % k_align, 0u);
 #if defined(__linux__)
   // The smaps entry of the mapping that holds v: its VmFlags line must carry "hg".
+  // A kernel built without THP refuses the advice (the allocation still works, on base pages).
+  if (!std::ifstream("/sys/kernel/mm/transparent_hugepage/enabled"))
+    GTEST_SKIP() << "this kernel has no transparent huge pages";
   std::ifstream smaps("/proc/self/smaps");
   if (!smaps) GTEST_SKIP() << "no /proc/self/smaps";
   const auto at = reinterpret_cast<std::uintptr_t>(v.data());
