@@ -6,7 +6,8 @@ add_test(NAME fracdem_cli.kernel_spread_below_seed_spread
                  ${cli_runs}/kernel_spread)
 # The sweeps of ./fracdem bench accuracy stay valid sweeps of the given number of cases: --emit
 # reads every case through the case reader (a misspelt key or stage name fails) and runs none.
-foreach(sweep_cases impact:17 ucs:27 ucs_threads:1 ucs_features:1 embedment_reference:1
+foreach(sweep_cases impact:17 ucs:27 ucs_threads:1 ucs_features:1 ucs_reference_scalar:1
+                    embedment_reference:1 embedment_reference_scalar:1
                     embedment:22 embedment_threads:1)
   string(REPLACE ":" ";" pair "${sweep_cases}")
   list(GET pair 0 sweep)

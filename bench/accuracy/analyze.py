@@ -4,11 +4,21 @@ bench/accuracy/run and writes bench/results/accuracy.csv, accuracy.md, accuracy_
 figures/pareto_<case>.png.
 
 Every headline answer of a variant is compared with the case's reference run (study
-"reference"): relative error |x - x_ref| / |x_ref|. Run time is the CPU time of the run
+"reference": the scalar kernel, double, the finest step, as issue 13 defines it): relative error
+|x - x_ref| / |x_ref|. The same run on the auto kernel (AVX-512 on an AVX-512 CPU; study
+"reference_avx512", or a "reference" row of an older sweep run on another kernel) is a row of its
+own: its error is the kernel's effect on the reference itself. Run time is the CPU time of the run
 (cpu_times.csv from cpu_monitor.py; user + system of all its threads): on a shared machine the
 wall clock measures the share of the CPU a run got, not the code. The wall clock is listed too.
 
-usage: analyze.py RUNS_DIR RESULTS_DIR
+usage: analyze.py RUNS_DIR RESULTS_DIR [PRIOR_RESULTS_DIR]
+
+With PRIOR_RESULTS_DIR (a results folder written by this script), a case whose grid sweeps are
+all missing from RUNS_DIR (run folders not kept) takes its rows from PRIOR/accuracy.csv, which
+stores every headline value, step count and CPU time, and its spread rows (which do not depend on
+the reference) from PRIOR/accuracy_spread.csv; its errors and front are taken afresh against the
+reference found (e.g. a new reference sweep in RUNS_DIR). Such rows are marked "prior" in the
+source column.
 """
 import csv
 import math
@@ -17,36 +27,51 @@ import sys
 
 RUNS = os.path.abspath(sys.argv[1])
 RESULTS = os.path.abspath(sys.argv[2])
+PRIOR = os.path.abspath(sys.argv[3]) if len(sys.argv) > 3 else None
 
-# case -> (sweep folders, headline columns with their labels, study/value of the shipped point)
+# case -> (sweep folders, headline columns with their labels, study/value of the shipped point);
+# "reference_sweeps": sweeps that hold only the scalar reference (listed apart from the grid's, so
+# that a grid re-derived from a prior results folder still finds its new reference)
 CASES = {
     "impact": {
         "sweeps": ["impact"],
+        "reference_sweeps": [],
         "headlines": [("contact_duration_s", "contact duration"), ("restitution", "restitution")],
         "default": ("dt", "50 ns"),
         "spread": [],
     },
     "ucs": {
         "sweeps": ["ucs", "ucs_threads", "ucs_features"],
+        "reference_sweeps": ["ucs_reference_scalar"],
         "headlines": [("young_modulus_Pa", "E"), ("poisson_ratio", "nu"), ("ucs_Pa", "UCS")],
         "default": ("seed", "11"),  # the profile's own seed: the profile as shipped
+        # while the scalar reference (ucs_reference_scalar.toml) has not completed
+        "fallback_reference": [("reference_avx512",
+                                '0.02; [0, 0, "-0.05 m/s"]; 400000; 4000000')],
         "spread": [("young_modulus_Pa", "E"), ("poisson_ratio", "nu"), ("ucs_Pa", "UCS"),
                    ("bonds_broken", "broken bonds")],
     },
     "embedment": {
         "sweeps": ["embedment_reference", "embedment", "embedment_threads"],
+        "reference_sweeps": ["embedment_reference_scalar"],
         "headlines": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
                       ("plastic_zone_fraction", "plastic fraction")],
         "default": ("seed", "5"),
-        # while the 0.02 reference (embedment_reference.toml, ~30 CPU-min) has not completed, the
-        # finest completed safety lever stands in, labelled provisional in every output
-        "fallback_reference": [("safety_finest", "0.05"), ("safety_fine", "0.2"),
-                               ("safety", "0.4")],
+        # while the scalar 0.02 reference (embedment_reference_scalar.toml, ~37 CPU-min) has not
+        # completed, the AVX-512 one and then the finest completed safety lever stand in, labelled
+        # provisional in every output
+        "fallback_reference": [("reference_avx512", "0.02; 4000000"), ("safety_finest", "0.05"),
+                               ("safety_fine", "0.2"), ("safety", "0.4")],
         "spread": [("aperture_mean_m", "aperture"), ("embedment_mean_m", "embedment"),
                    ("plastic_zone_fraction", "plastic fraction"), ("bonds_broken", "broken bonds")],
     },
 }
 TARGET = 0.005  # the issue's example target: 0.5 %
+HEADLINES_ALL = []  # every case's headline and spread columns, once each
+for _spec in CASES.values():
+    for _k, _ in _spec["headlines"] + _spec["spread"]:
+        if _k not in HEADLINES_ALL:
+            HEADLINES_ALL.append(_k)
 
 
 def machine():
@@ -75,17 +100,23 @@ def fnum(s):
         return math.nan
 
 
+def run_key(path):
+    return "/".join(os.path.normpath(path).split(os.sep)[-3:])
+
+
 def read_cpu():
     """CPU seconds per run folder from every monitor's record (one cpu_times_SWEEP.csv per sweep,
     cpu_times.csv of an older run script): the monitors watch disjoint folders, so the parts of a
-    folder found in several files (a case resumed by another invocation) add up."""
+    folder found in several files (a case resumed by another invocation) add up. Keyed by the
+    folder's last three parts (SWEEP/cases/CASE), so that a runs folder moved elsewhere keeps its
+    record."""
     cpu = {}
     for name in sorted(os.listdir(RUNS)):
         if not (name.startswith("cpu_times") and name.endswith(".csv")):
             continue
         with open(os.path.join(RUNS, name)) as f:
             for r in csv.DictReader(f):
-                d = os.path.normpath(r["out_dir"])
+                d = run_key(r["out_dir"])
                 cpu[d] = cpu.get(d, 0.0) + float(r["cpu_seconds"])
     return cpu
 
@@ -116,9 +147,69 @@ def swept_value(row, keys):
     return "; ".join(vals) if vals else "(base)"
 
 
+def reference_study(study, swept):
+    """The scalar run is the reference; a "reference" row of another kernel (the auto kernel of an
+    older sweep: AVX-512 on the grid's CPU) is the AVX-512 reference, a row of its own."""
+    if study == "reference" and swept.get("simulation.kernel", "auto") != "scalar":
+        return "reference_avx512"
+    return study
+
+
+def load_prior(name, spec):
+    """The rows of a case from PRIOR/accuracy.csv (values, steps and times as stored; errors are
+    taken afresh), but those of the reference sweeps, which are read from RUNS_DIR."""
+    rows = []
+    path = os.path.join(PRIOR, "accuracy.csv")
+    if not os.path.exists(path):
+        return rows
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            if r["case"] != name or r.get("source", "prior") in spec["reference_sweeps"]:
+                continue
+            swept = {}
+            parts = r["value"].split("; ")
+            if r["study"] in ("seed", "kernel_seed"):  # the only studies read by key below
+                swept["simulation.seed"] = parts[0]
+                if r["study"] == "kernel_seed":
+                    swept["simulation.kernel"] = parts[1]
+            if r["study"] == "reference":
+                # an older file's reference rows: impact names its kernel (scalar) first, the
+                # grids' ran on the auto kernel
+                swept["simulation.kernel"] = parts[0] if name == "impact" else "auto"
+            row = {
+                "case": name,
+                "study": reference_study(r["study"], swept),
+                "value": r["value"],
+                "swept": swept,
+                "run": r["run"],
+                "status": r["status"],
+                "threads": int(r["threads"]),
+                "steps": fnum(r["steps"]),
+                "particles": fnum(r["particles"]),
+                "wall_clock_seconds": fnum(r["wall_clock_seconds"]),
+                "cpu_seconds": fnum(r["cpu_seconds"]),
+                "source": "prior",
+            }
+            for k in HEADLINES_ALL:
+                row[k] = fnum(r.get(k))
+            # the errors as stored (taken from the unrounded values): kept while the reference
+            # is a prior row too (the stored values have 10 digits, too few for errors of 1e-5)
+            row["prior_err"] = {k: fnum(v) for k, v in r.items() if k.startswith("err_")}
+            rows.append(row)
+    print(f"analyze: {name}: {len(rows)} rows from {path}", file=sys.stderr)
+    return rows
+
+
 def load_case(name, spec, cpu):
     rows = []
-    for sw in spec["sweeps"]:
+    have = [sw for sw in spec["sweeps"] if os.path.exists(os.path.join(RUNS, sw, "sweep.csv"))]
+    prior = load_prior(name, spec) if PRIOR else []
+    if not have:
+        rows = prior
+    # a case of a kept sweep that did not complete there (its folder copied before it ended) but
+    # did in the prior results: the prior row
+    done_before = {(r["study"], r["run"]): r for r in prior if r["status"] == "completed"}
+    for sw in spec["reference_sweeps"] + (spec["sweeps"] if have or not PRIOR else []):
         path = os.path.join(RUNS, sw, "sweep.csv")
         if not os.path.exists(path):
             print(f"analyze: {path} missing, skipped", file=sys.stderr)
@@ -129,20 +220,22 @@ def load_case(name, spec, cpu):
             swept = cols[2:cols.index("status")]
             for r in reader:
                 case_dir = os.path.normpath(os.path.join(RUNS, sw, "cases", r["case"]))
+                row_swept = {k: r[k] for k in swept if r.get(k, "") != ""}
                 row = {
                     "case": name,
-                    "study": r["study"],
+                    "study": reference_study(r["study"], row_swept),
                     "value": ("2 threads" if sw.endswith("_threads") else
                               "track_energy false" if sw.endswith("_features") else
                               swept_value(r, swept)),
-                    "swept": {k: r[k] for k in swept if r.get(k, "") != ""},
+                    "swept": row_swept,
                     "run": r["case"],
                     "status": r["status"],
                     "threads": 2 if sw.endswith("_threads") else 1,
                     "steps": fnum(r.get("steps")),
                     "particles": fnum(r.get("particles")),
                     "wall_clock_seconds": fnum(r.get("wall_clock_seconds")),
-                    "cpu_seconds": cpu.get(case_dir, math.nan),
+                    "cpu_seconds": cpu.get(run_key(case_dir), math.nan),
+                    "source": sw,
                 }
                 if r["status"] == "completed":
                     if name == "impact":
@@ -150,6 +243,8 @@ def load_case(name, spec, cpu):
                     else:
                         for k, _ in spec["headlines"] + spec["spread"]:
                             row[k] = fnum(r.get(k))
+                elif (row["study"], row["run"]) in done_before:
+                    row = done_before[(row["study"], row["run"])]
                 rows.append(row)
     return rows
 
@@ -205,9 +300,12 @@ def analyse(name, spec, rows, noise_max):
             break
     dflt = next((r for r in rows if (r["study"], r["value"]) == spec["default"]
                  and r["status"] == "completed"), None)
+    same_prior = ref is not None and ref.get("source") == "prior"
     for r in rows:
         for k, _ in heads:
-            r["err_" + k] = relative(r.get(k, math.nan), ref[k]) if ref else math.nan
+            r["err_" + k] = (r["prior_err"].get("err_" + k, math.nan)
+                             if same_prior and r.get("source") == "prior" else
+                             relative(r.get(k, math.nan), ref[k]) if ref else math.nan)
         errs = [r["err_" + k] for k, _ in heads]
         r["max_error"] = math.nan if any(math.isnan(e) for e in errs) else max(errs)
         r["cpu_speedup_vs_default"] = (dflt["cpu_seconds"] / r["cpu_seconds"]
@@ -245,9 +343,25 @@ def analyse(name, spec, rows, noise_max):
     return ref, dflt, runs
 
 
+def prior_spreads(name):
+    """The spread rows of a case from PRIOR/accuracy_spread.csv (a case re-derived from there has
+    no broken-bond counts; the spreads do not depend on the reference)."""
+    out = []
+    with open(os.path.join(PRIOR, "accuracy_spread.csv")) as f:
+        for r in csv.DictReader(f):
+            if r["case"] == name:
+                out.append((name, r["headline"], fnum(r["kernel_spread"]),
+                            [fnum(x) for x in r["kernel_spreads_per_seed"].split()],
+                            fnum(r["seed_spread"]),
+                            [fnum(x) for x in r["seed_spreads_per_kernel"].split()]))
+    return out
+
+
 def spreads(name, spec, rows):
     """Kernel spread (same seed, the kernels run on it) against seed spread (same kernel, three
     seeds), per headline."""
+    if any(r.get("source") == "prior" and r["study"] in ("seed", "kernel_seed") for r in rows):
+        return prior_spreads(name)
     out = []
     ok = [r for r in rows if r["status"] == "completed"]
     if name in ("ucs", "embedment"):
@@ -391,7 +505,19 @@ def main():
         elif ref:
             md.append("Reference (" + ref["value"] + "): " + ", ".join(
                 f"{l} {fmt_val(k, ref[k])}" for k, l in heads) +
-                f"; {ref['cpu_seconds']:.1f} CPU s.\n")
+                f"; {ref['steps']:.0f} steps, {ref['cpu_seconds']:.1f} CPU s.\n")
+        ref512 = next((r for r in rows if r["study"] == "reference_avx512"
+                       and r["status"] == "completed" and r is not ref), None)
+        if ref and ref512:
+            md.append("The same reference on the auto kernel (AVX-512 here; study reference_avx512): " +
+                      ", ".join(f"{l} {fmt_val(k, ref512[k])} ({pct(ref512['err_' + k], 3)} from "
+                                f"the scalar one)" for k, l in heads) +
+                      f"; {ref512['steps']:.0f} steps, {ref512['cpu_seconds']:.1f} CPU s "
+                      "(the kernel's effect on the reference itself).\n")
+        if any(r.get("source") == "prior" for r in rows):
+            md.append("Rows re-derived from an earlier results folder (their run folders were not "
+                      "kept): values, steps and CPU times as stored there, errors taken afresh; "
+                      "the spreads as stored.\n")
         if dflt:
             md.append("Shipped default: " + ", ".join(
                 f"{l} {fmt_val(k, dflt[k])} ({pct(dflt['err_' + k])})" for k, l in heads) +
@@ -428,8 +554,8 @@ def main():
                 md.append(f"| {label} | {pct(ks)} (" + ", ".join(pct(x) for x in ksl) + ") | "
                           f"{pct(ss)} (" + ", ".join(pct(x) for x in ssl) + ") | "
                           f"{'–' if math.isnan(ks) or math.isnan(ss) else 'yes' if ks < ss else 'NO'} |")
-    cols = ["case", "study", "value", "run", "status", "default", "is_reference", "lever", "on_front",
-            "on_front_within_noise", "threads",
+    cols = ["case", "study", "value", "run", "source", "status", "default", "is_reference", "lever",
+            "on_front", "on_front_within_noise", "threads",
             "particles", "steps", "cpu_seconds", "wall_clock_seconds", "cpu_speedup_vs_default",
             "cpu_us_per_step"]
     heads_all = []
