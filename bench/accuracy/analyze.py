@@ -246,7 +246,7 @@ def load_case(name, spec, cpu):
                 elif (row["study"], row["run"]) in done_before:
                     row = done_before[(row["study"], row["run"])]
                 rows.append(row)
-    return rows
+    return sorted(rows, key=lambda r: r["study"] != "reference")  # the reference first
 
 
 def relative(a, b):
@@ -498,8 +498,8 @@ def main():
         md.append(f"\n## {name}\n")
         if ref and ref.get("provisional_reference"):
             md.append("Reference: **PROVISIONAL**, the " + ref["study"] + " lever " + ref["value"] +
-                      " (the safety-0.02 reference run had not completed; rerun the analysis when "
-                      "it has): " + ", ".join(
+                      " (the scalar safety-0.02 reference had not completed; rerun the analysis "
+                      "when it has): " + ", ".join(
                 f"{l} {fmt_val(k, ref[k])}" for k, l in heads) +
                 f"; {ref['cpu_seconds']:.1f} CPU s.\n")
         elif ref:
@@ -509,7 +509,8 @@ def main():
         ref512 = next((r for r in rows if r["study"] == "reference_avx512"
                        and r["status"] == "completed" and r is not ref), None)
         if ref and ref512:
-            md.append("The same reference on the auto kernel (AVX-512 here; study reference_avx512): " +
+            md.append("The same reference on the auto kernel (AVX-512 here; study "
+                      "reference_avx512): " +
                       ", ".join(f"{l} {fmt_val(k, ref512[k])} ({pct(ref512['err_' + k], 3)} from "
                                 f"the scalar one)" for k, l in heads) +
                       f"; {ref512['steps']:.0f} steps, {ref512['cpu_seconds']:.1f} CPU s "

@@ -72,7 +72,8 @@ ship = runs["safety0.8"]
 finest = next((runs[n] for n in ("safety0.2", "safety0.4") if runs[n]), None)
 finest_name = next((n for n in ("safety0.2", "safety0.4") if runs[n]), None)
 if ship:
-    lines.append("| shipped run (safety 0.8, AVX-512) against | ΔE | Δν | ΔUCS | Δ broken bonds |")
+    lines.append("| shipped run (safety 0.8, AVX-512) against | ΔE | Δν | ΔUCS "
+                 "| Δ broken bonds |")
     lines.append("| --- | ---: | ---: | ---: | ---: |")
     for n, label in RUNS[1:]:
         d = runs[n]
