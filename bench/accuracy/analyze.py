@@ -417,7 +417,8 @@ def plot(name, spec, rows, runs, ref, dflt, noise):
             ax.scatter(t, e, color=color[s], marker=marker, s=140 if marker == "*" else 36,
                        zorder=3, edgecolor="k" if marker != "o" else "none")
             val = r["value"].replace('[0, 0, "', "").replace('"]', "").replace(" m/s", "m/s")
-            tag = "default" if is_d else ("reference" if is_r else f"{s} {val}")
+            tag = ("default" if is_d else "reference" if is_r else
+                   "reference (AVX-512)" if s == "reference_avx512" else f"{s} {val}")
             ax.annotate(tag, (t, e), fontsize=7, xytext=(3, 3), textcoords="offset points")
         fr = sorted(pareto([(t, e) for t, e, _ in pts]))
         fp = sorted((pts[i][0], pts[i][1]) for i in fr)
