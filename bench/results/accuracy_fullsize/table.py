@@ -57,7 +57,7 @@ lines = ["| run | steps | CPU s (1 thread) | E | ν | UCS | broken bonds |",
 for n, label in RUNS:
     d = runs[n]
     if d is None:
-        lines.append(f"| {label} | not run | | | | | |")
+        lines.append(f"| {label} | not finished at this commit | | | | | |")
         continue
     lines.append(f"| {label} | {sp(d['steps'])} | {d.get('cpu_s', float('nan')):.0f} | " +
                  " | ".join(val(d, k, s, u, g) for k, _, s, u, g in HEAD) +
