@@ -78,10 +78,13 @@ Scene& scene(const std::string& name, const char* kernel, kernels::Precision pre
   return *slot;
 }
 
+// The columns' own bytes (padded length, not capacity: a Morton reorder swaps buffers between
+// columns of one type, so a column's capacity depends on which columns the scene stores; the
+// heap counter above measures what is allocated).
 template <class Columns>
 std::size_t column_bytes(Columns&& for_each) {
   std::size_t bytes = 0;
-  auto add = [&](const auto& v) { bytes += v.capacity() * sizeof(v[0]); };
+  auto add = [&](const auto& v) { bytes += v.size() * sizeof(v[0]); };
   for_each(add);
   return bytes;
 }
