@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <utility>
@@ -62,36 +63,30 @@ void add_deferred(std::span<const kernels::DeferredForces> deferred,
   std::size_t total = 0;
   for (const kernels::DeferredForces& d : deferred) total += d.size();
   const std::size_t nb = (n + block - 1) / block;
-  if (total < k_parallel_deferred || nb < 2) {
+  // One thread gains nothing from the bucketing below (same bits either way).
+  if (total < k_parallel_deferred || nb < 2 || tbb::this_task_arena::max_concurrency() < 2) {
     for (const kernels::DeferredForces& d : deferred)
       add_entries(d, nullptr, 0, d.size(), f, torques);
     return;
   }
   // Per list: its entries ordered by receiving block, in list order within one (a stable
-  // counting sort), and the runs of one receiving block each.
+  // counting sort over the nb blocks), and the runs of one receiving block each.
   const std::size_t lists = deferred.size();
   std::vector<std::vector<std::uint32_t>> order(lists);
   std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> runs(lists);  // block, end
   tbb::parallel_for(std::size_t{0}, lists, [&](std::size_t l) {
     const kernels::DeferredForces& d = deferred[l];
-    std::vector<std::uint32_t> blocks(d.size());  // each entry's receiving block
-    for (std::size_t e = 0; e < d.size(); ++e)
-      blocks[e] = static_cast<std::uint32_t>(d.q[e] / block);
-    std::vector<std::uint32_t> distinct = blocks;
-    std::sort(distinct.begin(), distinct.end());
-    distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
-    std::vector<std::uint32_t> fill(distinct.size() + 1, 0);
-    auto slot = [&](std::uint32_t b) {
-      return std::lower_bound(distinct.begin(), distinct.end(), b) - distinct.begin();
-    };
-    std::vector<std::uint32_t> where(d.size());
-    for (std::size_t e = 0; e < d.size(); ++e) ++fill[(where[e] = slot(blocks[e])) + 1];
-    for (std::size_t s = 0; s < distinct.size(); ++s) fill[s + 1] += fill[s];
+    std::vector<std::uint32_t> fill(nb + 1, 0);
+    for (std::size_t e = 0; e < d.size(); ++e) ++fill[d.q[e] / block + 1];
     auto& r = runs[l];
-    for (std::size_t s = 0; s < distinct.size(); ++s) r.emplace_back(distinct[s], fill[s + 1]);
+    for (std::size_t b = 0; b < nb; ++b) {
+      fill[b + 1] += fill[b];
+      if (fill[b + 1] > fill[b]) r.emplace_back(static_cast<std::uint32_t>(b), fill[b + 1]);
+    }
     auto& o = order[l];
     o.resize(d.size());
-    for (std::size_t e = 0; e < d.size(); ++e) o[fill[where[e]]++] = static_cast<std::uint32_t>(e);
+    for (std::size_t e = 0; e < d.size(); ++e)
+      o[fill[d.q[e] / block]++] = static_cast<std::uint32_t>(e);
   });
   // Per receiving block, its runs in list order.
   std::vector<std::uint32_t> start(nb + 1, 0);
