@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """Medians per benchmark of each ab/ process (OLD = main 0d093fb, NEW = this commit) and the
-median of the per-pair ratios NEW/OLD (pairs in run order: 1-2, 3-4, 5-6)."""
+median of the per-pair ratios NEW/OLD (pairs in run order: 1-2, 3-4, 5-6).
+   usage: summarise.py [DIR]   (default: this folder; ab2/ is read with ../ab/summarise.py ab2)"""
 import glob, json, os, statistics, sys
-here = os.path.dirname(os.path.abspath(__file__))
+here = sys.argv[1] if len(sys.argv) > 1 else os.path.dirname(os.path.abspath(__file__))
 runs = []
 for f in sorted(glob.glob(os.path.join(here, "*.json")), key=lambda p: int(os.path.basename(p).split(".")[0])):
     tag = os.path.basename(f).split(".")[1]
