@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <numbers>
 #include <stdexcept>
+#include <type_traits>
 
 #include "core/step/parallel.hpp"
 
@@ -62,10 +63,18 @@ void ParticleStore::permute(std::span<const std::uint32_t> perm) {
     throw std::invalid_argument("permutation size differs from particle count");
   // One scratch column per type, swapped with each column in turn: every column after the
   // first reuses the buffer the one before it gave up (a fresh buffer per column would fault in
-  // its pages at every reorder, ~21 x 16 MB at 2M particles).
-  AlignedVector<double> tmp_d(padded_size());
-  AlignedVector<std::uint32_t> tmp_u(padded_size());
+  // its pages at every reorder, ~21 x 16 MB at 2M particles). A buffer of another capacity is
+  // not passed on: every column keeps its own capacity, so what a scene allocates does not
+  // depend on which columns it stores or in which order they are visited.
+  AlignedVector<double> tmp_d;
+  AlignedVector<std::uint32_t> tmp_u;
   auto apply = [&](auto& col, auto& tmp) {
+    if (tmp.capacity() != col.capacity()) {
+      std::remove_reference_t<decltype(tmp)> fresh;
+      fresh.reserve(col.capacity());
+      tmp.swap(fresh);
+    }
+    tmp.resize(col.size());
     for_blocks(n_, [&](std::size_t b, std::size_t e) {
       for (std::size_t k = b; k < e; ++k) tmp[k] = col[perm[k]];
     });
