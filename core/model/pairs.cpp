@@ -11,9 +11,19 @@ void PairList::clear() { resize(0); }
 void PairList::resize(std::size_t n) {
   for (auto* c : {&i, &j}) c->resize(n, 0);
   for (auto* c : {&sx, &sy}) c->resize(n, 0);
-  for (auto* c : {&fs_x, &fs_y, &fs_z}) c->resize(n, 0.0);
+  if (friction)
+    for (auto* c : {&fs_x, &fs_y, &fs_z}) c->resize(n, 0.0);
   if (plastic) u_p.resize(n, 0.0);
   active.resize(n, 0);
+}
+
+void PairList::set_friction(bool with_friction) {
+  friction = with_friction;
+  for (auto* c : {&fs_x, &fs_y, &fs_z})
+    if (friction)
+      c->resize(size(), 0.0);
+    else
+      c->release();
 }
 
 void PairList::set_plastic(bool with_plastic) {
@@ -38,6 +48,16 @@ void PairList::push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y
 }
 
 void HistoryArchive::record(const PairList& pairs, std::span<const ParticleId> ids) {
+  fs_ = !pairs.fs_x.empty();
+  up_ = !pairs.u_p.empty();
+  stride_ = (fs_ ? 3 : 0) + (up_ ? 1 : 0);
+  if (stride_ == 0) {  // no history to carry: hold nothing
+    std::vector<std::uint32_t>().swap(start_);
+    std::vector<Entry>().swap(entries_);
+    values_.release();
+    return;
+  }
+  values_.set_single(pairs.fs_x.empty() ? pairs.u_p.single() : pairs.fs_x.single());
   ParticleId top = 0;
   for (std::size_t k = 0; k < pairs.size(); ++k)
     if (pairs.active[k]) top = std::max({top, ids[pairs.i[k]], ids[pairs.j[k]]});
@@ -46,13 +66,23 @@ void HistoryArchive::record(const PairList& pairs, std::span<const ParticleId> i
     if (pairs.active[k]) ++start_[std::min(ids[pairs.i[k]], ids[pairs.j[k]]) + 1];
   for (std::size_t a = 1; a < start_.size(); ++a) start_[a] += start_[a - 1];
   entries_.resize(start_.back());
+  values_.resize(start_.back() * stride_);
   std::vector<std::uint32_t> fill(start_.begin(), start_.end() - 1);
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (!pairs.active[k]) continue;
     const ParticleId a = ids[pairs.i[k]], b = ids[pairs.j[k]];
-    entries_[fill[std::min(a, b)]++] = {
-        std::max(a, b), b, pairs.fs_x[k], pairs.fs_y[k], pairs.fs_z[k], pairs.plastic_overlap(k)};
+    const std::uint32_t e = fill[std::min(a, b)]++;
+    entries_[e] = {std::max(a, b), b};
+    std::size_t v = e * stride_;
+    if (fs_)
+      for (const StateColumn* c : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z}) values_.set(v++, (*c)[k]);
+    if (up_) values_.set(v, pairs.u_p[k]);
   }
+}
+
+std::size_t HistoryArchive::bytes() const {
+  return start_.capacity() * sizeof(start_[0]) + entries_.capacity() * sizeof(Entry) +
+         values_.bytes();
 }
 
 std::size_t HistoryArchive::restore(PairList& pairs, std::span<const ParticleId> ids) const {
@@ -68,11 +98,19 @@ std::size_t HistoryArchive::restore(PairList& pairs, std::span<const ParticleId>
            for (std::uint32_t e = start_[low]; e < start_[low + 1]; ++e) {
              const Entry& h = entries_[e];
              if (h.other != high) continue;
-             const double sign = h.id_j == b ? 1.0 : -1.0;
-             pairs.fs_x[k] = sign * h.fs_x;
-             pairs.fs_y[k] = sign * h.fs_y;
-             pairs.fs_z[k] = sign * h.fs_z;
-             if (pairs.plastic) pairs.u_p[k] = h.u_p;
+             // A column the archive holds and the list does not (friction or plasticity
+             // switched off in between) is dropped; one the list has and the archive does not
+             // keeps its zeros (System::fit_columns made it).
+             std::size_t v = e * stride_;
+             if (fs_) {
+               const double sign = h.id_j == b ? 1.0 : -1.0;
+               if (!pairs.fs_x.empty())
+                 for (StateColumn* c : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z})
+                   (*c)[k] = sign * values_[v++];
+               else
+                 v += 3;
+             }
+             if (up_ && !pairs.u_p.empty()) pairs.u_p[k] = values_[v];
              pairs.active[k] = 1;
              ++n;
              break;

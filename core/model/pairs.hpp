@@ -2,6 +2,8 @@
 // Pair k joins particles i[k] < j[k] (storage indices, valid until the next rebuild); j is seen
 // through the periodic image shift (sx, sy) box lengths. History (F_s, U_p) is kept per pair and
 // carried across rebuilds and reorders by the stable id pair. F_s is the shear force on j.
+// A list stores only the history its contact law has (System::fit_columns): F_s with friction,
+// U_p with contact plasticity; a column not stored is empty and reads as 0.
 #pragma once
 
 #include <cstdint>
@@ -18,17 +20,26 @@ struct PairList {
   AlignedVector<std::uint32_t> i, j;
   AlignedVector<std::int8_t> sx, sy;
   // Contact history: shear force on j, plastic overlap, and whether the pair is in contact.
-  // Without contact plasticity (`plastic` false) u_p is not stored: it is empty, and reads as 0.
+  // Without friction (`friction` false) fs_x, fs_y, fs_z are not stored, without contact
+  // plasticity (`plastic` false) u_p is not: they are empty, and read as 0.
   // Stored in float with precision "float" (set_single), else in double.
   StateColumn fs_x, fs_y, fs_z, u_p;
   AlignedVector<std::uint8_t> active;
+  bool friction = true;
   bool plastic = true;
 
-  // Stores u_p (zeros) or frees it, as `with_plastic` says (System::select_kernels decides).
+  // Stores F_s (zeros) or frees it, as `with_friction` says (System::fit_columns decides).
+  void set_friction(bool with_friction);
+  // Stores u_p (zeros) or frees it, as `with_plastic` says (System::fit_columns decides).
   void set_plastic(bool with_plastic);
   // Stores the history in float (rounding it) or in double (System::fit_columns decides).
   void set_single(bool with_float);
   double plastic_overlap(std::size_t k) const { return u_p.empty() ? 0.0 : u_p[k]; }
+  // |F_s|² of pair k (0 when the list stores no shear force).
+  double shear_force2(std::size_t k) const {
+    if (fs_x.empty()) return 0.0;
+    return fs_x[k] * fs_x[k] + fs_y[k] * fs_y[k] + fs_z[k] * fs_z[k];
+  }
   // The columns as the contact kernels see them.
   kernels::PairView view() {
     return {i, j, sx, sy, fs_x.view(), fs_y.view(), fs_z.view(), u_p.view(), active};
@@ -52,6 +63,9 @@ constexpr std::uint64_t pair_key(ParticleId a, ParticleId b) {
 // Active histories of a pair list, keyed by id pair, for carrying over into a new list.
 // Bucketed by the lower id of the pair (a counting sort, O(pairs)): a new pair finds its
 // history by scanning the few entries of its lower id, with no sort and no search.
+// It keeps what the list stores, in the list's precision: F_s with friction, U_p with
+// plasticity; a list that stores neither has nothing to carry (its flags are the next force
+// pass's to set) and the archive then holds no memory.
 class HistoryArchive {
  public:
   // Records every active pair of `pairs` under the ids the particles have now.
@@ -61,15 +75,21 @@ class HistoryArchive {
   // Returns the number of histories restored.
   std::size_t restore(PairList& pairs, std::span<const ParticleId> ids) const;
   std::size_t size() const { return entries_.size(); }
+  // Heap bytes the archive holds (capacity).
+  std::size_t bytes() const;
 
  private:
   struct Entry {
     ParticleId other;  // the higher id of the pair
     ParticleId id_j;   // the id that was j (F_s is the force on j)
-    double fs_x, fs_y, fs_z, u_p;
   };
   std::vector<std::uint32_t> start_;  // entries of lower id a: [start_[a], start_[a + 1])
   std::vector<Entry> entries_;        // by lower id, then in pair order
+  // Entry e's history at [e * stride_, (e + 1) * stride_): F_s (3, with friction), then U_p
+  // (with plasticity); float or double as the list stores it, so a copy is exact.
+  StateColumn values_;
+  bool fs_ = false, up_ = false;
+  std::size_t stride_ = 0;
 };
 
 }  // namespace fracdem::core

@@ -167,6 +167,9 @@ void System::select_kernels() {
 }
 
 void System::fit_columns() {
+  // No shear history without friction, no plastic state without plasticity. Switched on (a
+  // stage turns friction on), a column starts at zero, the value the law would have left in it.
+  pairs.set_friction(kernel_set.features.friction || keep_shear_history);
   pairs.set_plastic(kernel_set.features.contact_plasticity);
   bonds.set_plastic(kernel_set.features.bond_plasticity);
   // Without rotation no spin, torque or rotational damping is stored. Switched on (a stage
@@ -578,8 +581,7 @@ void System::update_energy() {
     const PairSprings k_ij = pair_springs(*this, i, j);
     const double fn = std::max(0.0, k_ij.kn * (un - pairs.plastic_overlap(k)));
     ec += 0.5 * fn * fn / k_ij.kn;
-    const double fs2 = pairs.fs_x[k] * pairs.fs_x[k] + pairs.fs_y[k] * pairs.fs_y[k] +
-                       pairs.fs_z[k] * pairs.fs_z[k];
+    const double fs2 = pairs.shear_force2(k);
     if (k_ij.ks > 0) ec += 0.5 * fs2 / k_ij.ks;
   }
   energy.elastic_contact = ec;

@@ -93,6 +93,9 @@ struct System {
   // scene where nothing can make a torque or a spin (scene_features), as every scene did before
   // those columns were dropped: for tests that compare the two ways bit for bit.
   bool keep_rotation = false;
+  // Store the pairs' shear history (F_s, zeros) even without friction, as every scene did before
+  // it was dropped: for tests that compare the two ways bit for bit.
+  bool keep_shear_history = false;
   Energy energy;
   std::vector<Crack> cracks;
   std::size_t bonds_broken = 0;
@@ -135,8 +138,9 @@ struct System {
   // a material changes between stages, e.g. friction switched on).
   void select_kernels();
   // Stores only the state columns the chosen kernels use (select_kernels() does it; a restored
-  // checkpoint, read with every column, calls it again): no plastic columns without plasticity,
-  // no spin, torque or rotational damping columns without rotation.
+  // checkpoint, read with every column, calls it again): no pair shear history without
+  // friction, no plastic columns without plasticity, no spin, torque or rotational damping
+  // columns without rotation.
   void fit_columns();
   // Whether prepare() has run.
   bool prepared() const { return prepared_; }
