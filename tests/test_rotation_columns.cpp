@@ -4,6 +4,9 @@
 // the translational degrees of freedom only. Its trajectory must be bitwise the one it had with
 // the columns (keep_rotation: every scene's path before): there the rotational terms are exact
 // zeros (+0 added to sums that are never -0), so any differing bit is a defect.
+// Likewise the pairs' shear history F_s (fs_x..fs_z, and its copies in the history archive) is
+// stored only with friction (suite ShearHistoryColumns): without it the law's F_s is 0, so a run
+// that drops it must give the bits of one that keeps it (keep_shear_history).
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
@@ -12,6 +15,7 @@
 #include <string>
 
 #include "core/io/checkpoint.hpp"
+#include "tests/fuzz/checkpoint_edit.hpp"
 #include "core/step/system.hpp"
 #include "kernels/dispatch.hpp"
 #include "physics_util.hpp"
@@ -27,10 +31,16 @@ constexpr double k_r = 0.25e-3;
 // its own: the contact takes the smaller, 0), periodic in x and y, with local damping, random
 // velocities of ~0.5 m/s (a few neighbour rebuilds and Morton reorders in 400 steps), one
 // prescribed-velocity grain (boundary work) and thirteen force blocks.
+// With a finite `yield_stress` [Pa] the contacts yield (the impacts of ~0.1 N exceed its
+// yield force of ~0.02 N), so that the pairs carry a plastic overlap U_p and no F_s.
 core::System frictionless_pack(const std::string& kernel, kernels::Precision precision,
-                               bool keep_rotation, double mu = 0.0) {
+                               bool keep_rotation, double mu = 0.0,
+                               bool keep_shear_history = false,
+                               double yield_stress = core::k_inf) {
   core::Material m = test::elastic_material(2e5, 1.5e5, mu);
   m.damping = 0.3;
+  m.yield_stress = yield_stress;
+  m.hardening = 0.2;
   core::System s = test::make_system({m}, 0.2 * k_r);
   s.domain.lo = {0, 0, 0};
   s.domain.hi = {14 * 2 * k_r, 14 * 2 * k_r, 1};
@@ -57,6 +67,7 @@ core::System frictionless_pack(const std::string& kernel, kernels::Precision pre
   s.kernel_request = kernel;
   s.precision = precision;
   s.keep_rotation = keep_rotation;
+  s.keep_shear_history = keep_shear_history;
   s.force_block = 256;
   s.prepare();
   s.dt = 0.2 * core::critical_time_step(s);
@@ -297,6 +308,192 @@ TEST(RotationColumns, EveryTorqueWriterKeepsTheColumns) {
     EXPECT_TRUE(s.particles.rotation()) << "a bond";
     s.dt = 1e-8;
     s.advance();
+  }
+}
+
+// --- Pair shear history without friction ---------------------------------------------------
+
+constexpr double k_yield = 1e5;  // [Pa]: the pack's contacts yield (frictionless_pack)
+
+bool same_state(const core::StateColumn& a, const core::StateColumn& b, std::size_t n) {
+  return a.single() == b.single() && same_bits(a.widened(n), b.widened(n));
+}
+
+// The translational state (expect_same_translation) and the plastic overlaps, bit for bit.
+void expect_same_run(const core::System& a, const core::System& b, const std::string& what) {
+  expect_same_translation(a, b, what);
+  EXPECT_TRUE(same_state(a.pairs.u_p, b.pairs.u_p, a.pairs.size())) << what;
+  EXPECT_EQ(std::memcmp(&a.energy.plastic, &b.energy.plastic, sizeof(double)), 0)
+      << what << ": plastic work " << a.energy.plastic << " against " << b.energy.plastic;
+}
+
+double shear_history_bytes(const core::System& s) {
+  return double(s.pairs.fs_x.bytes() + s.pairs.fs_y.bytes() + s.pairs.fs_z.bytes());
+}
+
+TEST(ShearHistoryColumns, OnlyFrictionStoresThem) {
+  for (double yield : {core::k_inf, k_yield}) {
+    core::System lean = frictionless_pack("auto", kernels::Precision::f64, false, 0.0, false, yield);
+    run(lean, 100);
+    EXPECT_FALSE(lean.pairs.friction);
+    EXPECT_EQ(shear_history_bytes(lean), 0.0);
+    EXPECT_EQ(lean.pairs.u_p.empty(), yield == core::k_inf);
+    // Without friction and plasticity the archive has nothing to carry and holds nothing; with
+    // plasticity it holds U_p alone (one double per active pair besides the two ids).
+    if (yield == core::k_inf) {
+      EXPECT_EQ(lean.neighbors.archive().bytes(), 0u);
+      EXPECT_EQ(lean.neighbors.archive().size(), 0u);
+    } else {
+      EXPECT_GT(lean.neighbors.archive().size(), 100u);
+    }
+  }
+  core::System kept = frictionless_pack("auto", kernels::Precision::f64, false, 0.0, true);
+  EXPECT_TRUE(kept.pairs.friction);
+  EXPECT_EQ(kept.pairs.fs_x.size(), kept.pairs.size());
+  core::System rough = frictionless_pack("auto", kernels::Precision::f64, false, 0.5);
+  EXPECT_TRUE(rough.pairs.friction);
+  EXPECT_EQ(rough.pairs.fs_z.size(), rough.pairs.size());
+}
+
+// (a) Every compiled kernel, double and float, single and fused steps, with and without contact
+// plasticity: the run that drops F_s gives the bits of the run that keeps it. The kept run's
+// archive carries F_s (zeros) and the active flags across rebuilds, the dropped one's carries
+// U_p alone or nothing (checked), so the two runs take different history paths.
+TEST(ShearHistoryColumns, DroppedColumnsGiveTheBitsOfKeptOnes) {
+  for (kernels::Isa isa : compiled_isas())
+    for (auto prec : {kernels::Precision::f64, kernels::Precision::f32})
+      for (double yield : {core::k_inf, k_yield}) {
+        const std::string what = std::string(kernels::isa_name(isa)) +
+                                 (prec == kernels::Precision::f32 ? " float" : " double") +
+                                 (yield < core::k_inf ? " plastic" : "");
+        core::System lean =
+            frictionless_pack(kernels::isa_name(isa), prec, false, 0.0, false, yield);
+        core::System kept =
+            frictionless_pack(kernels::isa_name(isa), prec, false, 0.0, true, yield);
+        run(lean, 400);
+        run(kept, 400);
+        ASSERT_GE(lean.neighbors.rebuild_count(), 3u) << what << ": the test needs rebuilds";
+        ASSERT_TRUE(lean.pairs.fs_x.empty()) << what;
+        ASSERT_EQ(kept.pairs.fs_x.size(), kept.pairs.size()) << what;
+        ASSERT_GT(kept.neighbors.archive().size(), 100u) << what;
+        if (yield < core::k_inf) {
+          ASSERT_GT(lean.energy.plastic, 0.0) << what << ": the contacts must yield";
+          ASSERT_GT(lean.neighbors.archive().size(), 100u) << what;
+        } else {
+          ASSERT_EQ(lean.neighbors.archive().size(), 0u) << what;
+        }
+        lean.update_energy();
+        kept.update_energy();
+        expect_same_run(lean, kept, what);
+        for (std::size_t k = 0; k < kept.pairs.size(); ++k)
+          ASSERT_EQ(kept.pairs.shear_force2(k), 0.0) << what << " pair " << k;
+      }
+}
+
+// (b) The column bytes drop by exactly the three shear columns' capacity, at least 24 B per pair
+// in double and 12 B in float; the archive's copies drop by at least as much per active pair.
+TEST(ShearHistoryColumns, ColumnBytesDropByTheShearColumns) {
+  for (auto prec : {kernels::Precision::f64, kernels::Precision::f32}) {
+    core::System lean = frictionless_pack("auto", prec, false);
+    core::System kept = frictionless_pack("auto", prec, false, 0.0, true);
+    run(lean, 100);
+    run(kept, 100);
+    const std::size_t width = prec == kernels::Precision::f32 ? sizeof(float) : sizeof(double);
+    ASSERT_EQ(lean.pairs.size(), kept.pairs.size());
+    EXPECT_GE(shear_history_bytes(kept), double(3 * width * kept.pairs.size()));
+    EXPECT_EQ(double(kept.column_bytes() - lean.column_bytes()), shear_history_bytes(kept));
+    const std::size_t active = kept.neighbors.archive().size();
+    EXPECT_GE(kept.neighbors.archive().bytes(), active * (8 + 3 * width));
+    EXPECT_EQ(lean.neighbors.archive().bytes(), 0u);
+    const double n = double(lean.particles.size());
+    std::printf("[measured] %s: column bytes per particle %.1f kept, %.1f dropped (-%.1f); "
+                "archive %.1f -> %.1f\n",
+                width == 4 ? "float" : "double", double(kept.column_bytes()) / n,
+                double(lean.column_bytes()) / n, shear_history_bytes(kept) / n,
+                double(kept.neighbors.archive().bytes()) / n,
+                double(lean.neighbors.archive().bytes()) / n);
+  }
+}
+
+// (c) A checkpoint without the shear columns holds them as zeros of the pair count (the layout
+// of every scene) and resumes bitwise, also into a system that keeps them.
+TEST(ShearHistoryColumns, CheckpointResumesBitwise) {
+  test::ScratchDir dir("shear_ckpt");
+  const auto path = dir.path / "ckpt.h5";
+  for (auto prec : {kernels::Precision::f64, kernels::Precision::f32}) {
+    core::System first = frictionless_pack("auto", prec, false, 0.0, false, k_yield);
+    run(first, 200);
+    io::write_checkpoint(path, first, {});
+    {
+      test::ckpt::File f(path);
+      for (const char* name : {"/pairs/fs_x", "/pairs/fs_y", "/pairs/fs_z"}) {
+        const auto v = test::ckpt::read<double>(f, name);
+        EXPECT_EQ(v.size(), first.pairs.size()) << name;
+        for (double x : v) ASSERT_EQ(x, 0.0) << name;
+      }
+    }
+    core::System whole = frictionless_pack("auto", prec, false, 0.0, false, k_yield);
+    run(whole, 400);
+    core::System resumed = frictionless_pack("auto", prec, false, 0.0, false, k_yield);
+    io::read_checkpoint(path, resumed);
+    EXPECT_TRUE(resumed.pairs.fs_x.empty());
+    run(resumed, 200);
+    expect_same_run(whole, resumed, "resumed");
+    core::System kept = frictionless_pack("auto", prec, false, 0.0, true, k_yield);
+    io::read_checkpoint(path, kept);
+    ASSERT_EQ(kept.pairs.fs_x.size(), kept.pairs.size());
+    run(kept, 200);
+    expect_same_run(whole, kept, "resumed with the shear columns");
+  }
+}
+
+// (d) 1, 2 and 4 threads bitwise without the shear columns (plastic, so the archive carries U_p).
+TEST(ShearHistoryColumns, OneTwoFourThreadsBitwise) {
+  auto with_threads = [](int threads) {
+    tbb::task_arena arena(threads);
+    core::System s;
+    arena.execute([&] {
+      s = frictionless_pack("auto", kernels::Precision::f64, false, 0.0, false, k_yield);
+      run(s, 400);
+    });
+    return s;
+  };
+  const core::System one = with_threads(1);
+  for (int threads : {2, 4})
+    expect_same_run(one, with_threads(threads), std::to_string(threads) + " threads");
+}
+
+// (e) Friction switched on mid-run (a stage): the shear columns come back as zeros, what they
+// held in the run that kept them, so both continue with the same bits, F_s included.
+TEST(ShearHistoryColumns, FrictionSwitchedOnMidRunRefitsTheColumns) {
+  for (auto prec : {kernels::Precision::f64, kernels::Precision::f32}) {
+    core::System lean = frictionless_pack("auto", prec, false, 0.0, false, k_yield);
+    core::System kept = frictionless_pack("auto", prec, true, 0.0, true, k_yield);
+    for (core::System* s : {&lean, &kept}) {
+      run(*s, 200);
+      for (auto& m : s->materials.materials) m.friction = 0.5;
+      s->materials.finalize();
+      s->select_kernels();
+      run(*s, 200);
+    }
+    ASSERT_TRUE(lean.pairs.friction);
+    expect_same_run(lean, kept, "friction switched on");
+    const std::size_t n = lean.pairs.size();
+    EXPECT_TRUE(same_state(lean.pairs.fs_x, kept.pairs.fs_x, n) &&
+                same_state(lean.pairs.fs_y, kept.pairs.fs_y, n) &&
+                same_state(lean.pairs.fs_z, kept.pairs.fs_z, n));
+    EXPECT_TRUE(same_bits(lean.particles.wx, kept.particles.wx));
+    // Friction must load the shear springs of the loaded contacts (~790 of ~2250 touching
+    // pairs here: many touch inside a plastic dent, with no normal force and so no F_s).
+    std::size_t sheared = 0;
+    for (std::size_t k = 0; k < n; ++k) sheared += lean.pairs.shear_force2(k) > 0;
+    EXPECT_GT(sheared, 200u);
+    // And off again: the columns go, the run goes on.
+    for (auto& m : lean.materials.materials) m.friction = 0.0;
+    lean.materials.finalize();
+    lean.select_kernels();
+    EXPECT_TRUE(lean.pairs.fs_x.empty());
+    run(lean, 20);
   }
 }
 

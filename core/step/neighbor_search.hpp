@@ -67,6 +67,8 @@ class NeighborSearch {
   RebuildStats rebuild(ParticleStore& p, const Domain& d, PairList& pairs, BondList* bonds);
   std::size_t rebuild_count() const { return builds_; }
   const CellGrid& grid() const { return grid_; }
+  // The contact histories recorded at the last rebuild (kept until the next one).
+  const HistoryArchive& archive() const { return archive_; }
   // The permutation applied at the last rebuild (empty if it did not reorder).
   const std::vector<std::uint32_t>& last_permutation() const { return perm_; }
 
