@@ -306,6 +306,11 @@ void register_all() {
         benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
                                      step, scene_name, k, th, 1)
             ->Unit(benchmark::kMillisecond);
+      // 200 steps per call, so that a call includes the neighbour rebuilds (and their history
+      // archive) at the scene's own rate: for instruction counts (callgrind) per particle-step.
+      benchmark::RegisterBenchmark(("step-long/granular-frictionless/" + suffix).c_str(), step,
+                                   "granular-frictionless", k, th, 200)
+          ->Unit(benchmark::kMillisecond);
     }
   for (const char* isa : {"scalar", "avx512"}) {
     if (!kernels::isa_supported(kernels::parse_isa(isa))) continue;

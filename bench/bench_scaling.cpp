@@ -129,6 +129,22 @@ void step(benchmark::State& state, std::string scene_name, const char* kernel,
   for (const auto* c : {&s.pairs.fs_x, &s.pairs.fs_y, &s.pairs.fs_z, &s.pairs.u_p})
     history += c->bytes();
   state.counters["history_bytes_per_particle"] = double(history) / np;
+  // Where the heap counter's bytes are: the columns by capacity (System::column_bytes), the
+  // contact-history archive kept between rebuilds, and the neighbour search's own state (cell
+  // grid, positions at the last build, last permutation); the rest (per-block scratch, the id
+  // index, allocator headers) is bytes_per_particle less these three.
+  state.counters["column_capacity_bytes_per_particle"] = double(s.column_bytes()) / np;
+  state.counters["archive_bytes_per_particle"] = double(s.neighbors.archive().bytes()) / np;
+  {
+    const core::NeighborSearch& ns = s.neighbors;
+    const core::CellGrid& g = ns.grid();
+    std::size_t b = 0;
+    for (const auto* v : {&g.cell_of, &g.cell_start, &g.cell_items, &ns.last_permutation()})
+      b += v->capacity() * sizeof(std::uint32_t);
+    for (const auto* v : {&ns.built_x(), &ns.built_y(), &ns.built_z()})
+      b += v->capacity() * sizeof(double);
+    state.counters["neighbor_bytes_per_particle"] = double(b) / np;
+  }
   state.counters["dt"] = s.dt;
   state.SetLabel(s.kernel_set.name);
 }

@@ -187,6 +187,11 @@ void System::fit_columns() {
   const bool single = kernel_set.precision == kernels::Precision::f32;
   pairs.set_single(single);
   bonds.set_single(single);
+  // Each column holds what it stores and no more: one push_back per particle (bond) while a
+  // scene is assembled leaves up to twice that (50-80 B per particle at 10k-100k particles).
+  const auto exact = [](auto& c) { c.shrink_to_fit(); };
+  particles.for_each_column(exact, exact);
+  bonds.for_each_column(exact, exact, exact);
 }
 
 bool System::walls_need_rebuild() const {
