@@ -478,7 +478,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
         put(DZ, p.z[j] - p.z[i]);
         put(RI, p.radius[i]);
         put(RJ, p.radius[j]);
-        put(RBAR, b.rbar[k]);
+        put(RBAR, b.rbar.at<Real>(k));
         put(VIX, p.vx[i]);
         put(VIY, p.vy[i]);
         put(VIZ, p.vz[i]);

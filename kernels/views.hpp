@@ -97,7 +97,7 @@ struct BondView {
   std::span<const std::uint32_t> i, j;
   std::span<const std::int8_t> sx, sy;
   std::span<const std::uint32_t> model;
-  cspan rbar;
+  StateSpan rbar;  // stored like the state: in float with precision "float"
   StateSpan n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z, up_n, up_s, up_acc;
   std::span<std::uint8_t> broken;  // out: BondBreak code per bond
 };

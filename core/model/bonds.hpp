@@ -21,8 +21,11 @@ struct BondList {
   AlignedVector<ParticleId> id_i, id_j;
   AlignedVector<std::int8_t> sx, sy;
   AlignedVector<std::uint32_t> model;  // index into the bond-model table
-  AlignedVector<double> rbar;          // bond radius R̄ = λ̄ min(R_i, R_j)
-  // The state, in float with precision "float" (set_single), else in double.
+  // The bond radius R̄ = λ̄ min(R_i, R_j) and the state, in float with precision "float"
+  // (set_single), else in double: the float kernels compute with R̄ in float, so storing it so
+  // changes none of their results (the double-side readers, Δt bound and energy, see the same
+  // rounded R̄).
+  StateColumn rbar;
   StateColumn n_force, s_x, s_y, s_z, t_moment, b_x, b_y, b_z;
   StateColumn up_n, up_s;
   StateColumn up_acc;  // Σ|Δu_p| of both springs, the ductility measure (§3.4)
@@ -41,7 +44,7 @@ struct BondList {
             sx,
             sy,
             model,
-            rbar,
+            rbar.view(),
             n_force.view(),
             s_x.view(),
             s_y.view(),
@@ -82,8 +85,7 @@ struct BondList {
   static void each_column(Self& b, F& f_u32, G& g_i8, H& h_f64) {
     for (auto* c : {&b.i, &b.j, &b.id_i, &b.id_j, &b.model}) f_u32(*c);
     for (auto* c : {&b.sx, &b.sy}) g_i8(*c);
-    h_f64(b.rbar);
-    for (auto* c : {&b.n_force, &b.s_x, &b.s_y, &b.s_z, &b.t_moment, &b.b_x, &b.b_y, &b.b_z,
+    for (auto* c : {&b.rbar, &b.n_force, &b.s_x, &b.s_y, &b.s_z, &b.t_moment, &b.b_x, &b.b_y, &b.b_z,
                     &b.up_n, &b.up_s, &b.up_acc})
       c->visit(h_f64);  // the stored vector, double or float; the plastic columns may be empty
   }
