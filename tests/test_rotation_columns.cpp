@@ -15,11 +15,11 @@
 #include <string>
 
 #include "core/io/checkpoint.hpp"
-#include "tests/fuzz/checkpoint_edit.hpp"
 #include "core/step/system.hpp"
 #include "kernels/dispatch.hpp"
 #include "physics_util.hpp"
 #include "test_util.hpp"
+#include "tests/fuzz/checkpoint_edit.hpp"
 
 using namespace fracdem;
 
@@ -34,8 +34,7 @@ constexpr double k_r = 0.25e-3;
 // With a finite `yield_stress` [Pa] the contacts yield (the impacts of ~0.1 N exceed its
 // yield force of ~0.02 N), so that the pairs carry a plastic overlap U_p and no F_s.
 core::System frictionless_pack(const std::string& kernel, kernels::Precision precision,
-                               bool keep_rotation, double mu = 0.0,
-                               bool keep_shear_history = false,
+                               bool keep_rotation, double mu = 0.0, bool keep_shear_history = false,
                                double yield_stress = core::k_inf) {
   core::Material m = test::elastic_material(2e5, 1.5e5, mu);
   m.damping = 0.3;
@@ -333,7 +332,8 @@ double shear_history_bytes(const core::System& s) {
 
 TEST(ShearHistoryColumns, OnlyFrictionStoresThem) {
   for (double yield : {core::k_inf, k_yield}) {
-    core::System lean = frictionless_pack("auto", kernels::Precision::f64, false, 0.0, false, yield);
+    core::System lean =
+        frictionless_pack("auto", kernels::Precision::f64, false, 0.0, false, yield);
     run(lean, 100);
     EXPECT_FALSE(lean.pairs.friction);
     EXPECT_EQ(shear_history_bytes(lean), 0.0);
@@ -406,12 +406,12 @@ TEST(ShearHistoryColumns, ColumnBytesDropByTheShearColumns) {
     EXPECT_GE(kept.neighbors.archive().bytes(), active * (8 + 3 * width));
     EXPECT_EQ(lean.neighbors.archive().bytes(), 0u);
     const double n = double(lean.particles.size());
-    std::printf("[measured] %s: column bytes per particle %.1f kept, %.1f dropped (-%.1f); "
-                "archive %.1f -> %.1f\n",
-                width == 4 ? "float" : "double", double(kept.column_bytes()) / n,
-                double(lean.column_bytes()) / n, shear_history_bytes(kept) / n,
-                double(kept.neighbors.archive().bytes()) / n,
-                double(lean.neighbors.archive().bytes()) / n);
+    std::printf(
+        "[measured] %s: column bytes per particle %.1f kept, %.1f dropped (-%.1f); "
+        "archive %.1f -> %.1f\n",
+        width == 4 ? "float" : "double", double(kept.column_bytes()) / n,
+        double(lean.column_bytes()) / n, shear_history_bytes(kept) / n,
+        double(kept.neighbors.archive().bytes()) / n, double(lean.neighbors.archive().bytes()) / n);
   }
 }
 

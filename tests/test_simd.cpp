@@ -319,8 +319,8 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
           Staged h({&s.rbar, &s.n_force, &s.s_x, &s.s_y, &s.s_z, &s.t_moment, &s.b_x, &s.b_y,
                     &s.b_z, &s.up_n, &s.up_s, &s.up_acc},
                    prec);
-          BondView bv{s.i,  s.j,  s.sx, s.sy,  s.model, h[0],  h[1],    h[2], h[3],
-                      h[4], h[5], h[6], h[7], h[8],    h[9],  h[10], h[11], s.broken};
+          BondView bv{s.i,  s.j,  s.sx, s.sy, s.model, h[0], h[1],  h[2],  h[3],
+                      h[4], h[5], h[6], h[7], h[8],    h[9], h[10], h[11], s.broken};
           return fn(s.particles(), bv, o.sink(true), s.tables.view(), s.lx, s.ly, 1e-7, 0, n);
         };
         const BondStats sa = run(t.bond[prec][f], a, oa);

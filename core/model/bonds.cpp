@@ -31,8 +31,8 @@ void BondList::set_plastic(bool with_plastic) {
 }
 
 void BondList::set_single(bool with_float) {
-  for (auto* c : {&rbar, &n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s,
-                  &up_acc})
+  for (auto* c :
+       {&rbar, &n_force, &s_x, &s_y, &s_z, &t_moment, &b_x, &b_y, &b_z, &up_n, &up_s, &up_acc})
     c->set_single(with_float);
 }
 

@@ -85,8 +85,8 @@ struct BondList {
   static void each_column(Self& b, F& f_u32, G& g_i8, H& h_f64) {
     for (auto* c : {&b.i, &b.j, &b.id_i, &b.id_j, &b.model}) f_u32(*c);
     for (auto* c : {&b.sx, &b.sy}) g_i8(*c);
-    for (auto* c : {&b.rbar, &b.n_force, &b.s_x, &b.s_y, &b.s_z, &b.t_moment, &b.b_x, &b.b_y, &b.b_z,
-                    &b.up_n, &b.up_s, &b.up_acc})
+    for (auto* c : {&b.rbar, &b.n_force, &b.s_x, &b.s_y, &b.s_z, &b.t_moment, &b.b_x, &b.b_y,
+                    &b.b_z, &b.up_n, &b.up_s, &b.up_acc})
       c->visit(h_f64);  // the stored vector, double or float; the plastic columns may be empty
   }
 };

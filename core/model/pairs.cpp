@@ -75,7 +75,8 @@ void HistoryArchive::record(const PairList& pairs, std::span<const ParticleId> i
     entries_[e] = {std::max(a, b), b};
     std::size_t v = e * stride_;
     if (fs_)
-      for (const StateColumn* c : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z}) values_.set(v++, (*c)[k]);
+      for (const StateColumn* c : {&pairs.fs_x, &pairs.fs_y, &pairs.fs_z})
+        values_.set(v++, (*c)[k]);
     if (up_) values_.set(v, pairs.u_p[k]);
   }
 }
