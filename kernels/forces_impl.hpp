@@ -213,26 +213,16 @@ struct Scatter {
 };
 
 
-// Software prefetch (issue 12): the particle lines that the batch `ahead` items on will gather
-// and scatter to, one prefetch per lane and column, issued while this batch computes. The
-// particles' ends are Morton-ordered neighbours, so `j` jumps between the few layers of the
-// curve around `i`, which the hardware prefetcher does not follow.
-struct ParticleLines {
-  const char* base[24];
-  unsigned shift[24];
-  std::size_t n = 0;
-  template <class T>
-  void add(std::span<T> c) {
-    if (c.empty()) return;
-    base[n] = reinterpret_cast<const char*>(c.data());
-    shift[n++] = sizeof(T) == 8 ? 3 : sizeof(T) == 4 ? 2 : 0;
-  }
-  void add(const StateSpan& c) {
-    if (!c.d.empty()) add(c.d);
-    if (!c.f.empty()) add(c.f);
-  }
-  FRACDEM_INLINE void fetch(std::size_t q) const {
-    for (std::size_t c = 0; c < n; ++c) __builtin_prefetch(base[c] + (q << shift[c]));
+// Software prefetch (issue 12): the lines of the particle columns that the batch `ahead` items
+// on will gather at its ends j, one prefetch per lane and column, issued while this batch
+// computes. The pair ends are Morton-ordered neighbours, so j jumps between the few layers of
+// the curve around i, which the hardware prefetcher does not follow; i itself advances through
+// its columns sequentially and is streamed by the hardware.
+template <std::size_t N>
+struct LineFetch {
+  const double* col[N];
+  FRACDEM_INLINE void operator()(std::size_t q) const {
+    for (std::size_t c = 0; c < N; ++c) __builtin_prefetch(col[c] + q);
   }
 };
 
@@ -267,39 +257,23 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
   const B zero(0), one(1);
   const Vec3<B> zero3{zero, zero, zero};
   const std::size_t ahead = g_prefetch.batches * W;
-  const unsigned what = g_prefetch.what;
-  ParticleLines lines, items;
-  if (ahead) {
-    if (what & 1) {
-      for (cspan c : {p.x, p.y, p.z, p.radius}) lines.add(c);
-      if (nm > 1) lines.add(p.material);
-      if constexpr (F.friction)
-        for (cspan c : {p.vx, p.vy, p.vz, p.wx, p.wy, p.wz}) lines.add(c);
-    }
-    if (what & 2) {
-      for (mspan c : {out.f.fx, out.f.fy, out.f.fz}) lines.add(c);
-      if (out.torques)
-        for (mspan c : {out.f.tx, out.f.ty, out.f.tz}) lines.add(c);
-    }
-    if (what & 8) {
-      items.add(pr.i);
-      items.add(pr.j);
-      if constexpr (F.friction)
-        for (const StateSpan& c : {pr.fs_x, pr.fs_y, pr.fs_z}) items.add(c);
-      if constexpr (F.plasticity) items.add(pr.u_p);
-    }
-  }
+  constexpr std::size_t n_fetch = F.friction ? 10 : 4;
+  const LineFetch<n_fetch> fetch = [&] {
+    if constexpr (F.friction)
+      return LineFetch<n_fetch>{{p.x.data(), p.y.data(), p.z.data(), p.radius.data(),
+                                 p.vx.data(), p.vy.data(), p.vz.data(), p.wx.data(), p.wy.data(),
+                                 p.wz.data()}};
+    else
+      return LineFetch<n_fetch>{{p.x.data(), p.y.data(), p.z.data(), p.radius.data()}};
+  }();
   const std::size_t n_items = pr.j.size();
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
     if (ahead && k0 + ahead + W <= n_items) {
-      const std::size_t k = k0 + ahead;
-      for (std::size_t l = 0; l < W; ++l) lines.fetch(pr.j[k + l]);
-      if (what & 4) {
-        lines.fetch(pr.i[k]);
-        lines.fetch(pr.i[k + W - 1]);
-      }
-      items.fetch(k);
+      const std::uint32_t* jn = pr.j.data() + k0 + ahead;
+      for (std::size_t l = 0; l < W; ++l) fetch(jn[l]);
+      if (nm > 1)
+        for (std::size_t l = 0; l < W; ++l) __builtin_prefetch(p.material.data() + jn[l]);
     }
     ContactInput<B> in;
     ContactHistory<B> old;
@@ -489,32 +463,14 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
   const B dtb(static_cast<Real>(dt)), zero(0), one(1);
   const B inf(std::numeric_limits<Real>::infinity());
   const std::size_t ahead = g_prefetch.batches * W;
-  const unsigned what = g_prefetch.what;
-  ParticleLines lines, items;
-  if (ahead) {
-    if (what & 1)
-      for (cspan c : {p.x, p.y, p.z, p.radius, p.vx, p.vy, p.vz, p.wx, p.wy, p.wz}) lines.add(c);
-    if (what & 2)
-      for (mspan c : {out.f.fx, out.f.fy, out.f.fz, out.f.tx, out.f.ty, out.f.tz}) lines.add(c);
-    if (what & 8) {
-      items.add(b.i);
-      items.add(b.j);
-      items.add(b.rbar);
-      for (const StateSpan& c : {b.n_force, b.s_x, b.s_y, b.s_z, b.t_moment, b.b_x, b.b_y, b.b_z})
-        items.add(c);
-      if constexpr (F.plasticity)
-        for (const StateSpan& c : {b.up_n, b.up_s, b.up_acc}) items.add(c);
-    }
-  }
+  const LineFetch<10> fetch{{p.x.data(), p.y.data(), p.z.data(), p.radius.data(), p.vx.data(),
+                             p.vy.data(), p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data()}};
   const std::size_t n_items = b.j.size();
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
     if (ahead && k0 + ahead + W <= n_items) {
-      const std::size_t k = k0 + ahead;
-      for (std::size_t l = 0; l < W; ++l) lines.fetch(b.j[k + l]);
-      if (what & 4)
-        for (std::size_t l = 0; l < W; ++l) lines.fetch(b.i[k + l]);
-      items.fetch(k);
+      const std::uint32_t* jn = b.j.data() + k0 + ahead;
+      for (std::size_t l = 0; l < W; ++l) fetch(jn[l]);
     }
     BondInput<B> in;
     BondState<B> old;
