@@ -137,20 +137,68 @@ struct ItemWriter {
 // Adds one batch of item results to the particles (DESIGN §6), lane by lane in item order:
 // i receives -f and its moment, then j receives f and its moment, widened to double. The
 // scalar twin runs the same loop with one lane, so both sum every particle in the same order.
+// The sums of one owned particle are held in registers while consecutive items add to it (the
+// pair list is sorted by i, so the i-ends come in runs): a one-entry write-back cache, loaded
+// from the particle when an i-end (or self end) moves to it and stored back when the next one
+// moves on. Every add to that particle in between, a j-end's included, goes to the cache, every
+// other add to memory as before, so each particle receives the same additions in the same
+// order as by adding through memory and the sums are the same to the bit; the block calls
+// flush() after its last batch.
 template <class B>
 struct Scatter {
   using Real = typename Lanes<B>::Real;
   static constexpr std::size_t W = Lanes<B>::W;
+  static constexpr std::size_t k_none = ~std::size_t{0};
   const ForceSink& out;
   std::span<const std::uint32_t> i, j;
+  std::size_t held = k_none;  // the particle whose sums `acc` holds
+  double acc[6] = {};
 
+  void flush() {
+    if (held == k_none) return;
+    out.f.fx[held] = acc[0];
+    out.f.fy[held] = acc[1];
+    out.f.fz[held] = acc[2];
+    if (out.torques) {
+      out.f.tx[held] = acc[3];
+      out.f.ty[held] = acc[4];
+      out.f.tz[held] = acc[5];
+    }
+    held = k_none;
+  }
+
+  // `hold`: an i-end (self end), whose particle the cache takes over when it is owned.
   template <bool Torques>
   FRACDEM_INLINE void add(std::uint32_t q, double sign, const Real (&b)[9][W], int t,
-                          std::size_t l) const {
+                          std::size_t l, bool hold) {
     const double f0 = sign * b[0][l], f1 = sign * b[1][l], f2 = sign * b[2][l];
     double m0 = 0, m1 = 0, m2 = 0;
     if constexpr (Torques) m0 = b[t][l], m1 = b[t + 1][l], m2 = b[t + 2][l];
+    if (q == held) {
+      acc[0] += f0;
+      acc[1] += f1;
+      acc[2] += f2;
+      if constexpr (Torques) {
+        acc[3] += m0;
+        acc[4] += m1;
+        acc[5] += m2;
+      }
+      return;
+    }
     if (q >= out.own_begin && q < out.own_end) {
+      if (hold) {
+        flush();
+        held = q;
+        acc[0] = out.f.fx[q] + f0;
+        acc[1] = out.f.fy[q] + f1;
+        acc[2] = out.f.fz[q] + f2;
+        if constexpr (Torques) {
+          acc[3] = out.f.tx[q] + m0;
+          acc[4] = out.f.ty[q] + m1;
+          acc[5] = out.f.tz[q] + m2;
+        }
+        return;
+      }
       out.f.fx[q] += f0;
       out.f.fy[q] += f1;
       out.f.fz[q] += f2;
@@ -166,19 +214,19 @@ struct Scatter {
     d.v.insert(d.v.end(), {f0, f1, f2, m0, m1, m2});
   }
   template <bool Torques>
-  FRACDEM_INLINE void lanes(std::size_t k0, std::size_t n, const Real (&b)[9][W]) const {
+  FRACDEM_INLINE void lanes(std::size_t k0, std::size_t n, const Real (&b)[9][W]) {
     if (!out.self_side.empty()) {
       for (std::size_t l = 0; l < n; ++l) {
         if (out.self_side[k0 + l])
-          add<Torques>(j[k0 + l], 1.0, b, 6, l);
+          add<Torques>(j[k0 + l], 1.0, b, 6, l, true);
         else
-          add<Torques>(i[k0 + l], -1.0, b, 3, l);
+          add<Torques>(i[k0 + l], -1.0, b, 3, l, true);
       }
       return;
     }
     for (std::size_t l = 0; l < n; ++l) {
-      add<Torques>(i[k0 + l], -1.0, b, 3, l);
-      add<Torques>(j[k0 + l], 1.0, b, 6, l);
+      add<Torques>(i[k0 + l], -1.0, b, 3, l, true);
+      add<Torques>(j[k0 + l], 1.0, b, 6, l, false);
     }
   }
   // Items [k0, k0 + n) of the batch: force f on j, moments mi on i and mj on j. The scalar
@@ -186,17 +234,17 @@ struct Scatter {
   // instructions in the scalar contact pass, same order of sums); the SIMD kernels keep it a
   // call, as the compiler chose before.
   FRACDEM_INLINE void operator()(std::size_t k0, std::size_t n, const Vec3<B>& f, const Vec3<B>& mi,
-                                 const Vec3<B>& mj) const requires(W == 1) {
+                                 const Vec3<B>& mj) requires(W == 1) {
     put(k0, n, f, mi, mj);
   }
   [[gnu::noinline]] void operator()(std::size_t k0, std::size_t n, const Vec3<B>& f,
-                                    const Vec3<B>& mi, const Vec3<B>& mj) const requires(W > 1) {
+                                    const Vec3<B>& mi, const Vec3<B>& mj) requires(W > 1) {
     put(k0, n, f, mi, mj);
   }
 
  private:
   FRACDEM_INLINE void put(std::size_t k0, std::size_t n, const Vec3<B>& f, const Vec3<B>& mi,
-                          const Vec3<B>& mj) const {
+                          const Vec3<B>& mj) {
     alignas(64) Real b[9][W];
     Lanes<B>::store(f.x, b[0]);
     Lanes<B>::store(f.y, b[1]);
@@ -211,7 +259,6 @@ struct Scatter {
     lanes<true>(k0, n, b);
   }
 };
-
 
 // Software prefetch (issue 12): the lines of the particle columns that the batch `ahead` items
 // on will gather at its ends j, one prefetch per lane and column, issued while this batch
@@ -252,7 +299,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
   alignas(64) Real in_buf[N_IN][W];
   const std::size_t nm = t.n_mat;
   B slip(0), plastic(0), touching(0), sliding(0), force_sum(0);
-  const Scatter<B> scatter{out, pr.i, pr.j};
+  Scatter<B> scatter{out, pr.i, pr.j};
   const B dtb(static_cast<Real>(dt)), pi(static_cast<Real>(std::numbers::pi));
   const B zero(0), one(1);
   const Vec3<B> zero3{zero, zero, zero};
@@ -423,6 +470,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
     if constexpr (F.plasticity) put(r.hist.up, pr.u_p);
     put.flags(r.hist.active, pr.active);
   }
+  scatter.flush();
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
   ContactStats s;
   s.slip_work = lane_sum(slip);
@@ -459,7 +507,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
   const bool one_model = t.kn_bar.size() == 1;
   B plastic(0), force_sum(0);
   std::size_t broken = 0;
-  const Scatter<B> scatter{out, b.i, b.j};
+  Scatter<B> scatter{out, b.i, b.j};
   const B dtb(static_cast<Real>(dt)), zero(0), one(1);
   const B inf(std::numeric_limits<Real>::infinity());
   const std::size_t ahead = g_prefetch.batches * W;
@@ -608,6 +656,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
     }
     broken += put.flags(r.broken, b.broken);
   }
+  scatter.flush();
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
   BondStats s;
   s.plastic_work = lane_sum(plastic);
