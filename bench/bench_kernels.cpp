@@ -14,9 +14,6 @@
 #include <cstdlib>
 #include <map>
 #include <memory>
-#include <sstream>
-#include <string>
-#include <vector>
 
 #include "bench/scene.hpp"
 #include "core/step/force_blocks.hpp"
@@ -277,17 +274,6 @@ void stream(benchmark::State& state, int threads) {
       benchmark::Counter(24.0 * double(n) * state.iterations(), benchmark::Counter::kIsRate);
 }
 
-template <class Fn, class... Args>
-void register_pf(const std::string& name, Fn fn, Args... args) {
-  for (const bench::PfVariant& v : bench::prefetch_variants())
-    benchmark::RegisterBenchmark((name + v.tag).c_str(),
-                                 [=](benchmark::State& st) {
-                                   kernels::g_prefetch = v.t;
-                                   fn(st, args...);
-                                 })
-        ->Unit(benchmark::kMillisecond);
-}
-
 void register_all() {
   for (int th : {1, 2})
     benchmark::RegisterBenchmark(("memory/stream/threads:" + std::to_string(th)).c_str(), stream,
@@ -297,15 +283,18 @@ void register_all() {
     for (int th : {1, 2}) {
       const std::string suffix = std::string(k.label) + "/threads:" + std::to_string(th);
       if (!kernels::isa_supported(kernels::parse_isa(k.isa))) continue;
-      register_pf("contacts/" + suffix, contacts, k, th);
-      register_pf("bonds/" + suffix, bonds, k, th);
+      benchmark::RegisterBenchmark(("contacts/" + suffix).c_str(), contacts, k, th)
+          ->Unit(benchmark::kMillisecond);
+      benchmark::RegisterBenchmark(("bonds/" + suffix).c_str(), bonds, k, th)
+          ->Unit(benchmark::kMillisecond);
       if (k.prec == kernels::Precision::f64)
         benchmark::RegisterBenchmark(("contacts-fulllist/" + suffix).c_str(), contacts_full, k, th)
             ->Unit(benchmark::kMillisecond);
       // Float steps too: history and bond state stored in float (issue Step 8 item 3).
       for (const char* scene_name : {"granular", "bonded"}) {
-        register_pf("step/" + std::string(scene_name) + "/" + suffix, step,
-                    std::string(scene_name), k, th, 1);
+        benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
+                                     step, scene_name, k, th, 1)
+            ->Unit(benchmark::kMillisecond);
         benchmark::RegisterBenchmark(
             ("step-fused/" + std::string(scene_name) + "/" + suffix).c_str(), step, scene_name, k,
             th, 10)

@@ -216,13 +216,8 @@ void register_all() {
           const std::string name = std::string("step/") + scene_name + "/" + kernel +
                                    (prec == kernels::Precision::f32 ? "-f32" : "") +
                                    "/threads:1/n:" + std::to_string(n);
-          for (const bench::PfVariant& v : bench::prefetch_variants())
-            benchmark::RegisterBenchmark((name + v.tag).c_str(),
-                                         [=](benchmark::State& st) {
-                                           kernels::g_prefetch = v.t;
-                                           step(st, scene_name, kernel, prec, 1, n);
-                                         })
-                ->Unit(benchmark::kMillisecond);
+          benchmark::RegisterBenchmark(name.c_str(), step, scene_name, kernel, prec, 1, n)
+              ->Unit(benchmark::kMillisecond);
         }
     // No spin or torque columns (issue Step 8 item 2): the widest kernel, double.
     if (kernels::isa_supported(kernels::parse_isa(widest)))

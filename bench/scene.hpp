@@ -12,39 +12,14 @@
 //             path every scene took before), for an A/B in one run.
 #pragma once
 
-#include <cstdlib>
 #include <random>
-#include <sstream>
 #include <string>
-#include <vector>
 
 #include "core/step/system.hpp"
 
 namespace fracdem::bench {
 
 constexpr double k_radius = 0.25e-3;
-
-// EXPERIMENT (issue 12): $FRACDEM_BENCH_PREFETCH = "D:mask,D:mask,..." registers the contacts,
-// bonds and step benchmarks once per prefetch setting (name suffix /pf:D:mask), so that the
-// settings are compared in one process.
-struct PfVariant {
-  std::string tag;
-  kernels::PrefetchTuning t;
-};
-inline std::vector<PfVariant> prefetch_variants() {
-  const char* e = std::getenv("FRACDEM_BENCH_PREFETCH");
-  if (!e || !*e) return {{"", kernels::g_prefetch}};
-  std::vector<PfVariant> out;
-  std::stringstream in(e);
-  for (std::string item; std::getline(in, item, ',');) {
-    const auto colon = item.find(':');
-    const std::size_t d = std::stoul(item.substr(0, colon));
-    const unsigned m = colon == std::string::npos ? 15u : unsigned(std::stoul(item.substr(colon + 1)));
-    out.push_back({"/pf:" + std::to_string(d) + ":" + std::to_string(m), {d, m}});
-  }
-  return out;
-}
-
 
 inline core::System make_scene(bool bonded, const std::string& kernel, kernels::Precision prec,
                                int side, bool frictionless = false, bool keep_rotation = false) {

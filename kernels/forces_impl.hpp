@@ -260,11 +260,17 @@ struct Scatter {
   }
 };
 
-// Software prefetch (issue 12): the lines of the particle columns that the batch `ahead` items
-// on will gather at its ends j, one prefetch per lane and column, issued while this batch
-// computes. The pair ends are Morton-ordered neighbours, so j jumps between the few layers of
-// the curve around i, which the hardware prefetcher does not follow; i itself advances through
-// its columns sequentially and is streamed by the hardware.
+// Software prefetch (issue 12): the lines of the particle columns that the items
+// k_prefetch_ahead on will gather at their ends j, one prefetch per item and column, issued
+// while this batch computes. The pair ends are Morton-ordered neighbours, so j jumps between
+// the few layers of the curve around i, which the hardware prefetcher does not follow (perf:
+// the kernel waited on its gathers); i advances through its columns sequentially and is
+// streamed by the hardware. Measured on the 97k and 2M scenes (AVX-512, Zen 5, README Step 8):
+// 16 to 256 items ahead all within noise of each other, none ahead 20-45 % slower; 32 items
+// keep the fetched lines (320 for ten columns) inside L1. Prefetching the i-ends, the force
+// columns (in cache: the block zeroed them) or the per-item state measured slower or equal.
+inline constexpr std::size_t k_prefetch_ahead = 32;
+
 template <std::size_t N>
 struct LineFetch {
   const double* col[N];
@@ -303,7 +309,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
   const B dtb(static_cast<Real>(dt)), pi(static_cast<Real>(std::numbers::pi));
   const B zero(0), one(1);
   const Vec3<B> zero3{zero, zero, zero};
-  const std::size_t ahead = g_prefetch.batches * W;
+  constexpr std::size_t ahead = (k_prefetch_ahead + W - 1) / W * W;
   constexpr std::size_t n_fetch = F.friction ? 10 : 4;
   const LineFetch<n_fetch> fetch = [&] {
     if constexpr (F.friction)
@@ -316,7 +322,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
   const std::size_t n_items = pr.j.size();
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
-    if (ahead && k0 + ahead + W <= n_items) {
+    if (k0 + ahead + W <= n_items) {
       const std::uint32_t* jn = pr.j.data() + k0 + ahead;
       for (std::size_t l = 0; l < W; ++l) fetch(jn[l]);
       if (nm > 1)
@@ -510,13 +516,13 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
   Scatter<B> scatter{out, b.i, b.j};
   const B dtb(static_cast<Real>(dt)), zero(0), one(1);
   const B inf(std::numeric_limits<Real>::infinity());
-  const std::size_t ahead = g_prefetch.batches * W;
+  constexpr std::size_t ahead = (k_prefetch_ahead + W - 1) / W * W;
   const LineFetch<10> fetch{{p.x.data(), p.y.data(), p.z.data(), p.radius.data(), p.vx.data(),
                              p.vy.data(), p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data()}};
   const std::size_t n_items = b.j.size();
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
-    if (ahead && k0 + ahead + W <= n_items) {
+    if (k0 + ahead + W <= n_items) {
       const std::uint32_t* jn = b.j.data() + k0 + ahead;
       for (std::size_t l = 0; l < W; ++l) fetch(jn[l]);
     }

@@ -109,14 +109,6 @@ struct ContactStats {
   std::size_t in_contact = 0, sliding = 0;
 };
 
-// EXPERIMENT (issue 12): software prefetch distance in batches (0: off) and what to fetch
-// (1: j particle columns, 2: j force columns, 4: i columns, 8: per-item state).
-struct PrefetchTuning {
-  std::size_t batches = 0;
-  unsigned what = 0;
-};
-inline PrefetchTuning g_prefetch{};
-
 struct BondStats {
   double plastic_work = 0, force_sum = 0;
   std::size_t broken = 0;
