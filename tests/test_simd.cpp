@@ -15,6 +15,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -513,6 +514,170 @@ TEST(ForceBlocks, ThreadsIsasAndBlockSizesAgree) {
       EXPECT_TRUE(same(r, one)) << "AVX2 must give the scalar's bits";
     else
       close(r, one, 1e-12, isa_name(isa));
+  }
+}
+
+// The scatter (kernels/forces_impl.hpp) holds the sums of the particle that consecutive i-ends
+// add to in registers and stores them when the i-end moves on: every particle must still
+// receive its items' additions in item order, each end as if added through memory, so the
+// result is bitwise that of adding each item's contributions one by one in item order (end i,
+// then end j; only end self_side[k] for a full list), the unowned ends deferred in that order,
+// for every compiled instruction set.
+// The item contributions come from the same kernel run on one item at a time (the lanes'
+// arithmetic does not depend on the batch). The lists make every case the one-entry cache
+// meets: j of one item equal to i of the next, runs of equal i, items whose ends are swapped
+// (i > j, as bonds may store them), i-ends outside the owned range (deferred) between adds to
+// the held particle, a j-end adding to the held particle, and a list of single ends. The
+// starting forces span 0.1..10 of the largest pair force with both signs, so another order
+// changes the sums (checked: the items in reverse order give other bits for over a tenth of the
+// owned particles; ~2-5 of a particle's ~8 items touch).
+TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
+  const LatticeScene base(6);
+  const std::size_t n = base.x.size(), own_begin = n / 5, own_end = n - n / 6;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  struct List {
+    std::vector<std::uint32_t> i, j;
+    std::vector<std::uint8_t> side;  // empty: both ends
+    std::vector<std::size_t> from;   // item of base
+  };
+  std::vector<List> lists(3);
+  for (std::size_t k = 0; k < base.i.size(); ++k) {  // 0: as built, sorted by (i, j)
+    lists[0].i.push_back(base.i[k]);
+    lists[0].j.push_back(base.j[k]);
+    lists[0].from.push_back(k);
+  }
+  // 1: runs of the sorted list shuffled locally, a quarter of the items with their ends swapped.
+  lists[1] = lists[0];
+  for (std::size_t k = 0; k + 8 <= lists[1].i.size(); k += 8) {
+    for (std::size_t a = 0; a < 8; ++a) {
+      const std::size_t b = k + rng() % 8;
+      std::swap(lists[1].i[k + a], lists[1].i[b]);
+      std::swap(lists[1].j[k + a], lists[1].j[b]);
+      std::swap(lists[1].from[k + a], lists[1].from[b]);
+    }
+  }
+  // (swapping ends changes the item's law orientation: the contribution table below is built
+  // per list, from the list's own items)
+  for (std::size_t k = 0; k < lists[1].i.size(); ++k)
+    if (rng() % 4 == 0) std::swap(lists[1].i[k], lists[1].j[k]);
+  // 2: the shuffled list with one end per item.
+  lists[2] = lists[1];
+  for (std::size_t k = 0; k < lists[2].i.size(); ++k)
+    lists[2].side.push_back(static_cast<std::uint8_t>(rng() % 2));
+
+  // The cases the cache meets, counted on the lists as the scatter walks them.
+  std::size_t next_i = 0, j_to_held = 0, deferred_between = 0;
+  for (const List& l : lists) {
+    std::size_t held = ~std::size_t{0};
+    bool unowned_since = false;
+    auto owned = [&](std::size_t q) { return q >= own_begin && q < own_end; };
+    for (std::size_t k = 0; k < l.i.size(); ++k) {
+      if (l.side.empty() && k + 1 < l.i.size() && l.j[k] == l.i[k + 1] && owned(l.j[k])) ++next_i;
+      const bool both = l.side.empty();
+      for (int e = 0; e < 2; ++e) {
+        if (!both && e != l.side[k]) continue;
+        const std::size_t q = e == 0 ? l.i[k] : l.j[k];
+        const bool hold = !both || e == 0;
+        if (q == held) {
+          j_to_held += !hold;
+          deferred_between += unowned_since;
+          unowned_since = false;
+        } else if (owned(q)) {
+          if (hold) held = q, unowned_since = false;
+        } else {
+          unowned_since = true;
+        }
+      }
+    }
+  }
+  ASSERT_GT(next_i, 10u) << "j of one item must equal i of the next";
+  ASSERT_GT(j_to_held, 10u) << "j-ends must add to the held particle";
+  ASSERT_GT(deferred_between, 10u) << "deferred ends must come between adds to the held one";
+
+  for (Isa isa : compiled_isas()) {
+    const ContactFn fn = table_of(isa).contact[0][7];
+    for (const List& l : lists) {
+      const std::size_t m = l.i.size();
+      PairScene s = base;
+      std::vector<std::int8_t> sx(m), sy(m);
+      std::vector<std::uint8_t> active(m);
+      std::vector<double> h[4];
+      for (std::size_t k = 0; k < m; ++k) {
+        const std::size_t b = l.from[k];
+        const bool swapped = l.i[k] != base.i[b];
+        sx[k] = static_cast<std::int8_t>(swapped ? -base.sx[b] : base.sx[b]);
+        sy[k] = static_cast<std::int8_t>(swapped ? -base.sy[b] : base.sy[b]);
+        active[k] = base.active[b];
+        h[0].push_back(0), h[1].push_back(0), h[2].push_back(0), h[3].push_back(base.u_p[b]);
+      }
+      // Each item alone on zeroed forces, all particles owned: its contribution to each end.
+      std::vector<std::array<double, 6>> to_i(m), to_j(m);
+      {
+        std::vector<double> h1[4] = {h[0], h[1], h[2], h[3]};
+        std::vector<std::uint8_t> act = active;
+        Staged st({&h1[0], &h1[1], &h1[2], &h1[3]}, 0);
+        const PairView pv{l.i, l.j, sx, sy, st[0], st[1], st[2], st[3], act};
+        Outputs o(n / 2 + 1);
+        for (std::size_t k = 0; k < m; ++k) {
+          for (auto& c : o.c) std::fill(c.begin(), c.end(), 0.0);
+          fn(s.particles(), pv, o.sink(true), s.tables(), s.lx, s.ly, 1e-7, k, k + 1);
+          for (int c = 0; c < 6; ++c) to_i[k][c] = o.c[c][l.i[k]], to_j[k][c] = o.c[c][l.j[k]];
+          ASSERT_TRUE(o.deferred.size() == 0);
+        }
+      }
+      double f_pair = 0;
+      for (const auto& v : to_j) f_pair = std::max({f_pair, std::abs(v[0]), std::abs(v[1])});
+      ASSERT_GT(f_pair, 0.0);
+      std::vector<double> start[6];
+      for (auto& c : start)
+        for (std::size_t q = 0; q < n; ++q) c.push_back(u(rng) * std::pow(10.0, u(rng)) * f_pair);
+      // The reference: the items' ends one by one, in item order (or reversed, to show that the
+      // order shows in the bits).
+      auto reference = [&](bool reverse, DeferredForces& d) {
+        std::vector<std::vector<double>> c(start, start + 6);
+        for (std::size_t e = 0; e < m; ++e) {
+          const std::size_t k = reverse ? m - 1 - e : e;
+          for (int end = 0; end < 2; ++end) {
+            if (!l.side.empty() && end != l.side[k]) continue;
+            const std::uint32_t q = end == 0 ? l.i[k] : l.j[k];
+            const auto& v = end == 0 ? to_i[k] : to_j[k];
+            if (q >= own_begin && q < own_end) {
+              for (int a = 0; a < 6; ++a) c[a][q] += v[a];
+            } else {
+              d.q.push_back(q);
+              d.v.insert(d.v.end(), v.begin(), v.end());
+            }
+          }
+        }
+        return c;
+      };
+      DeferredForces want_d, rev_d;
+      const auto want = reference(false, want_d), rev = reference(true, rev_d);
+      std::size_t differ = 0;
+      for (std::size_t q = own_begin; q < own_end; ++q) differ += want[0][q] != rev[0][q];
+      ASSERT_GT(differ, (own_end - own_begin) / 10) << "the sums must show their order";
+
+      std::vector<double> c[6];
+      for (int a = 0; a < 6; ++a) c[a] = start[a];
+      std::vector<double> h2[4] = {h[0], h[1], h[2], h[3]};
+      std::vector<std::uint8_t> act = active;
+      Staged st({&h2[0], &h2[1], &h2[2], &h2[3]}, 0);
+      const PairView pv{l.i, l.j, sx, sy, st[0], st[1], st[2], st[3], act};
+      DeferredForces d;
+      ForceSink sink{{c[0], c[1], c[2], c[3], c[4], c[5]}, own_begin, own_end, &d, true};
+      sink.self_side = l.side;
+      fn(s.particles(), pv, sink, s.tables(), s.lx, s.ly, 1e-7, 0, m);
+      const std::string what = std::string(isa_name(isa)) + ", list " +
+                               std::to_string(&l - lists.data());
+      for (int a = 0; a < 6; ++a)
+        EXPECT_EQ(std::memcmp(c[a].data(), want[a].data(), n * sizeof(double)), 0)
+            << what << ", column " << a;
+      EXPECT_EQ(d.q, want_d.q) << what;
+      // (compared by value: a contribution read back from a zeroed column is +0 where the
+      // kernel defers -0)
+      EXPECT_EQ(d.v, want_d.v) << what;
+    }
   }
 }
 
