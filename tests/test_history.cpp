@@ -105,7 +105,7 @@ TEST_P(HistoryCarry, SurvivesHundredReordersAndRebuilds) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Storage, HistoryCarry, ::testing::Values(false, true),
-                         [](const auto& info) { return info.param ? "Float" : "Double"; });
+                         [](const auto& p) { return p.param ? "Float" : "Double"; });
 
 TEST(History, SeparatedPairLosesItsHistory) {
   Domain d;
@@ -228,6 +228,6 @@ TEST_P(Reorder, PerIdStateIsIdenticalAfterAReorder) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Storage, Reorder, ::testing::Values(false, true),
-                         [](const auto& info) { return info.param ? "Float" : "Double"; });
+                         [](const auto& p) { return p.param ? "Float" : "Double"; });
 
 }  // namespace

@@ -431,7 +431,9 @@ TEST(Output, PlotScriptDrawsEverySeries) {
   ASSERT_EQ(std::system((cmd + " >/dev/null").c_str()), 0) << cmd;
   const std::vector<std::string> figures{"energy.png", "bonds.png", "convergence.png", "walls.png"};
   for (const auto& f : figures)
-    if (f != "walls.png" || !s.walls.empty()) EXPECT_TRUE(fs::exists(dir.path / f)) << f;
+    if (f != "walls.png" || !s.walls.empty()) {
+      EXPECT_TRUE(fs::exists(dir.path / f)) << f;
+    }
   // The series "bonds" shares its name with the bonds figure; every other per-series PNG is gone.
   for (const auto& [name, value] : first)
     if (std::find(figures.begin(), figures.end(), name + ".png") == figures.end()) {

@@ -668,8 +668,8 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
       ForceSink sink{{c[0], c[1], c[2], c[3], c[4], c[5]}, own_begin, own_end, &d, true};
       sink.self_side = l.side;
       fn(s.particles(), pv, sink, s.tables(), s.lx, s.ly, 1e-7, 0, m);
-      const std::string what = std::string(isa_name(isa)) + ", list " +
-                               std::to_string(&l - lists.data());
+      const std::string what =
+          std::string(isa_name(isa)) + ", list " + std::to_string(&l - lists.data());
       for (int a = 0; a < 6; ++a)
         EXPECT_EQ(std::memcmp(c[a].data(), want[a].data(), n * sizeof(double)), 0)
             << what << ", column " << a;
@@ -954,8 +954,12 @@ TEST(Threads, OneTwoFourThreadsBitwiseEqualInFloatWithFloatState) {
     EXPECT_TRUE(one.pairs.fs_x.doubles().empty());
     EXPECT_EQ(one.bonds.n_force.floats().size(), one.bonds.size());
     EXPECT_TRUE(one.bonds.n_force.doubles().empty() && one.bonds.b_z.doubles().empty());
-    if (one.bonds.size() > 0) EXPECT_GT(one.bonds_broken, 0u) << "the test must break bonds";
-    if (one.bonds.size() == 0) EXPECT_GT(one.counters.sliding, 0u);
+    if (one.bonds.size() > 0) {
+      EXPECT_GT(one.bonds_broken, 0u) << "the test must break bonds";
+    }
+    if (one.bonds.size() == 0) {
+      EXPECT_GT(one.counters.sliding, 0u);
+    }
     for (int threads : {2, 4})
       expect_bitwise_equal(one, run_with_threads(make, "auto", threads, 300),
                            std::to_string(threads) + " threads, float");

@@ -311,7 +311,9 @@ TEST(Stability, DecayedSubnormalHistoriesStayFiniteOnEveryKernel) {
       // Bonded: gaps of 1e-3 R; else touching, overlaps of 1e-6 R.
       for (int k = 0; k < n; ++k)
         s.particles.add(k * (2 * r + (bonded ? 1e-3 : -1e-6) * r), 0, 0, r, rho, 0);
-      if (bonded) ASSERT_EQ(core::install_bonds(s), std::size_t(n - 1));
+      if (bonded) {
+        ASSERT_EQ(core::install_bonds(s), std::size_t(n - 1));
+      }
       s.prepare();
       s.dt = 0.1 * core::critical_time_step(s);
       for (std::size_t b = 0; b < s.bonds.size(); ++b) {
@@ -324,7 +326,9 @@ TEST(Stability, DecayedSubnormalHistoriesStayFiniteOnEveryKernel) {
           s.pairs.fs_y[c] = s.pairs.fs_z[c] = tiny;
           ++touching;
         }
-      if (!bonded) ASSERT_GE(touching, std::size_t(n - 1));
+      if (!bonded) {
+        ASSERT_GE(touching, std::size_t(n - 1));
+      }
       s.advance();
       EXPECT_EQ(s.bonds_broken, 0u) << what;
       for (std::size_t b = 0; b < s.bonds.size(); ++b)
