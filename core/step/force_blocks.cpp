@@ -74,7 +74,8 @@ void add_deferred(std::span<const kernels::DeferredForces> deferred,
   const std::size_t lists = deferred.size();
   std::vector<std::vector<std::uint32_t>> order(lists);
   std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> runs(lists);  // block, end
-  tbb::parallel_for(std::size_t{0}, lists, [&](std::size_t l) {
+  for_each_block(lists, [&](std::size_t l) {
+    prof::Busy busy_;
     const kernels::DeferredForces& d = deferred[l];
     std::vector<std::uint32_t> fill(nb + 1, 0);
     for (std::size_t e = 0; e < d.size(); ++e) ++fill[d.q[e] / block + 1];
@@ -102,12 +103,12 @@ void add_deferred(std::span<const kernels::DeferredForces> deferred,
       begin = end;
     }
   }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& range) {
-    for (std::size_t b = range.begin(); b != range.end(); ++b)
-      for (std::uint32_t k = start[b]; k < start[b + 1]; ++k) {
-        const Run& r = by_block[k];
-        add_entries(deferred[r.list], order[r.list].data(), r.begin, r.end, f, torques);
-      }
+  for_each_block(nb, [&](std::size_t b) {
+    prof::Busy busy_;
+    for (std::uint32_t k = start[b]; k < start[b + 1]; ++k) {
+      const Run& r = by_block[k];
+      add_entries(deferred[r.list], order[r.list].data(), r.begin, r.end, f, torques);
+    }
   });
 }
 

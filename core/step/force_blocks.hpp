@@ -53,6 +53,7 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
   deferred.resize(nb);
   std::vector<R> out(nb);
   auto run = [&](std::size_t b) {
+    prof::Busy busy_;
     const std::size_t begin = b * block, end = std::min(n, begin + block);
     if (zero_first)  // the torque columns too, when stored: bonds and walls add to them
       for (const kernels::mspan& c : {f.fx, f.fy, f.fz, f.tx, f.ty, f.tz})
@@ -62,13 +63,13 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
     const kernels::ForceSink sink{f, begin, end, &d, torques};
     out[b] = kernel(sink, start[b], start[b + 1]);
   };
-  if (nb == 1)
-    run(0);
-  else if (nb > 1)
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
-      for (std::size_t b = r.begin(); b != r.end(); ++b) run(b);
-    });
-  add_deferred(deferred, f, torques, n, block);
+  for_each_block(nb, run);
+  {
+    const int cur = prof::table.current.load();
+    prof::Scope d_(cur == prof::contacts || cur == prof::bonds_run ? static_cast<prof::Phase>(cur + 1)
+                                                                    : prof::rest);
+    add_deferred(deferred, f, torques, n, block);
+  }
   return out;
 }
 

@@ -1,5 +1,6 @@
 // Deterministic block parallelism (DESIGN §6, STYLE.md 9): [0, n) is cut into fixed blocks
-// whatever the thread count; blocks run under tbb::parallel_for in any order, each writing
+// whatever the thread count; blocks run in any order on any thread (the step team or
+// tbb::parallel_for), each writing
 // only its own outputs, and per-block partial results are combined in block order. Results are
 // therefore bitwise identical for 1, 2 or N threads.
 #pragma once
@@ -11,23 +12,41 @@
 #include <cstddef>
 #include <vector>
 
+#include "core/step/phase_profile.hpp"
+#include "core/step/team.hpp"
+
 namespace fracdem::core {
 
 // Items per block: a multiple of every SIMD width, large enough to amortise scheduling.
 inline constexpr std::size_t k_block = 4096;
+
+// Calls f(b) for every b in [0, nb), in any order and on any thread: on the step team this
+// thread leads (team.hpp), else under tbb::parallel_for.
+template <class F>
+void for_each_block(std::size_t nb, F&& f) {
+  if (nb <= 1) {
+    if (nb == 1) f(std::size_t{0});
+    return;
+  }
+  if (StepTeam* team = StepTeam::current()) {
+    auto call = [&f](std::size_t b) { f(b); };
+    team->run(
+        nb, [](void* c, std::size_t b) { (*static_cast<decltype(call)*>(c))(b); }, &call);
+    return;
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b) f(b);
+  });
+}
 
 // Calls f(begin, end) for every block; returns the per-block results in block order.
 template <class R, class F>
 std::vector<R> map_blocks(std::size_t n, F&& f) {
   const std::size_t nb = (n + k_block - 1) / k_block;
   std::vector<R> out(nb);
-  auto run = [&](std::size_t b) { out[b] = f(b * k_block, std::min(n, (b + 1) * k_block)); };
-  if (nb <= 1) {
-    if (nb == 1) run(0);
-    return out;
-  }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
-    for (std::size_t b = r.begin(); b != r.end(); ++b) run(b);
+  for_each_block(nb, [&](std::size_t b) {
+    prof::Busy busy_;
+    out[b] = f(b * k_block, std::min(n, (b + 1) * k_block));
   });
   return out;
 }
@@ -35,13 +54,9 @@ std::vector<R> map_blocks(std::size_t n, F&& f) {
 template <class F>
 void for_blocks(std::size_t n, F&& f) {
   const std::size_t nb = (n + k_block - 1) / k_block;
-  if (nb <= 1) {
-    if (nb == 1) f(std::size_t{0}, n);
-    return;
-  }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
-    for (std::size_t b = r.begin(); b != r.end(); ++b)
-      f(b * k_block, std::min(n, (b + 1) * k_block));
+  for_each_block(nb, [&](std::size_t b) {
+    prof::Busy busy_;
+    f(b * k_block, std::min(n, (b + 1) * k_block));
   });
 }
 
