@@ -20,7 +20,6 @@ add_library(fracdem_core
   step/neighbor_search.cpp
   step/stage_runner.cpp
   step/system.cpp
-  step/team.cpp
   step/yield_flag.cpp
   studies/calibrate.cpp
   studies/sweep.cpp

@@ -29,14 +29,15 @@ std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
                                             std::span<const std::uint32_t> i,
                                             std::span<const std::uint32_t> j, bool lower_is_i);
 
-// Below this many deferred entries in all the lists, one serial sweep is cheaper than routing
-// them by receiving block (both give the same sums).
+// Below this many deferred entries in all the lists, one serial sweep is cheaper than
+// splitting them by receiving particle (both give the same sums).
 inline constexpr std::size_t k_parallel_deferred = 8192;
 
 // Adds the deferred contributions to `f`, list by list in order (torques with `torques`).
 // Every particle receives its entries in that order, so the sums are those of one serial
-// sweep; the particle blocks of `block` particles (of n) that receive entries are summed in
-// parallel, each from its own entries of every list, taken list by list and in list order.
+// sweep; on more than one thread, ranges of receiving particles (one per thread, of the n) are
+// summed in parallel, each from its own entries of every list, taken list by list and in list
+// order. `block` is the force-block size (one block: serial).
 void add_deferred(std::span<const kernels::DeferredForces> deferred,
                   const kernels::ParticleForces& f, bool torques, std::size_t n, std::size_t block);
 

@@ -1,6 +1,5 @@
 // Deterministic block parallelism (DESIGN §6, STYLE.md 9): [0, n) is cut into fixed blocks
-// whatever the thread count; blocks run in any order on any thread (the step team or
-// tbb::parallel_for), each writing
+// whatever the thread count; blocks run under tbb::parallel_for in any order, each writing
 // only its own outputs, and per-block partial results are combined in block order. Results are
 // therefore bitwise identical for 1, 2 or N threads.
 #pragma once
@@ -13,25 +12,17 @@
 #include <vector>
 
 #include "core/step/phase_profile.hpp"
-#include "core/step/team.hpp"
 
 namespace fracdem::core {
 
 // Items per block: a multiple of every SIMD width, large enough to amortise scheduling.
 inline constexpr std::size_t k_block = 4096;
 
-// Calls f(b) for every b in [0, nb), in any order and on any thread: on the step team this
-// thread leads (team.hpp), else under tbb::parallel_for.
+// Calls f(b) for every b in [0, nb), in any order and on any thread (tbb::parallel_for).
 template <class F>
 void for_each_block(std::size_t nb, F&& f) {
   if (nb <= 1) {
     if (nb == 1) f(std::size_t{0});
-    return;
-  }
-  if (StepTeam* team = StepTeam::current()) {
-    auto call = [&f](std::size_t b) { f(b); };
-    team->run(
-        nb, [](void* c, std::size_t b) { (*static_cast<decltype(call)*>(c))(b); }, &call);
     return;
   }
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {

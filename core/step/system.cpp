@@ -13,7 +13,6 @@
 #include "core/step/force_blocks.hpp"
 #include "core/step/parallel.hpp"
 #include "core/step/phase_profile.hpp"
-#include "core/step/team.hpp"
 #include "core/step/yield_flag.hpp"
 #include "kernels/forces_scalar.hpp"
 #include "kernels/integrate_scalar.hpp"
@@ -384,9 +383,6 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
   ParticleStore& p = particles;
   const double h = 0.5 * dt;
   prof::Scope all_(prof::rest);
-  // The arena's threads stay in the step between its passes; the rebuild lets them go (it
-  // calls TBB itself).
-  StepTeam team;
 
   auto boundary_work = [&]() {
     // Prescribed-velocity particles push the rest with -F: work -F . v over the half step.
@@ -445,9 +441,7 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
     move_walls(walls, dt);
     if (stale || w1.moved > 0 || walls_need_rebuild()) {
       prof::Scope rb_(prof::rebuild);
-      team.pause();
       rebuild_neighbors();
-      team.resume();
     }
     compute_forces();
     // Nothing below reads time or step: the stop test sees those of the step's end.
