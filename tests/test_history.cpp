@@ -2,10 +2,6 @@
 // ids; histories of pairs that separated are gone.
 #include <gtest/gtest.h>
 
-#include <tbb/task_arena.h>
-
-#include <algorithm>
-#include <cstring>
 #include <map>
 #include <numeric>
 #include <random>
@@ -235,73 +231,3 @@ INSTANTIATE_TEST_SUITE_P(Storage, Reorder, ::testing::Values(false, true),
                          [](const auto& info) { return info.param ? "Float" : "Double"; });
 
 }  // namespace
-
-// On more than one thread the archive is filled in parallel (atomic bucket counts, each bucket
-// put back in pair order): it must hold what the serial sweep stores. The list (31 009 pairs:
-// several blocks, not a multiple of one) has inactive pairs, pairs whose orientation flips,
-// and some id pairs recorded twice with different histories, so that a restore depends on the
-// order within a bucket (the first recorded wins). Restored into a reshuffled list, every
-// column must be bitwise that of the 1-thread archive, on 2 and 4 threads.
-TEST(History, ParallelRecordStoresTheSerialArchive) {
-  const std::size_t n_ids = 9001, n_pairs = 31009;
-  std::mt19937_64 rng(17);
-  std::uniform_int_distribution<std::uint32_t> who(0, n_ids - 1);
-  std::uniform_real_distribution<double> u(-1, 1);
-  std::vector<ParticleId> ids(n_ids);
-  std::iota(ids.begin(), ids.end(), ParticleId{0});
-  std::shuffle(ids.begin(), ids.end(), rng);  // index -> id, not the identity
-  PairList recorded;
-  recorded.set_plastic(true);
-  recorded.resize(n_pairs);
-  for (std::size_t k = 0; k < n_pairs; ++k) {
-    std::uint32_t i = who(rng), j = who(rng);
-    if (i == j) j = (j + 1) % n_ids;
-    if (k % 97 == 0 && k > 0) {  // the pair of an earlier entry again, maybe turned round
-      i = recorded.i[k / 2];
-      j = recorded.j[k / 2];
-      if (k % 2) std::swap(i, j);
-    }
-    recorded.i[k] = i;
-    recorded.j[k] = j;
-    recorded.active[k] = k % 7 != 0;
-    recorded.fs_x[k] = u(rng) * 1e3;
-    recorded.fs_y[k] = u(rng);
-    recorded.fs_z[k] = u(rng) * 1e-3;
-    recorded.u_p[k] = 1e-6 * (1 + u(rng));
-  }
-  // The pairs to restore into: the recorded ones in another order, some turned round, and
-  // pairs never recorded.
-  PairList next;
-  next.set_plastic(true);
-  next.resize(n_pairs + 500);
-  for (std::size_t k = 0; k < next.size(); ++k) {
-    const std::size_t from = (k * 7919) % n_pairs;
-    const bool fresh = k >= n_pairs;
-    next.i[k] = fresh ? who(rng) : recorded.i[from];
-    next.j[k] = fresh ? (next.i[k] + 1) % n_ids : recorded.j[from];
-    if (k % 3 == 0) std::swap(next.i[k], next.j[k]);
-  }
-  auto restore_with = [&](int threads) {
-    HistoryArchive archive;
-    PairList out = next;
-    std::size_t found = 0;
-    tbb::task_arena arena(threads);
-    arena.execute([&] {
-      archive.record(recorded, ids);
-      found = archive.restore(out, ids);
-    });
-    return std::pair{out, found};
-  };
-  const auto [ref, found] = restore_with(1);
-  ASSERT_GT(found, n_pairs / 2) << "most pairs must find their history";
-  for (int threads : {2, 4}) {
-    const auto [got, got_found] = restore_with(threads);
-    EXPECT_EQ(got_found, found) << threads << " threads";
-    for (std::size_t k = 0; k < ref.size(); ++k) {
-      ASSERT_EQ(got.active[k], ref.active[k]) << threads << " threads, pair " << k;
-      const double a[4] = {got.fs_x[k], got.fs_y[k], got.fs_z[k], got.u_p[k]};
-      const double b[4] = {ref.fs_x[k], ref.fs_y[k], ref.fs_z[k], ref.u_p[k]};
-      ASSERT_EQ(std::memcmp(a, b, sizeof a), 0) << threads << " threads, pair " << k;
-    }
-  }
-}

@@ -394,13 +394,14 @@ struct LatticeScene : PairScene {
   }
 };
 
-// The deferred adds (core/step/force_blocks.hpp) above k_parallel_deferred entries run per
-// receiving block in parallel: every particle must still receive its entries list by list and in
-// list order, so the sums are bitwise those of one serial sweep, with 1, 2 and 4 threads. The
-// entries' magnitudes span 1e-6..1e6 with both signs, so that another order changes the sums
-// (checked: the sweep in reverse order differs for most particles); receivers lie in every
-// block, below and above the list's own (as the 16-item alignment of the block starts gives),
-// and the block size does not divide the particle count.
+// The deferred adds (core/step/force_blocks.hpp) above k_parallel_deferred entries run in
+// parallel, one range of receiving particles per thread: every particle must still receive its
+// entries list by list and in list order, so the sums are bitwise those of one serial sweep,
+// with 1, 2 and 4 threads. The entries' magnitudes span 1e-6..1e6 with both signs, so that
+// another order changes the sums (checked: the sweep in reverse order differs for most
+// particles); receivers lie in every block, below and above the list's own (as the 16-item
+// alignment of the block starts gives), the block size does not divide the particle count, and
+// no receiving range is a whole number of blocks on 4 threads.
 TEST(ForceBlocks, ParallelDeferredAddsKeepEachParticlesOrder) {
   const std::size_t n = 2003, block = 37, lists = (n + block - 1) / block;
   std::mt19937_64 rng(7);
@@ -409,7 +410,7 @@ TEST(ForceBlocks, ParallelDeferredAddsKeepEachParticlesOrder) {
   std::vector<DeferredForces> deferred(lists);
   std::size_t total = 0;
   for (std::size_t l = 0; l < lists; ++l) {
-    const std::size_t count = 300 + l % 50;
+    const std::size_t count = 1500 + l % 50;
     for (std::size_t e = 0; e < count; ++e) {
       // Mostly near the list's own block, as in a Morton-ordered scene; some anywhere.
       const std::uint32_t q =

@@ -1,9 +1,6 @@
 #include "core/model/pairs.hpp"
 
-#include <tbb/task_arena.h>
-
 #include <algorithm>
-#include <atomic>
 
 #include "core/step/parallel.hpp"
 
@@ -41,63 +38,21 @@ void PairList::push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y
 }
 
 void HistoryArchive::record(const PairList& pairs, std::span<const ParticleId> ids) {
-  const std::size_t np = pairs.size();
-  auto entry = [&](std::size_t k) {
-    const ParticleId a = ids[pairs.i[k]], b = ids[pairs.j[k]];
-    return Entry{std::max(a, b), b, pairs.fs_x[k], pairs.fs_y[k], pairs.fs_z[k],
-                 pairs.plastic_overlap(k)};
-  };
-  auto low = [&](std::size_t k) { return std::min(ids[pairs.i[k]], ids[pairs.j[k]]); };
-  if (np < 2 * k_block || tbb::this_task_arena::max_concurrency() < 2) {
-    ParticleId top = 0;
-    for (std::size_t k = 0; k < np; ++k)
-      if (pairs.active[k]) top = std::max({top, ids[pairs.i[k]], ids[pairs.j[k]]});
-    start_.assign(np > 0 ? std::size_t{top} + 2 : 1, 0);
-    for (std::size_t k = 0; k < np; ++k)
-      if (pairs.active[k]) ++start_[low(k) + 1];
-    for (std::size_t a = 1; a < start_.size(); ++a) start_[a] += start_[a - 1];
-    entries_.resize(start_.back());
-    std::vector<std::uint32_t> fill(start_.begin(), start_.end() - 1);
-    for (std::size_t k = 0; k < np; ++k)
-      if (pairs.active[k]) entries_[fill[low(k)]++] = entry(k);
-    return;
-  }
-  // The same buckets in parallel: counted and filled with atomic increments (in any order),
-  // then each bucket put back in pair order, as the serial sweep above fills it.
   ParticleId top = 0;
-  for (const ParticleId t : map_blocks<ParticleId>(np, [&](std::size_t b, std::size_t e) {
-         ParticleId m = 0;
-         for (std::size_t k = b; k < e; ++k)
-           if (pairs.active[k]) m = std::max({m, ids[pairs.i[k]], ids[pairs.j[k]]});
-         return m;
-       }))
-    top = std::max(top, t);
-  start_.assign(std::size_t{top} + 2, 0);
-  for_blocks(np, [&](std::size_t b, std::size_t e) {
-    for (std::size_t k = b; k < e; ++k)
-      if (pairs.active[k])
-        std::atomic_ref<std::uint32_t>(start_[low(k) + 1]).fetch_add(1, std::memory_order_relaxed);
-  });
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (pairs.active[k]) top = std::max({top, ids[pairs.i[k]], ids[pairs.j[k]]});
+  start_.assign(pairs.size() > 0 ? std::size_t{top} + 2 : 1, 0);
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (pairs.active[k]) ++start_[std::min(ids[pairs.i[k]], ids[pairs.j[k]]) + 1];
   for (std::size_t a = 1; a < start_.size(); ++a) start_[a] += start_[a - 1];
   entries_.resize(start_.back());
-  std::vector<std::uint32_t> fill(start_.begin(), start_.end() - 1), pair_of(entries_.size());
-  for_blocks(np, [&](std::size_t b, std::size_t e) {
-    for (std::size_t k = b; k < e; ++k) {
-      if (!pairs.active[k]) continue;
-      const std::uint32_t at =
-          std::atomic_ref<std::uint32_t>(fill[low(k)]).fetch_add(1, std::memory_order_relaxed);
-      entries_[at] = entry(k);
-      pair_of[at] = static_cast<std::uint32_t>(k);
-    }
-  });
-  for_blocks(start_.size() - 1, [&](std::size_t b, std::size_t e) {
-    for (std::size_t a = b; a < e; ++a)  // a few entries a bucket: insertion sort by pair
-      for (std::uint32_t x = start_[a] + 1; x < start_[a + 1]; ++x)
-        for (std::uint32_t y = x; y > start_[a] && pair_of[y - 1] > pair_of[y]; --y) {
-          std::swap(pair_of[y - 1], pair_of[y]);
-          std::swap(entries_[y - 1], entries_[y]);
-        }
-  });
+  std::vector<std::uint32_t> fill(start_.begin(), start_.end() - 1);
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (!pairs.active[k]) continue;
+    const ParticleId a = ids[pairs.i[k]], b = ids[pairs.j[k]];
+    entries_[fill[std::min(a, b)]++] = {
+        std::max(a, b), b, pairs.fs_x[k], pairs.fs_y[k], pairs.fs_z[k], pairs.plastic_overlap(k)};
+  }
 }
 
 std::size_t HistoryArchive::restore(PairList& pairs, std::span<const ParticleId> ids) const {

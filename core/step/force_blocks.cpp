@@ -69,7 +69,6 @@ void add_deferred(std::span<const kernels::DeferredForces> deferred,
   // reads all the particle indices (4 B an entry) but adds only its own entries.
   const std::size_t parts = std::min(threads, nb);
   for_each_block(parts, [&](std::size_t part) {
-    prof::Busy busy_;
     const auto lo = static_cast<std::uint32_t>(part * n / parts);
     const auto hi = static_cast<std::uint32_t>((part + 1) * n / parts);
     for (const kernels::DeferredForces& d : deferred) add_entries(d, lo, hi, f, torques);

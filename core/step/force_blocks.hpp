@@ -30,8 +30,10 @@ std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
                                             std::span<const std::uint32_t> j, bool lower_is_i);
 
 // Below this many deferred entries in all the lists, one serial sweep is cheaper than
-// splitting them by receiving particle (both give the same sums).
-inline constexpr std::size_t k_parallel_deferred = 8192;
+// splitting them by receiving particle (both give the same sums). The 97k-particle bench
+// scenes have ~22k entries a list set: alone, 0.094 ms serial and 0.098 ms split on 2 threads
+// (AMD EPYC Zen 5, 2 vCPUs); the split buys nothing there and costs a parallel_for.
+inline constexpr std::size_t k_parallel_deferred = 65536;
 
 // Adds the deferred contributions to `f`, list by list in order (torques with `torques`).
 // Every particle receives its entries in that order, so the sums are those of one serial
@@ -54,7 +56,6 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
   deferred.resize(nb);
   std::vector<R> out(nb);
   auto run = [&](std::size_t b) {
-    prof::Busy busy_;
     const std::size_t begin = b * block, end = std::min(n, begin + block);
     if (zero_first)  // the torque columns too, when stored: bonds and walls add to them
       for (const kernels::mspan& c : {f.fx, f.fy, f.fz, f.tx, f.ty, f.tz})
@@ -65,12 +66,7 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
     out[b] = kernel(sink, start[b], start[b + 1]);
   };
   for_each_block(nb, run);
-  {
-    const int cur = prof::table.current.load();
-    prof::Scope d_(cur == prof::contacts || cur == prof::bonds_run ? static_cast<prof::Phase>(cur + 1)
-                                                                    : prof::rest);
-    add_deferred(deferred, f, torques, n, block);
-  }
+  add_deferred(deferred, f, torques, n, block);
   return out;
 }
 

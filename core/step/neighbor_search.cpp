@@ -4,7 +4,6 @@
 #include <stdexcept>
 
 #include "core/step/parallel.hpp"
-#include <optional>
 
 namespace fracdem::core {
 
@@ -94,8 +93,7 @@ void find_pairs(const ParticleStore& p, const Domain& d, const CellGrid& g, doub
   std::vector<std::size_t> offset(chunks.size() + 1, out.size());
   for (std::size_t c = 0; c < chunks.size(); ++c) offset[c + 1] = offset[c] + chunks[c].i.size();
   out.resize(offset.back());
-  for_each_block(chunks.size(), [&](std::size_t b) {
-    prof::Busy busy_;
+  tbb::parallel_for(std::size_t{0}, chunks.size(), [&](std::size_t b) {
     const PairChunk& c = chunks[b];
     std::copy(c.i.begin(), c.i.end(), out.i.begin() + offset[b]);
     std::copy(c.j.begin(), c.j.end(), out.j.begin() + offset[b]);
@@ -134,11 +132,7 @@ RebuildStats NeighborSearch::rebuild(ParticleStore& p, const Domain& d, PairList
                                      BondList* bonds) {
   RebuildStats stats;
   const std::size_t n = p.size();
-  std::optional<prof::Scope> sc_;
-  sc_.emplace(prof::rb_record);
   archive_.record(pairs, p.id);
-  sc_.reset();
-  sc_.emplace(prof::rb_grid);
 
   for_blocks(n, [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k) {
@@ -155,8 +149,6 @@ RebuildStats NeighborSearch::rebuild(ParticleStore& p, const Domain& d, PairList
       (s_.reorder == ReorderPolicy::every_kth && builds_ % s_.reorder_interval == 0) ||
       (s_.reorder == ReorderPolicy::first && builds_ == 0);
   perm_.clear();
-  sc_.reset();
-  sc_.emplace(prof::rb_morton);
   if (reorder && n > 1) {
     perm_ = morton_permutation(p, grid_);
     p.permute(perm_);
@@ -171,14 +163,9 @@ RebuildStats NeighborSearch::rebuild(ParticleStore& p, const Domain& d, PairList
   }
   if (bonds) bonds->update_shifts(p, d);
 
-  sc_.reset();
-  sc_.emplace(prof::rb_find);
   pairs.clear();
   find_pairs(p, d, grid_, s_.skin, pairs);
-  sc_.reset();
-  sc_.emplace(prof::rb_restore);
   stats.histories_restored = archive_.restore(pairs, p.id);
-  sc_.reset();
   stats.pairs = pairs.size();
 
   x0_.assign(p.x.begin(), p.x.begin() + n);

@@ -11,8 +11,6 @@
 #include <cstddef>
 #include <vector>
 
-#include "core/step/phase_profile.hpp"
-
 namespace fracdem::core {
 
 // Items per block: a multiple of every SIMD width, large enough to amortise scheduling.
@@ -35,20 +33,15 @@ template <class R, class F>
 std::vector<R> map_blocks(std::size_t n, F&& f) {
   const std::size_t nb = (n + k_block - 1) / k_block;
   std::vector<R> out(nb);
-  for_each_block(nb, [&](std::size_t b) {
-    prof::Busy busy_;
-    out[b] = f(b * k_block, std::min(n, (b + 1) * k_block));
-  });
+  for_each_block(nb,
+                 [&](std::size_t b) { out[b] = f(b * k_block, std::min(n, (b + 1) * k_block)); });
   return out;
 }
 
 template <class F>
 void for_blocks(std::size_t n, F&& f) {
   const std::size_t nb = (n + k_block - 1) / k_block;
-  for_each_block(nb, [&](std::size_t b) {
-    prof::Busy busy_;
-    f(b * k_block, std::min(n, (b + 1) * k_block));
-  });
+  for_each_block(nb, [&](std::size_t b) { f(b * k_block, std::min(n, (b + 1) * k_block)); });
 }
 
 }  // namespace fracdem::core

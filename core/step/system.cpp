@@ -5,14 +5,12 @@
 #include <cstdlib>
 #include <map>
 #include <numbers>
-#include <optional>
 #include <set>
 #include <stdexcept>
 
 #include "core/measure/measure.hpp"
 #include "core/step/force_blocks.hpp"
 #include "core/step/parallel.hpp"
-#include "core/step/phase_profile.hpp"
 #include "core/step/yield_flag.hpp"
 #include "kernels/forces_scalar.hpp"
 #include "kernels/integrate_scalar.hpp"
@@ -223,7 +221,6 @@ void check_stability(const ParticleStore& p, const Domain& d, std::uint64_t step
 void System::rebuild_neighbors() {
   check_stability(particles, domain, step);
   neighbors.rebuild(particles, domain, pairs, &bonds);
-  prof::Scope sys_(prof::rb_sys);
   rebuild_wall_contacts(walls, particles, neighbors.settings().skin);
   index_of_id_.assign(particles.next_id(), 0xffffffffu);
   for (std::size_t k = 0; k < particles.size(); ++k)
@@ -246,8 +243,6 @@ void System::compute_forces() {
   const kernels::PairView pairs_view = pairs.view();
   const auto contact = kernel_set.contact;
   kernels::ContactStats cs;
-  std::optional<prof::Scope> sc_;
-  sc_.emplace(prof::contacts);
   // The contact pass zeroes each block's particles first (no separate pass); bonds, walls and
   // loads then add to the totals.
   const kernels::ParticleForces forces{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
@@ -262,7 +257,6 @@ void System::compute_forces() {
     cs.in_contact += b.in_contact;
     cs.sliding += b.sliding;
   }
-  sc_.reset();
   counters.contacts = cs.in_contact;
   counters.sliding = cs.sliding;
   force_sums = {cs.force_sum, 0.0, cs.in_contact, 0};
@@ -280,7 +274,6 @@ void System::compute_forces() {
     const kernels::BondTables bt = bond_tables.view();
     const auto bond = kernel_set.bond;
     kernels::BondStats bs;
-    sc_.emplace(prof::bonds_run);
     for (const auto& b : run_force_blocks<kernels::BondStats>(
              n, force_block, bonds.i, bonds.j, false, forces, false, true, deferred_,
              [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
@@ -290,7 +283,6 @@ void System::compute_forces() {
       bs.force_sum += b.force_sum;
       bs.broken += b.broken;
     }
-    sc_.reset();
     energy.plastic += bs.plastic_work;
     force_sums.bond = bs.force_sum;
     force_sums.bonds = bonds.size() - bs.broken;
@@ -352,7 +344,6 @@ void System::compute_forces() {
     }
   }
 
-  prof::Scope wl_(prof::walls_loads);
   if (!walls.empty()) {
     const WallStats ws = wall_forces(walls, p, materials, dt);
     energy.friction += ws.slip_work;
@@ -382,7 +373,6 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
   if (steps == 0) return 0;
   ParticleStore& p = particles;
   const double h = 0.5 * dt;
-  prof::Scope all_(prof::rest);
 
   auto boundary_work = [&]() {
     // Prescribed-velocity particles push the rest with -F: work -F . v over the half step.
@@ -419,9 +409,7 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
   // steps of this call the end of one and the start of the next share one pass (the kicks
   // of a prescribed particle leave its velocity alone, so the boundary work of the end, read
   // after the next start's kick, is unchanged).
-  std::optional<prof::Scope> kd_(prof::kick_drift);
   kernels::KickWork w1 = kick_drift_all(h, drift_view());
-  kd_.reset();
   for (std::uint64_t k = 0; k < steps; ++k) {
     if (track_energy) {
       energy.work_boundary += boundary_work();
@@ -439,17 +427,13 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
       }
     }
     move_walls(walls, dt);
-    if (stale || w1.moved > 0 || walls_need_rebuild()) {
-      prof::Scope rb_(prof::rebuild);
-      rebuild_neighbors();
-    }
+    if (stale || w1.moved > 0 || walls_need_rebuild()) rebuild_neighbors();
     compute_forces();
     // Nothing below reads time or step: the stop test sees those of the step's end.
     time += dt;
     ++step;
     const bool last = k + 1 == steps || (stop && stop(*this));
     kernels::KickWork w2, next;
-    std::optional<prof::Scope> dk_(prof::damp_kick);
     if (!last) {
       const kernels::FusedWork fw = fused_all(h, drift_view());
       w2 = fw.end;
@@ -457,7 +441,6 @@ std::uint64_t System::advance(std::uint64_t steps, const std::function<bool(cons
     } else {
       w2 = damp_kick_all(h);
     }
-    dk_.reset();
     if (track_energy) {
       energy.work_boundary += boundary_work();
       energy.work_gravity += w1.gravity + w2.gravity;
