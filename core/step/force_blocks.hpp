@@ -29,14 +29,17 @@ std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
                                             std::span<const std::uint32_t> i,
                                             std::span<const std::uint32_t> j, bool lower_is_i);
 
-// Below this many deferred entries in all the lists, one serial sweep is cheaper than routing
-// them by receiving block (both give the same sums).
-inline constexpr std::size_t k_parallel_deferred = 8192;
+// Below this many deferred entries in all the lists, one serial sweep is cheaper than
+// splitting them by receiving particle (both give the same sums). The 97k-particle bench
+// scenes have ~22k entries a list set: alone, 0.094 ms serial and 0.098 ms split on 2 threads
+// (AMD EPYC Zen 5, 2 vCPUs); the split buys nothing there and costs a parallel_for.
+inline constexpr std::size_t k_parallel_deferred = 65536;
 
 // Adds the deferred contributions to `f`, list by list in order (torques with `torques`).
 // Every particle receives its entries in that order, so the sums are those of one serial
-// sweep; the particle blocks of `block` particles (of n) that receive entries are summed in
-// parallel, each from its own entries of every list, taken list by list and in list order.
+// sweep; on more than one thread, ranges of receiving particles (one per thread, of the n) are
+// summed in parallel, each from its own entries of every list, taken list by list and in list
+// order. `block` is the force-block size (one block: serial).
 void add_deferred(std::span<const kernels::DeferredForces> deferred,
                   const kernels::ParticleForces& f, bool torques, std::size_t n, std::size_t block);
 
@@ -62,12 +65,7 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
     const kernels::ForceSink sink{f, begin, end, &d, torques};
     out[b] = kernel(sink, start[b], start[b + 1]);
   };
-  if (nb == 1)
-    run(0);
-  else if (nb > 1)
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
-      for (std::size_t b = r.begin(); b != r.end(); ++b) run(b);
-    });
+  for_each_block(nb, run);
   add_deferred(deferred, f, torques, n, block);
   return out;
 }

@@ -16,33 +16,32 @@ namespace fracdem::core {
 // Items per block: a multiple of every SIMD width, large enough to amortise scheduling.
 inline constexpr std::size_t k_block = 4096;
 
+// Calls f(b) for every b in [0, nb), in any order and on any thread (tbb::parallel_for).
+template <class F>
+void for_each_block(std::size_t nb, F&& f) {
+  if (nb <= 1) {
+    if (nb == 1) f(std::size_t{0});
+    return;
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b) f(b);
+  });
+}
+
 // Calls f(begin, end) for every block; returns the per-block results in block order.
 template <class R, class F>
 std::vector<R> map_blocks(std::size_t n, F&& f) {
   const std::size_t nb = (n + k_block - 1) / k_block;
   std::vector<R> out(nb);
-  auto run = [&](std::size_t b) { out[b] = f(b * k_block, std::min(n, (b + 1) * k_block)); };
-  if (nb <= 1) {
-    if (nb == 1) run(0);
-    return out;
-  }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
-    for (std::size_t b = r.begin(); b != r.end(); ++b) run(b);
-  });
+  for_each_block(nb,
+                 [&](std::size_t b) { out[b] = f(b * k_block, std::min(n, (b + 1) * k_block)); });
   return out;
 }
 
 template <class F>
 void for_blocks(std::size_t n, F&& f) {
   const std::size_t nb = (n + k_block - 1) / k_block;
-  if (nb <= 1) {
-    if (nb == 1) f(std::size_t{0}, n);
-    return;
-  }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 1), [&](const auto& r) {
-    for (std::size_t b = r.begin(); b != r.end(); ++b)
-      f(b * k_block, std::min(n, (b + 1) * k_block));
-  });
+  for_each_block(nb, [&](std::size_t b) { f(b * k_block, std::min(n, (b + 1) * k_block)); });
 }
 
 }  // namespace fracdem::core
