@@ -233,8 +233,10 @@ def roofline(r):
         stream = r.get(f"memory/stream/threads:{threads}")
         if not stream:
             continue
+        # The -f32 kernels run on float state columns (precision = "float").
         b, f = dataflow.per_particle_step(scene, v.counters["pairs_per_particle"],
-                                          v.counters.get("bonds_per_particle", 0.0))
+                                          v.counters.get("bonds_per_particle", 0.0),
+                                          "float" if kernel.endswith("-f32") else "double")
         p = (peak.get(kernel.removesuffix("-f32"), scalar_peak) if kernel != "scalar"
              else scalar_peak) * threads
         mem_bound, flop_bound = stream.rate / b, p / f

@@ -143,7 +143,9 @@ struct ItemWriter {
 // moves on. Every add to that particle in between, a j-end's included, goes to the cache, every
 // other add to memory as before, so each particle receives the same additions in the same
 // order as by adding through memory and the sums are the same to the bit; the block calls
-// flush() after its last batch.
+// flush() after its last batch. The scalar twin (W == 1) adds through memory: without the
+// cache and the prefetch below its step measured 1.08-1.17x faster (2026-12-24, README
+// Step 8), the same sums either way.
 template <class B>
 struct Scatter {
   using Real = typename Lanes<B>::Real;
@@ -186,7 +188,7 @@ struct Scatter {
       return;
     }
     if (q >= out.own_begin && q < out.own_end) {
-      if (hold) {
+      if (W > 1 && hold) {
         flush();
         held = q;
         acc[0] = out.f.fx[q] + f0;
@@ -269,6 +271,7 @@ struct Scatter {
 // 16 to 256 items ahead all within noise of each other, none ahead 20-45 % slower; 32 items
 // keep the fetched lines (320 for ten columns) inside L1. Prefetching the i-ends, the force
 // columns (in cache: the block zeroed them) or the per-item state measured slower or equal.
+// The SIMD kernels only (W > 1): see Scatter for the scalar twin.
 inline constexpr std::size_t k_prefetch_ahead = 32;
 
 template <std::size_t N>
@@ -322,7 +325,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
   const std::size_t n_items = pr.j.size();
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
-    if (k0 + ahead + W <= n_items) {
+    if (W > 1 && k0 + ahead + W <= n_items) {
       const std::uint32_t* jn = pr.j.data() + k0 + ahead;
       for (std::size_t l = 0; l < W; ++l) fetch(jn[l]);
       if (nm > 1)
@@ -522,7 +525,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
   const std::size_t n_items = b.j.size();
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
-    if (k0 + ahead + W <= n_items) {
+    if (W > 1 && k0 + ahead + W <= n_items) {
       const std::uint32_t* jn = b.j.data() + k0 + ahead;
       for (std::size_t l = 0; l < W; ++l) fetch(jn[l]);
     }
