@@ -79,6 +79,18 @@ void run(core::System& s, int steps) {
   for (int k = 0; k < steps / 20; ++k) s.advance(10);
 }
 
+// The system make() builds, run `steps` steps, both inside an arena of `threads` threads.
+template <class Make>
+core::System built_and_run(int threads, int steps, Make make) {
+  tbb::task_arena arena(threads);
+  core::System s;
+  arena.execute([&] {
+    s = make();
+    run(s, steps);
+  });
+  return s;
+}
+
 template <class V>
 bool same_bits(const V& a, const V& b) {
   return a.size() == b.size() &&
@@ -215,13 +227,8 @@ TEST(RotationColumns, CheckpointResumesBitwise) {
 // (d) 1, 2 and 4 threads bitwise without the columns.
 TEST(RotationColumns, OneTwoFourThreadsBitwise) {
   auto with_threads = [](int threads) {
-    tbb::task_arena arena(threads);
-    core::System s;
-    arena.execute([&] {
-      s = frictionless_pack("auto", kernels::Precision::f64, false);
-      run(s, 400);
-    });
-    return s;
+    return built_and_run(threads, 400,
+                         [] { return frictionless_pack("auto", kernels::Precision::f64, false); });
   };
   const core::System one = with_threads(1);
   ASSERT_GT(one.particles.size(), 4 * one.force_block);
@@ -450,13 +457,9 @@ TEST(ShearHistoryColumns, CheckpointResumesBitwise) {
 // (d) 1, 2 and 4 threads bitwise without the shear columns (plastic, so the archive carries U_p).
 TEST(ShearHistoryColumns, OneTwoFourThreadsBitwise) {
   auto with_threads = [](int threads) {
-    tbb::task_arena arena(threads);
-    core::System s;
-    arena.execute([&] {
-      s = frictionless_pack("auto", kernels::Precision::f64, false, 0.0, false, k_yield);
-      run(s, 400);
+    return built_and_run(threads, 400, [] {
+      return frictionless_pack("auto", kernels::Precision::f64, false, 0.0, false, k_yield);
     });
-    return s;
   };
   const core::System one = with_threads(1);
   for (int threads : {2, 4})
