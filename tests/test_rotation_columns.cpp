@@ -79,6 +79,13 @@ void run(core::System& s, int steps) {
   for (int k = 0; k < steps / 20; ++k) s.advance(10);
 }
 
+// What a stage that changes friction does: every material's μ set, the kernels chosen again.
+void set_friction(core::System& s, double mu) {
+  for (auto& m : s.materials.materials) m.friction = mu;
+  s.materials.finalize();
+  s.select_kernels();
+}
+
 // The system make() builds, run `steps` steps, both inside an arena of `threads` threads.
 template <class Make>
 core::System built_and_run(int threads, int steps, Make make) {
@@ -244,9 +251,7 @@ TEST(RotationColumns, FrictionSwitchedOnMidRunRefitsTheColumns) {
   core::System kept = frictionless_pack("auto", kernels::Precision::f64, true);
   for (core::System* s : {&lean, &kept}) {
     run(*s, 200);
-    for (auto& m : s->materials.materials) m.friction = 0.5;
-    s->materials.finalize();
-    s->select_kernels();
+    set_friction(*s, 0.5);
     run(*s, 200);
   }
   ASSERT_TRUE(lean.particles.rotation());
@@ -474,9 +479,7 @@ TEST(ShearHistoryColumns, FrictionSwitchedOnMidRunRefitsTheColumns) {
     core::System kept = frictionless_pack("auto", prec, true, 0.0, true, k_yield);
     for (core::System* s : {&lean, &kept}) {
       run(*s, 200);
-      for (auto& m : s->materials.materials) m.friction = 0.5;
-      s->materials.finalize();
-      s->select_kernels();
+      set_friction(*s, 0.5);
       run(*s, 200);
     }
     ASSERT_TRUE(lean.pairs.friction);
@@ -492,9 +495,7 @@ TEST(ShearHistoryColumns, FrictionSwitchedOnMidRunRefitsTheColumns) {
     for (std::size_t k = 0; k < n; ++k) sheared += lean.pairs.shear_force2(k) > 0;
     EXPECT_GT(sheared, 200u);
     // And off again: the columns go, the run goes on.
-    for (auto& m : lean.materials.materials) m.friction = 0.0;
-    lean.materials.finalize();
-    lean.select_kernels();
+    set_friction(lean, 0.0);
     EXPECT_TRUE(lean.pairs.fs_x.empty());
     run(lean, 20);
   }
