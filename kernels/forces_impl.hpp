@@ -171,8 +171,8 @@ struct Scatter {
 
   // `hold`: an i-end (self end), whose particle the cache takes over when it is owned.
   template <bool Torques>
-  FRACDEM_INLINE void add(std::uint32_t q, double sign, const Real (&b)[9][W], int t,
-                          std::size_t l, bool hold) {
+  FRACDEM_INLINE void add(std::uint32_t q, double sign, const Real (&b)[9][W], int t, std::size_t l,
+                          bool hold) {
     const double f0 = sign * b[0][l], f1 = sign * b[1][l], f2 = sign * b[2][l];
     double m0 = 0, m1 = 0, m2 = 0;
     if constexpr (Torques) m0 = b[t][l], m1 = b[t + 1][l], m2 = b[t + 2][l];
@@ -277,10 +277,26 @@ inline constexpr std::size_t k_prefetch_ahead = 32;
 template <std::size_t N>
 struct LineFetch {
   const double* col[N];
-  FRACDEM_INLINE void operator()(std::size_t q) const {
-    for (std::size_t c = 0; c < N; ++c) __builtin_prefetch(col[c] + q);
+  // Prefetches, for the batch of W items at k0, the lines of the W items k_prefetch_ahead
+  // places on (in whole batches) at their ends j, and returns those ends; nullptr where
+  // nothing is fetched (the scalar twin, the list's last batches).
+  template <std::size_t W>
+  FRACDEM_INLINE const std::uint32_t* ahead(std::span<const std::uint32_t> j,
+                                            std::size_t k0) const {
+    constexpr std::size_t skip = (k_prefetch_ahead + W - 1) / W * W;
+    if (W == 1 || k0 + skip + W > j.size()) return nullptr;
+    const std::uint32_t* jn = j.data() + k0 + skip;
+    for (std::size_t l = 0; l < W; ++l)
+      for (std::size_t c = 0; c < N; ++c) __builtin_prefetch(col[c] + jn[l]);
+    return jn;
   }
 };
+
+// What a contact with friction, or a bond, gathers at j: position, radius, velocity, spin.
+inline LineFetch<10> kinematic_lines(const ParticleView& p) {
+  return {{p.x.data(), p.y.data(), p.z.data(), p.radius.data(), p.vx.data(), p.vy.data(),
+           p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data()}};
+}
 
 // Sum over the lanes of a per-lane accumulator.
 template <class B>
@@ -312,25 +328,16 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
   const B dtb(static_cast<Real>(dt)), pi(static_cast<Real>(std::numbers::pi));
   const B zero(0), one(1);
   const Vec3<B> zero3{zero, zero, zero};
-  constexpr std::size_t ahead = (k_prefetch_ahead + W - 1) / W * W;
-  constexpr std::size_t n_fetch = F.friction ? 10 : 4;
-  const LineFetch<n_fetch> fetch = [&] {
+  const auto fetch = [&] {
     if constexpr (F.friction)
-      return LineFetch<n_fetch>{{p.x.data(), p.y.data(), p.z.data(), p.radius.data(),
-                                 p.vx.data(), p.vy.data(), p.vz.data(), p.wx.data(), p.wy.data(),
-                                 p.wz.data()}};
+      return kinematic_lines(p);
     else
-      return LineFetch<n_fetch>{{p.x.data(), p.y.data(), p.z.data(), p.radius.data()}};
+      return LineFetch<4>{{p.x.data(), p.y.data(), p.z.data(), p.radius.data()}};
   }();
-  const std::size_t n_items = pr.j.size();
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
-    if (W > 1 && k0 + ahead + W <= n_items) {
-      const std::uint32_t* jn = pr.j.data() + k0 + ahead;
-      for (std::size_t l = 0; l < W; ++l) fetch(jn[l]);
-      if (nm > 1)
-        for (std::size_t l = 0; l < W; ++l) __builtin_prefetch(p.material.data() + jn[l]);
-    }
+    if (const std::uint32_t* jn = fetch.template ahead<W>(pr.j, k0); jn && nm > 1)
+      for (std::size_t l = 0; l < W; ++l) __builtin_prefetch(p.material.data() + jn[l]);
     ContactInput<B> in;
     ContactHistory<B> old;
     B valid = one;
@@ -519,16 +526,10 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
   Scatter<B> scatter{out, b.i, b.j};
   const B dtb(static_cast<Real>(dt)), zero(0), one(1);
   const B inf(std::numeric_limits<Real>::infinity());
-  constexpr std::size_t ahead = (k_prefetch_ahead + W - 1) / W * W;
-  const LineFetch<10> fetch{{p.x.data(), p.y.data(), p.z.data(), p.radius.data(), p.vx.data(),
-                             p.vy.data(), p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data()}};
-  const std::size_t n_items = b.j.size();
+  const LineFetch<10> fetch = kinematic_lines(p);
   for (std::size_t k0 = begin; k0 < end; k0 += W) {
     const std::size_t nl = std::min(W, end - k0);
-    if (W > 1 && k0 + ahead + W <= n_items) {
-      const std::uint32_t* jn = b.j.data() + k0 + ahead;
-      for (std::size_t l = 0; l < W; ++l) fetch(jn[l]);
-    }
+    fetch.template ahead<W>(b.j, k0);
     BondInput<B> in;
     BondState<B> old;
     B rbar, valid = one;

@@ -23,11 +23,7 @@ void BondList::add(std::uint32_t bi, std::uint32_t bj, const ParticleStore& p,
 
 void BondList::set_plastic(bool with_plastic) {
   plastic = with_plastic;
-  for (auto* c : {&up_n, &up_s, &up_acc})
-    if (plastic)
-      c->resize(size(), 0.0);
-    else
-      c->release();
+  for (auto* c : {&up_n, &up_s, &up_acc}) c->store_if(plastic, size());
 }
 
 void BondList::set_single(bool with_float) {

@@ -19,19 +19,12 @@ void PairList::resize(std::size_t n) {
 
 void PairList::set_friction(bool with_friction) {
   friction = with_friction;
-  for (auto* c : {&fs_x, &fs_y, &fs_z})
-    if (friction)
-      c->resize(size(), 0.0);
-    else
-      c->release();
+  for (auto* c : {&fs_x, &fs_y, &fs_z}) c->store_if(friction, size());
 }
 
 void PairList::set_plastic(bool with_plastic) {
   plastic = with_plastic;
-  if (plastic)
-    u_p.resize(size(), 0.0);
-  else
-    u_p.release();
+  u_p.store_if(plastic, size());
 }
 
 void PairList::set_single(bool with_float) {

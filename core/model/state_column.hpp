@@ -59,6 +59,14 @@ class StateColumn {
   void fill(double v) {
     for (std::size_t k = 0; k < size(); ++k) set(k, v);
   }
+  // With `stored`, n entries (those it holds kept, new ones 0); else none and no memory: how a
+  // list stores a state column only when its law has that state.
+  void store_if(bool stored, std::size_t n) {
+    if (stored)
+      resize(n, 0.0);
+    else
+      release();
+  }
   // Empties the column and returns its memory.
   void release() {
     AlignedVector<double>().swap(d_);
