@@ -18,6 +18,7 @@
 
 #include "kernels/bond_law.hpp"
 #include "kernels/contact_law.hpp"
+#include "kernels/end_rows.hpp"
 #include "kernels/fast_io.hpp"
 #include "kernels/lanes.hpp"
 #include "kernels/views.hpp"
@@ -136,16 +137,16 @@ struct ItemWriter {
 
 // Adds one batch of item results to the particles (DESIGN §6), lane by lane in item order:
 // i receives -f and its moment, then j receives f and its moment, widened to double. The
-// scalar twin runs the same loop with one lane, so both sum every particle in the same order.
-// The sums of one owned particle are held in registers while consecutive items add to it (the
-// pair list is sorted by i, so the i-ends come in runs): a one-entry write-back cache, loaded
-// from the particle when an i-end (or self end) moves to it and stored back when the next one
-// moves on. Every add to that particle in between, a j-end's included, goes to the cache, every
-// other add to memory as before, so each particle receives the same additions in the same
-// order as by adding through memory and the sums are the same to the bit; the block calls
-// flush() after its last batch. The scalar twin (W == 1) adds through memory: without the
-// cache and the prefetch below its step measured 1.08-1.17x faster (2026-12-24, README
-// Step 8), the same sums either way.
+// scalar twin (W == 1) adds straight into the particle columns. The SIMD kernels add into the
+// block's own copy of its particles' sums, a row of 8 doubles a particle (block_rows,
+// end_rows.hpp: one 8-wide add per end instead of six scalar ones), copied in from the columns
+// when the Scatter starts and back when it finishes (finish()). The row of the owned particle
+// the i-ends run over (the pair list is sorted by i) is held in registers while consecutive
+// items add to it: a one-entry write-back cache, loaded when an i-end (or self end) moves to a
+// particle and stored back when the next one moves on; every add to that particle in between,
+// a j-end's included, goes to the cache. Unowned ends go to the deferred list in item order.
+// Each particle therefore receives the same additions in the same order as the scalar twin's,
+// and the sums are the same to the bit.
 template <class B>
 struct Scatter {
   using Real = typename Lanes<B>::Real;
@@ -153,82 +154,23 @@ struct Scatter {
   static constexpr std::size_t k_none = ~std::size_t{0};
   const ForceSink& out;
   std::span<const std::uint32_t> i, j;
-  std::size_t held = k_none;  // the particle whose sums `acc` holds
-  double acc[6] = {};
+  std::size_t held = k_none;      // the particle whose row `acc` holds
+  alignas(64) double acc[8] = {};
+  double* rows = nullptr;         // the owned particles' sums (SIMD only)
 
-  void flush() {
-    if (held == k_none) return;
-    out.f.fx[held] = acc[0];
-    out.f.fy[held] = acc[1];
-    out.f.fz[held] = acc[2];
-    if (out.torques) {
-      out.f.tx[held] = acc[3];
-      out.f.ty[held] = acc[4];
-      out.f.tz[held] = acc[5];
+  Scatter(const ForceSink& o, std::span<const std::uint32_t> ii, std::span<const std::uint32_t> jj)
+      : out(o), i(ii), j(jj) {
+    if constexpr (W > 1) {
+      rows = block_rows(out.own_end - out.own_begin);
+      copy_columns(true);
     }
-    held = k_none;
   }
-
-  // `hold`: an i-end (self end), whose particle the cache takes over when it is owned.
-  template <bool Torques>
-  FRACDEM_INLINE void add(std::uint32_t q, double sign, const Real (&b)[9][W], int t, std::size_t l,
-                          bool hold) {
-    const double f0 = sign * b[0][l], f1 = sign * b[1][l], f2 = sign * b[2][l];
-    double m0 = 0, m1 = 0, m2 = 0;
-    if constexpr (Torques) m0 = b[t][l], m1 = b[t + 1][l], m2 = b[t + 2][l];
-    if (q == held) {
-      acc[0] += f0;
-      acc[1] += f1;
-      acc[2] += f2;
-      if constexpr (Torques) {
-        acc[3] += m0;
-        acc[4] += m1;
-        acc[5] += m2;
-      }
-      return;
-    }
-    if (q >= out.own_begin && q < out.own_end) {
-      if (W > 1 && hold) {
-        flush();
-        held = q;
-        acc[0] = out.f.fx[q] + f0;
-        acc[1] = out.f.fy[q] + f1;
-        acc[2] = out.f.fz[q] + f2;
-        if constexpr (Torques) {
-          acc[3] = out.f.tx[q] + m0;
-          acc[4] = out.f.ty[q] + m1;
-          acc[5] = out.f.tz[q] + m2;
-        }
-        return;
-      }
-      out.f.fx[q] += f0;
-      out.f.fy[q] += f1;
-      out.f.fz[q] += f2;
-      if constexpr (Torques) {
-        out.f.tx[q] += m0;
-        out.f.ty[q] += m1;
-        out.f.tz[q] += m2;
-      }
-      return;
-    }
-    DeferredForces& d = *out.deferred;
-    d.q.push_back(q);
-    d.v.insert(d.v.end(), {f0, f1, f2, m0, m1, m2});
-  }
-  template <bool Torques>
-  FRACDEM_INLINE void lanes(std::size_t k0, std::size_t n, const Real (&b)[9][W]) {
-    if (!out.self_side.empty()) {
-      for (std::size_t l = 0; l < n; ++l) {
-        if (out.self_side[k0 + l])
-          add<Torques>(j[k0 + l], 1.0, b, 6, l, true);
-        else
-          add<Torques>(i[k0 + l], -1.0, b, 3, l, true);
-      }
-      return;
-    }
-    for (std::size_t l = 0; l < n; ++l) {
-      add<Torques>(i[k0 + l], -1.0, b, 3, l, true);
-      add<Torques>(j[k0 + l], 1.0, b, 6, l, false);
+  // Stores the held row and the owned sums back into the columns (SIMD); call once, after the
+  // last batch.
+  void finish() {
+    if constexpr (W > 1) {
+      release();
+      copy_columns(false);
     }
   }
   // Items [k0, k0 + n) of the batch: force f on j, moments mi on i and mj on j. The scalar
@@ -237,28 +179,88 @@ struct Scatter {
   // call, as the compiler chose before.
   FRACDEM_INLINE void operator()(std::size_t k0, std::size_t n, const Vec3<B>& f, const Vec3<B>& mi,
                                  const Vec3<B>& mj) requires(W == 1) {
-    put(k0, n, f, mi, mj);
+    const double v[9] = {f.x, f.y, f.z, mi.x, mi.y, mi.z, mj.x, mj.y, mj.z};
+    if (!out.self_side.empty()) {
+      if (out.self_side[k0])
+        add_column(j[k0], 1.0, v, 6);
+      else
+        add_column(i[k0], -1.0, v, 3);
+      return;
+    }
+    (void)n;
+    add_column(i[k0], -1.0, v, 3);
+    add_column(j[k0], 1.0, v, 6);
   }
   [[gnu::noinline]] void operator()(std::size_t k0, std::size_t n, const Vec3<B>& f,
                                     const Vec3<B>& mi, const Vec3<B>& mj) requires(W > 1) {
-    put(k0, n, f, mi, mj);
+    alignas(64) double ri[8 * W], rj[8 * W];
+    end_rows(f, mi, mj, ri, rj);
+    if (!out.self_side.empty()) {
+      for (std::size_t l = 0; l < n; ++l) {
+        if (out.self_side[k0 + l])
+          add_row(j[k0 + l], rj + 8 * l, true);
+        else
+          add_row(i[k0 + l], ri + 8 * l, true);
+      }
+      return;
+    }
+    for (std::size_t l = 0; l < n; ++l) {
+      add_row(i[k0 + l], ri + 8 * l, true);
+      add_row(j[k0 + l], rj + 8 * l, false);
+    }
   }
 
  private:
-  FRACDEM_INLINE void put(std::size_t k0, std::size_t n, const Vec3<B>& f, const Vec3<B>& mi,
-                          const Vec3<B>& mj) {
-    alignas(64) Real b[9][W];
-    Lanes<B>::store(f.x, b[0]);
-    Lanes<B>::store(f.y, b[1]);
-    Lanes<B>::store(f.z, b[2]);
-    if (!out.torques) return lanes<false>(k0, n, b);
-    Lanes<B>::store(mi.x, b[3]);
-    Lanes<B>::store(mi.y, b[4]);
-    Lanes<B>::store(mi.z, b[5]);
-    Lanes<B>::store(mj.x, b[6]);
-    Lanes<B>::store(mj.y, b[7]);
-    Lanes<B>::store(mj.z, b[8]);
-    lanes<true>(k0, n, b);
+  bool owned(std::size_t q) const { return q >= out.own_begin && q < out.own_end; }
+  void defer(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
+    DeferredForces& d = *out.deferred;
+    d.q.push_back(q);
+    d.v.insert(d.v.end(), {f0, f1, f2, m0, m1, m2});
+  }
+  // The scalar twin: v = {f, mi, mj}, the moment at offset t; without torques no moment.
+  FRACDEM_INLINE void add_column(std::uint32_t q, double sign, const double (&v)[9], int t) {
+    const double f0 = sign * v[0], f1 = sign * v[1], f2 = sign * v[2];
+    const double m0 = out.torques ? v[t] : 0.0, m1 = out.torques ? v[t + 1] : 0.0,
+                 m2 = out.torques ? v[t + 2] : 0.0;
+    if (!owned(q)) return defer(q, f0, f1, f2, m0, m1, m2);
+    out.f.fx[q] += f0;
+    out.f.fy[q] += f1;
+    out.f.fz[q] += f2;
+    if (!out.torques) return;
+    out.f.tx[q] += m0;
+    out.f.ty[q] += m1;
+    out.f.tz[q] += m2;
+  }
+  // The SIMD kernels: r = {f, m, 0, 0} of one end (m = 0 without torques: the moment slots are
+  // then never copied back). `hold`: an i-end (self end), whose particle the cache takes over.
+  FRACDEM_INLINE void add_row(std::uint32_t q, const double* r, bool hold) {
+    if (q == held) return add_row_to<B>(acc, acc, r);
+    if (!owned(q)) return defer(q, r[0], r[1], r[2], r[3], r[4], r[5]);
+    double* s = rows + 8 * (q - out.own_begin);
+    if (hold) {
+      release();
+      held = q;
+      return add_row_to<B>(acc, s, r);
+    }
+    add_row_to<B>(s, s, r);
+  }
+  void release() {
+    if (held == k_none) return;
+    std::copy_n(acc, 8, rows + 8 * (held - out.own_begin));
+    held = k_none;
+  }
+  // Columns to rows (in) or back (out) for the owned particles; moments only with torques.
+  void copy_columns(bool in) {
+    const mspan col[6] = {out.f.fx, out.f.fy, out.f.fz, out.f.tx, out.f.ty, out.f.tz};
+    const int nc = out.torques ? 6 : 3;
+    const std::size_t n = out.own_end - out.own_begin;
+    for (int c = 0; c < nc; ++c) {
+      double* a = col[c].data() + out.own_begin;
+      if (in)
+        for (std::size_t q = 0; q < n; ++q) rows[8 * q + c] = a[q];
+      else
+        for (std::size_t q = 0; q < n; ++q) a[q] = rows[8 * q + c];
+    }
   }
 };
 
@@ -486,7 +488,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
     if constexpr (F.plasticity) put(r.hist.up, pr.u_p);
     put.flags(r.hist.active, pr.active);
   }
-  scatter.flush();
+  scatter.finish();
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
   ContactStats s;
   s.slip_work = lane_sum(slip);
@@ -666,7 +668,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
     }
     broken += put.flags(r.broken, b.broken);
   }
-  scatter.flush();
+  scatter.finish();
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
   BondStats s;
   s.plastic_work = lane_sum(plastic);

@@ -13,11 +13,11 @@
 #include <limits>
 #include <type_traits>
 
-#include "kernels/fast_math.hpp"
-
 #ifndef FRACDEM_ISA
 #define FRACDEM_ISA isa_baseline
 #endif
+
+#include "kernels/fast_math.hpp"
 
 // The laws return several batches by value; left out of line they go through the stack.
 #define FRACDEM_INLINE inline __attribute__((always_inline))
