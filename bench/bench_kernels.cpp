@@ -80,8 +80,9 @@ void contacts(benchmark::State& state, KernelArg k, int threads) {
   for (auto _ : state)
     arena.execute([&] {
       for (const auto& b : core::run_force_blocks<kernels::ContactStats>(
-               p.size(), core::k_block, pr.i, pr.j, true, out, true, s.kernel_set.features.friction,
-               deferred, [&](const kernels::ForceSink&sink, auto lo, auto hi) {
+               p.size(), core::k_force_block, pr.i, pr.j, true, out, true,
+               s.kernel_set.features.friction, deferred,
+               [&](const kernels::ForceSink&sink, auto lo, auto hi) {
                  return s.kernel_set.contact(view, pv, sink, t, lx, ly, 0.0, lo, hi);
                }))
         in_contact += b.in_contact;
@@ -156,7 +157,7 @@ void contacts_full(benchmark::State& state, KernelArg k, int threads) {
   for (auto _ : state)
     arena.execute([&] {
       core::run_force_blocks<kernels::ContactStats>(
-          p.size(), core::k_block, fl.self, fl.self, true, out, true,
+          p.size(), core::k_force_block, fl.self, fl.self, true, out, true,
           s.kernel_set.features.friction, deferred,
           [&](const kernels::ForceSink& sink, auto lo, auto hi) {
             kernels::ForceSink own = sink;
@@ -185,7 +186,7 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   for (auto _ : state)
     arena.execute([&] {
       core::run_force_blocks<kernels::BondStats>(
-          p.size(), core::k_block, b.i, b.j, false, out, true, true, deferred,
+          p.size(), core::k_force_block, b.i, b.j, false, out, true, true, deferred,
           [&](const kernels::ForceSink& sink, auto lo, auto hi) {
             return s.kernel_set.bond(view, bv, sink, bt, lx, ly, 0.0, lo, hi);
           });
@@ -246,7 +247,7 @@ void features(benchmark::State& state, const char* isa, int index) {
   const auto view = core::particle_view(s.particles);
   for (auto _ : state)
     core::run_force_blocks<kernels::ContactStats>(
-        p.size(), core::k_block, pr.i, pr.j, true, out, true, torques, deferred,
+        p.size(), core::k_force_block, pr.i, pr.j, true, out, true, torques, deferred,
         [&](const kernels::ForceSink& sink, auto lo, auto hi) {
           return fn(view, pv, sink, tab, s.domain.length(0), s.domain.length(1), 0.0, lo, hi);
         });

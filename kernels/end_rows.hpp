@@ -31,8 +31,8 @@ inline double* block_rows(std::size_t particles) {
   static thread_local Buffer buf;
   if (buf.n < particles) {
     ::operator delete[](buf.p, std::align_val_t{64});
-    buf.p = static_cast<double*>(::operator new[](particles * 8 * sizeof(double),
-                                                  std::align_val_t{64}));
+    buf.p = static_cast<double*>(
+        ::operator new[](particles * 8 * sizeof(double), std::align_val_t{64}));
     buf.n = particles;
   }
   return buf.p;
@@ -41,8 +41,8 @@ inline double* block_rows(std::size_t particles) {
 // Rows [8 l, 8 l + 8) of `out` = lane l of (r0 .. r5, 0, 0), for the 8 lanes of the r (a
 // template so that only the AVX-512 unit compiles it).
 template <class = void>
-inline void transpose_rows(__m512d r0, __m512d r1, __m512d r2, __m512d r3, __m512d r4,
-                           __m512d r5, double* out) {
+inline void transpose_rows(__m512d r0, __m512d r1, __m512d r2, __m512d r3, __m512d r4, __m512d r5,
+                           double* out) {
   const __m512d zero = _mm512_setzero_pd();
   const __m512d t0 = _mm512_unpacklo_pd(r0, r1), t1 = _mm512_unpackhi_pd(r0, r1);
   const __m512d t2 = _mm512_unpacklo_pd(r2, r3), t3 = _mm512_unpackhi_pd(r2, r3);
@@ -51,8 +51,10 @@ inline void transpose_rows(__m512d r0, __m512d r1, __m512d r2, __m512d r3, __m51
   // of rows 0-3; u4 .. u7 the same of rows 4-5 (rows 6-7 zero).
   const __m512d u0 = _mm512_shuffle_f64x2(t0, t2, 0x88), u1 = _mm512_shuffle_f64x2(t0, t2, 0xDD);
   const __m512d u2 = _mm512_shuffle_f64x2(t1, t3, 0x88), u3 = _mm512_shuffle_f64x2(t1, t3, 0xDD);
-  const __m512d u4 = _mm512_shuffle_f64x2(t4, zero, 0x88), u5 = _mm512_shuffle_f64x2(t4, zero, 0xDD);
-  const __m512d u6 = _mm512_shuffle_f64x2(t5, zero, 0x88), u7 = _mm512_shuffle_f64x2(t5, zero, 0xDD);
+  const __m512d u4 = _mm512_shuffle_f64x2(t4, zero, 0x88),
+                u5 = _mm512_shuffle_f64x2(t4, zero, 0xDD);
+  const __m512d u6 = _mm512_shuffle_f64x2(t5, zero, 0x88),
+                u7 = _mm512_shuffle_f64x2(t5, zero, 0xDD);
   _mm512_store_pd(out + 0, _mm512_shuffle_f64x2(u0, u4, 0x88));
   _mm512_store_pd(out + 8, _mm512_shuffle_f64x2(u2, u6, 0x88));
   _mm512_store_pd(out + 16, _mm512_shuffle_f64x2(u1, u5, 0x88));
@@ -80,8 +82,9 @@ struct DoubleHalves<xsimd::batch<float, A>> {
   static constexpr std::size_t n = 2;
   static __m512d get(const xsimd::batch<float, A>& v, std::size_t h) {
     const __m512 x = v;
-    return h == 0 ? _mm512_cvtps_pd(_mm512_castps512_ps256(x))
-                  : _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(x), 1)));
+    return h == 0
+               ? _mm512_cvtps_pd(_mm512_castps512_ps256(x))
+               : _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(x), 1)));
   }
 };
 template <class B>

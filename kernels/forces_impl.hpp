@@ -154,9 +154,9 @@ struct Scatter {
   static constexpr std::size_t k_none = ~std::size_t{0};
   const ForceSink& out;
   std::span<const std::uint32_t> i, j;
-  std::size_t held = k_none;      // the particle whose row `acc` holds
+  std::size_t held = k_none;  // the particle whose row `acc` holds
   alignas(64) double acc[8] = {};
-  double* rows = nullptr;         // the owned particles' sums (SIMD only)
+  double* rows = nullptr;  // the owned particles' sums (SIMD only)
 
   Scatter(const ForceSink& o, std::span<const std::uint32_t> ii, std::span<const std::uint32_t> jj)
       : out(o), i(ii), j(jj) {

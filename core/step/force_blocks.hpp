@@ -1,6 +1,6 @@
 // Fixed-order force accumulation (DESIGN §6).
 //
-// Force blocks: particle blocks of `block` particles (k_block unless a test asks for more
+// Force blocks: particle blocks of `block` particles (k_force_block unless a test asks for more
 // blocks), fixed whatever the thread count, own their particles' forces. Block b runs the items
 // (pairs or bonds) whose lower endpoint lies in it, a contiguous range when the items are sorted by
 // it (the pair list is sorted by i, the bond list by its lower endpoint), and adds straight into

@@ -15,6 +15,11 @@ namespace fracdem::core {
 
 // Items per block: a multiple of every SIMD width, large enough to amortise scheduling.
 inline constexpr std::size_t k_block = 4096;
+// Particles per force block (force_blocks.hpp). The SIMD scatter keeps a block's sums as 64 B a
+// particle (128 KiB here), which then stays in L2 beside the gathered j-side lines. Measured
+// on the 97k bench scenes (AMD EPYC Zen 5 VM, AVX-512, 1 thread, runs side by side,
+// 2026-12-25): 2048 over 4096 1.08-1.11x, 1024 0.96-0.99x, 8192 0.86-1.01x.
+inline constexpr std::size_t k_force_block = 2048;
 
 // Calls f(b) for every b in [0, nb), in any order and on any thread (tbb::parallel_for).
 template <class F>

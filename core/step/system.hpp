@@ -125,7 +125,7 @@ struct System {
   ForceSums force_sums;
   // Particles per force block (core/step/force_blocks.hpp). Any fixed value gives results
   // independent of the thread count; tests lower it to exercise many blocks on small scenes.
-  std::size_t force_block = k_block;
+  std::size_t force_block = k_force_block;
 
   // Scratch, sized by prepare()/step().
   AlignedVector<std::uint8_t> bond_broken;
