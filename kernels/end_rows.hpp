@@ -38,31 +38,44 @@ inline double* block_rows(std::size_t particles) {
   return buf.p;
 }
 
-// Rows [8 l, 8 l + 8) of `out` = lane l of (r0 .. r5, 0, 0), for the 8 lanes of the r (a
-// template so that only the AVX-512 unit compiles it).
+// o[l] lane c = r[c] lane l: the 8 x 8 transpose (a template so that only the AVX-512 unit
+// compiles it).
+template <class = void>
+inline void transpose8(const __m512d (&r)[8], __m512d (&o)[8]) {
+  __m512d t[8], u[8];
+  for (int k = 0; k < 4; ++k) {
+    t[2 * k] = _mm512_unpacklo_pd(r[2 * k], r[2 * k + 1]);
+    t[2 * k + 1] = _mm512_unpackhi_pd(r[2 * k], r[2 * k + 1]);
+  }
+  // 128-bit pairs: u0 holds lanes 0 and 4, u1 lanes 2 and 6, u2 lanes 1 and 5, u3 lanes 3 and 7
+  // of rows 0-3; u4 .. u7 the same of rows 4-7.
+  for (int h = 0; h < 2; ++h) {
+    __m512d* v = u + 4 * h;
+    const __m512d* w = t + 4 * h;
+    v[0] = _mm512_shuffle_f64x2(w[0], w[2], 0x88);
+    v[1] = _mm512_shuffle_f64x2(w[0], w[2], 0xDD);
+    v[2] = _mm512_shuffle_f64x2(w[1], w[3], 0x88);
+    v[3] = _mm512_shuffle_f64x2(w[1], w[3], 0xDD);
+  }
+  o[0] = _mm512_shuffle_f64x2(u[0], u[4], 0x88);
+  o[1] = _mm512_shuffle_f64x2(u[2], u[6], 0x88);
+  o[2] = _mm512_shuffle_f64x2(u[1], u[5], 0x88);
+  o[3] = _mm512_shuffle_f64x2(u[3], u[7], 0x88);
+  o[4] = _mm512_shuffle_f64x2(u[0], u[4], 0xDD);
+  o[5] = _mm512_shuffle_f64x2(u[2], u[6], 0xDD);
+  o[6] = _mm512_shuffle_f64x2(u[1], u[5], 0xDD);
+  o[7] = _mm512_shuffle_f64x2(u[3], u[7], 0xDD);
+}
+
+// Rows [8 l, 8 l + 8) of `out` = lane l of (r0 .. r5, 0, 0), for the 8 lanes of the r.
 template <class = void>
 inline void transpose_rows(__m512d r0, __m512d r1, __m512d r2, __m512d r3, __m512d r4, __m512d r5,
                            double* out) {
   const __m512d zero = _mm512_setzero_pd();
-  const __m512d t0 = _mm512_unpacklo_pd(r0, r1), t1 = _mm512_unpackhi_pd(r0, r1);
-  const __m512d t2 = _mm512_unpacklo_pd(r2, r3), t3 = _mm512_unpackhi_pd(r2, r3);
-  const __m512d t4 = _mm512_unpacklo_pd(r4, r5), t5 = _mm512_unpackhi_pd(r4, r5);
-  // 128-bit pairs: u0 holds lanes 0 and 4, u1 lanes 2 and 6, u2 lanes 1 and 5, u3 lanes 3 and 7
-  // of rows 0-3; u4 .. u7 the same of rows 4-5 (rows 6-7 zero).
-  const __m512d u0 = _mm512_shuffle_f64x2(t0, t2, 0x88), u1 = _mm512_shuffle_f64x2(t0, t2, 0xDD);
-  const __m512d u2 = _mm512_shuffle_f64x2(t1, t3, 0x88), u3 = _mm512_shuffle_f64x2(t1, t3, 0xDD);
-  const __m512d u4 = _mm512_shuffle_f64x2(t4, zero, 0x88),
-                u5 = _mm512_shuffle_f64x2(t4, zero, 0xDD);
-  const __m512d u6 = _mm512_shuffle_f64x2(t5, zero, 0x88),
-                u7 = _mm512_shuffle_f64x2(t5, zero, 0xDD);
-  _mm512_store_pd(out + 0, _mm512_shuffle_f64x2(u0, u4, 0x88));
-  _mm512_store_pd(out + 8, _mm512_shuffle_f64x2(u2, u6, 0x88));
-  _mm512_store_pd(out + 16, _mm512_shuffle_f64x2(u1, u5, 0x88));
-  _mm512_store_pd(out + 24, _mm512_shuffle_f64x2(u3, u7, 0x88));
-  _mm512_store_pd(out + 32, _mm512_shuffle_f64x2(u0, u4, 0xDD));
-  _mm512_store_pd(out + 40, _mm512_shuffle_f64x2(u2, u6, 0xDD));
-  _mm512_store_pd(out + 48, _mm512_shuffle_f64x2(u1, u5, 0xDD));
-  _mm512_store_pd(out + 56, _mm512_shuffle_f64x2(u3, u7, 0xDD));
+  const __m512d r[8] = {r0, r1, r2, r3, r4, r5, zero, zero};
+  __m512d o[8];
+  transpose8(r, o);
+  for (int l = 0; l < 8; ++l) _mm512_store_pd(out + 8 * l, o[l]);
 }
 
 // A batch as 8-lane double halves, in lane order.

@@ -250,16 +250,38 @@ struct Scatter {
     held = k_none;
   }
   // Columns to rows (in) or back (out) for the owned particles; moments only with torques.
+  // Starting from zero sums (the step's first list), the rows are zeroed instead of read. On
+  // AVX-512 eight particles at a time through the 8 x 8 transpose, the rest lane by lane.
   void copy_columns(bool in) {
     const mspan col[6] = {out.f.fx, out.f.fy, out.f.fz, out.f.tx, out.f.ty, out.f.tz};
     const int nc = out.torques ? 6 : 3;
-    const std::size_t n = out.own_end - out.own_begin;
+    const std::size_t n = out.own_end - out.own_begin, b = out.own_begin;
+    if (in && out.zeroed) {
+      std::fill_n(rows, 8 * n, 0.0);
+      return;
+    }
+    std::size_t q0 = 0;
+    if constexpr (DoubleHalves<B>::k_avx512) {
+      for (; q0 + 8 <= n; q0 += 8) {
+        __m512d r[8], o[8];
+        if (in) {
+          for (int c = 0; c < 8; ++c)
+            r[c] = c < nc ? _mm512_loadu_pd(col[c].data() + b + q0) : _mm512_setzero_pd();
+          transpose8(r, o);
+          for (int l = 0; l < 8; ++l) _mm512_store_pd(rows + 8 * (q0 + l), o[l]);
+        } else {
+          for (int l = 0; l < 8; ++l) r[l] = _mm512_load_pd(rows + 8 * (q0 + l));
+          transpose8(r, o);
+          for (int c = 0; c < nc; ++c) _mm512_storeu_pd(col[c].data() + b + q0, o[c]);
+        }
+      }
+    }
     for (int c = 0; c < nc; ++c) {
-      double* a = col[c].data() + out.own_begin;
+      double* a = col[c].data() + b;
       if (in)
-        for (std::size_t q = 0; q < n; ++q) rows[8 * q + c] = a[q];
+        for (std::size_t q = q0; q < n; ++q) rows[8 * q + c] = a[q];
       else
-        for (std::size_t q = 0; q < n; ++q) a[q] = rows[8 * q + c];
+        for (std::size_t q = q0; q < n; ++q) a[q] = rows[8 * q + c];
     }
   }
 };

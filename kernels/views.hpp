@@ -75,6 +75,8 @@ struct ForceSink {
   // A full (both-direction) list, each item stored once per end: add only end self_side[k]
   // (0: i, 1: j) of item k (empty: both ends). Measured against the half list (bench).
   std::span<const std::uint8_t> self_side = {};
+  // The owned particles' sums are zero when the kernel starts (the step's first list).
+  bool zeroed = false;
 };
 
 // Per-material stiffness (k = k_const + k_per_r * R) and per-pair mixed constants.

@@ -62,7 +62,8 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
         if (!c.empty()) std::fill(c.begin() + begin, c.begin() + end, 0.0);
     kernels::DeferredForces& d = deferred[b];
     d.clear();
-    const kernels::ForceSink sink{f, begin, end, &d, torques};
+    kernels::ForceSink sink{f, begin, end, &d, torques};
+    sink.zeroed = zero_first;
     out[b] = kernel(sink, start[b], start[b + 1]);
   };
   for_each_block(nb, run);
