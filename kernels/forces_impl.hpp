@@ -195,19 +195,43 @@ struct Scatter {
                                     const Vec3<B>& mi, const Vec3<B>& mj) requires(W > 1) {
     alignas(64) double ri[8 * W], rj[8 * W];
     end_rows(f, mi, mj, ri, rj);
+    // The cache and the block bounds in locals for the batch: through `this` the compiler
+    // reloads them after every store to a row.
+    const std::size_t ob = out.own_begin, on = out.own_end - out.own_begin;
+    double* const rw = rows;
+    std::size_t h = held;
+    alignas(64) double a[8];
+    std::copy_n(acc, 8, a);
+    // r = {f, m, 0, 0} of one end (m = 0 without torques: the moment slots are then never
+    // copied back). `hold`: an i-end (self end), whose particle the cache takes over.
+    const auto add = [&](std::uint32_t q, const double* r, bool hold)
+        __attribute__((always_inline)) {
+      if (q == h) return add_row_to<B>(a, a, r);
+      const std::size_t rq = q - ob;  // unsigned: at least `on` when q is not owned
+      if (rq >= on) return defer(q, r[0], r[1], r[2], r[3], r[4], r[5]);
+      double* s = rw + 8 * rq;
+      if (hold) {
+        if (h != k_none) std::copy_n(a, 8, rw + 8 * (h - ob));
+        h = q;
+        return add_row_to<B>(a, s, r);
+      }
+      add_row_to<B>(s, s, r);
+    };
     if (!out.self_side.empty()) {
       for (std::size_t l = 0; l < n; ++l) {
         if (out.self_side[k0 + l])
-          add_row(j[k0 + l], rj + 8 * l, true);
+          add(j[k0 + l], rj + 8 * l, true);
         else
-          add_row(i[k0 + l], ri + 8 * l, true);
+          add(i[k0 + l], ri + 8 * l, true);
       }
-      return;
+    } else {
+      for (std::size_t l = 0; l < n; ++l) {
+        add(i[k0 + l], ri + 8 * l, true);
+        add(j[k0 + l], rj + 8 * l, false);
+      }
     }
-    for (std::size_t l = 0; l < n; ++l) {
-      add_row(i[k0 + l], ri + 8 * l, true);
-      add_row(j[k0 + l], rj + 8 * l, false);
-    }
+    held = h;
+    std::copy_n(a, 8, acc);
   }
 
  private:
@@ -230,19 +254,6 @@ struct Scatter {
     out.f.tx[q] += m0;
     out.f.ty[q] += m1;
     out.f.tz[q] += m2;
-  }
-  // The SIMD kernels: r = {f, m, 0, 0} of one end (m = 0 without torques: the moment slots are
-  // then never copied back). `hold`: an i-end (self end), whose particle the cache takes over.
-  FRACDEM_INLINE void add_row(std::uint32_t q, const double* r, bool hold) {
-    if (q == held) return add_row_to<B>(acc, acc, r);
-    if (!owned(q)) return defer(q, r[0], r[1], r[2], r[3], r[4], r[5]);
-    double* s = rows + 8 * (q - out.own_begin);
-    if (hold) {
-      release();
-      held = q;
-      return add_row_to<B>(acc, s, r);
-    }
-    add_row_to<B>(s, s, r);
   }
   void release() {
     if (held == k_none) return;
