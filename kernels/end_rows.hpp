@@ -49,22 +49,19 @@ inline void transpose8(const __m512d (&r)[8], __m512d (&o)[8]) {
   }
   // 128-bit pairs: u0 holds lanes 0 and 4, u1 lanes 2 and 6, u2 lanes 1 and 5, u3 lanes 3 and 7
   // of rows 0-3; u4 .. u7 the same of rows 4-7.
-  for (int h = 0; h < 2; ++h) {
-    __m512d* v = u + 4 * h;
-    const __m512d* w = t + 4 * h;
-    v[0] = _mm512_shuffle_f64x2(w[0], w[2], 0x88);
-    v[1] = _mm512_shuffle_f64x2(w[0], w[2], 0xDD);
-    v[2] = _mm512_shuffle_f64x2(w[1], w[3], 0x88);
-    v[3] = _mm512_shuffle_f64x2(w[1], w[3], 0xDD);
+  for (int q = 0; q < 2; ++q) {
+    for (int p = 0; p < 2; ++p) {
+      const int m = 4 * q + p;  // t[m] with t[m + 2]
+      u[4 * q + 2 * p] = _mm512_shuffle_f64x2(t[m], t[m + 2], 0x88);
+      u[4 * q + 2 * p + 1] = _mm512_shuffle_f64x2(t[m], t[m + 2], 0xDD);
+    }
   }
-  o[0] = _mm512_shuffle_f64x2(u[0], u[4], 0x88);
-  o[1] = _mm512_shuffle_f64x2(u[2], u[6], 0x88);
-  o[2] = _mm512_shuffle_f64x2(u[1], u[5], 0x88);
-  o[3] = _mm512_shuffle_f64x2(u[3], u[7], 0x88);
-  o[4] = _mm512_shuffle_f64x2(u[0], u[4], 0xDD);
-  o[5] = _mm512_shuffle_f64x2(u[2], u[6], 0xDD);
-  o[6] = _mm512_shuffle_f64x2(u[1], u[5], 0xDD);
-  o[7] = _mm512_shuffle_f64x2(u[3], u[7], 0xDD);
+  // Output lanes l and l + 4 come from the pair that holds them.
+  constexpr int from[4] = {0, 2, 1, 3};
+  for (int l = 0; l < 4; ++l) {
+    o[l] = _mm512_shuffle_f64x2(u[from[l]], u[from[l] + 4], 0x88);
+    o[l + 4] = _mm512_shuffle_f64x2(u[from[l]], u[from[l] + 4], 0xDD);
+  }
 }
 
 // Rows [8 l, 8 l + 8) of `out` = lane l of (r0 .. r5, 0, 0), for the 8 lanes of the r.
