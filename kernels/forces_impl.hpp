@@ -306,7 +306,9 @@ struct Scatter {
 // 16 to 256 items ahead all within noise of each other, none ahead 20-45 % slower; 32 items
 // keep the fetched lines (320 for ten columns) inside L1. Prefetching the i-ends, the force
 // columns (in cache: the block zeroed them) or the per-item state measured slower or equal.
-// The SIMD kernels only (W > 1): see Scatter for the scalar twin.
+// The scalar twin prefetches the same way: 1.04-1.14x (granular) and 1.01-1.05x (bonded) on
+// its step, side by side (2026-12-25; on 2026-12-24 it had gone without, measured together with
+// the register cache it does not use).
 inline constexpr std::size_t k_prefetch_ahead = 32;
 
 template <std::size_t N>
@@ -314,12 +316,12 @@ struct LineFetch {
   const double* col[N];
   // Prefetches, for the batch of W items at k0, the lines of the W items k_prefetch_ahead
   // places on (in whole batches) at their ends j, and returns those ends; nullptr where
-  // nothing is fetched (the scalar twin, the list's last batches).
+  // nothing is fetched (the list's last batches).
   template <std::size_t W>
   FRACDEM_INLINE const std::uint32_t* ahead(std::span<const std::uint32_t> j,
                                             std::size_t k0) const {
     constexpr std::size_t skip = (k_prefetch_ahead + W - 1) / W * W;
-    if (W == 1 || k0 + skip + W > j.size()) return nullptr;
+    if (k0 + skip + W > j.size()) return nullptr;
     const std::uint32_t* jn = j.data() + k0 + skip;
     for (std::size_t l = 0; l < W; ++l)
       for (std::size_t c = 0; c < N; ++c) __builtin_prefetch(col[c] + jn[l]);
