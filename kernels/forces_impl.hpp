@@ -179,6 +179,7 @@ struct Scatter {
   // call, as the compiler chose before.
   FRACDEM_INLINE void operator()(std::size_t k0, std::size_t n, const Vec3<B>& f, const Vec3<B>& mi,
                                  const Vec3<B>& mj) requires(W == 1) {
+    (void)n;  // one lane: n is 1
     const double v[9] = {f.x, f.y, f.z, mi.x, mi.y, mi.z, mj.x, mj.y, mj.z};
     if (!out.self_side.empty()) {
       if (out.self_side[k0])
@@ -187,7 +188,6 @@ struct Scatter {
         add_column(i[k0], -1.0, v, 3);
       return;
     }
-    (void)n;
     add_column(i[k0], -1.0, v, 3);
     add_column(j[k0], 1.0, v, 6);
   }
