@@ -197,8 +197,10 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   state.SetLabel(s.kernel_set.name);
 }
 
-// `per_call` steps per advance() call: 1 is the stage runner's step; more lets the end of one
-// step and the start of the next share one pass over the particles (step-fused/...).
+// `per_call` steps per advance() call: 1 ends every step with its own kick pass (the stage
+// runner's step when something observes every step); more lets the end of one step and the
+// start of the next share one pass over the particles (step-fused/..., 10 per call; the runner
+// advances up to k_max_chunk steps per call between the steps something must look at).
 void step(benchmark::State& state, std::string scene_name, KernelArg k, int threads, int per_call) {
   // A copy of the built scene: every run starts from the same state. The scene relaxes while it
   // is stepped, so runs on the shared scene met other contact densities and rebuild rates, and
