@@ -91,10 +91,8 @@ struct DoubleHalves<xsimd::batch<float, A>> {
   static constexpr bool k_avx512 = std::is_same_v<A, xsimd::avx512f>;
   static constexpr std::size_t n = 2;
   static __m512d get(const xsimd::batch<float, A>& v, std::size_t h) {
-    const __m512 x = v;
-    return h == 0
-               ? _mm512_cvtps_pd(_mm512_castps512_ps256(x))
-               : _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(x), 1)));
+    using F = FastIo<xsimd::batch<float, A>>;  // its exact float-to-double halves
+    return h == 0 ? F::low(v) : F::high(v);
   }
 };
 template <class B>

@@ -149,7 +149,6 @@ struct ItemWriter {
 // and the sums are the same to the bit.
 template <class B>
 struct Scatter {
-  using Real = typename Lanes<B>::Real;
   static constexpr std::size_t W = Lanes<B>::W;
   static constexpr std::size_t k_none = ~std::size_t{0};
   const ForceSink& out;
