@@ -236,9 +236,7 @@ struct Scatter {
  private:
   bool owned(std::size_t q) const { return q >= out.own_begin && q < out.own_end; }
   void defer(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
-    DeferredForces& d = *out.deferred;
-    d.q.push_back(q);
-    d.v.insert(d.v.end(), {f0, f1, f2, m0, m1, m2});
+    out.deferred->push(q, f0, f1, f2, m0, m1, m2);
   }
   // The scalar twin: v = {f, mi, mj}, the moment at offset t; without torques no moment.
   FRACDEM_INLINE void add_column(std::uint32_t q, double sign, const double (&v)[9], int t) {

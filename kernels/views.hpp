@@ -51,16 +51,53 @@ struct ParticleForces {
 };
 
 // Contributions of one block's items to particles the block does not own, in the order the
-// block made them (item order; end i, then end j). The caller adds them after every block has
-// run, block by block, so each particle's sum has one order whatever the thread count.
+// block made them (item order; end i, then end j), kept apart by the receiving particle's
+// block (q / block): a bucket per receiving block, each in that order. The caller adds them
+// after every block has run, receiving block by receiving block (in parallel), each from the
+// lists in block order, so each particle's sum has one order whatever the thread count, and a
+// receiving block's force lines stay in cache while it takes its entries.
 struct DeferredForces {
-  std::vector<std::uint32_t> q;
-  std::vector<double> v;  // six per entry: force x y z, torque x y z
-  void clear() {
-    q.clear();
-    v.clear();
+  struct Bucket {
+    std::uint32_t block = 0;  // the receiving block
+    std::vector<std::uint32_t> q;
+    std::vector<double> v;  // six per entry: force x y z, torque x y z
+  };
+  // Starts an empty list for receiving blocks of `block_size` particles; keeps the buckets'
+  // storage for the next step.
+  void clear(std::size_t block_size) {
+    block_ = block_size;
+    for (std::size_t b = 0; b < used_; ++b) {
+      buckets_[b].q.clear();
+      buckets_[b].v.clear();
+    }
+    used_ = 0;
+    last_ = 0;
   }
-  std::size_t size() const { return q.size(); }
+  void push(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
+    const auto rb = static_cast<std::uint32_t>(q / block_);
+    if (last_ >= used_ || buckets_[last_].block != rb) last_ = find(rb);
+    Bucket& b = buckets_[last_];
+    b.q.push_back(q);
+    b.v.insert(b.v.end(), {f0, f1, f2, m0, m1, m2});
+  }
+  std::span<const Bucket> buckets() const { return {buckets_.data(), used_}; }
+  std::size_t size() const {
+    std::size_t n = 0;
+    for (const Bucket& b : buckets()) n += b.q.size();
+    return n;
+  }
+
+ private:
+  std::size_t find(std::uint32_t rb) {
+    for (std::size_t b = 0; b < used_; ++b)
+      if (buckets_[b].block == rb) return b;
+    if (used_ == buckets_.size()) buckets_.emplace_back();
+    buckets_[used_].block = rb;
+    return used_++;
+  }
+  std::vector<Bucket> buckets_;
+  std::size_t used_ = 0, last_ = 0;
+  std::size_t block_ = ~std::size_t{0} >> 1;  // one bucket unless clear() says otherwise
 };
 
 // Where a force kernel adds its items' forces and moments (DESIGN §6): straight into the

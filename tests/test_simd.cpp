@@ -395,22 +395,25 @@ struct LatticeScene : PairScene {
   }
 };
 
-// The deferred adds (core/step/force_blocks.hpp) above k_parallel_deferred entries run in
-// parallel, one range of receiving particles per thread: every particle must still receive its
-// entries list by list and in list order, so the sums are bitwise those of one serial sweep,
-// with 1, 2 and 4 threads. The entries' magnitudes span 1e-6..1e6 with both signs, so that
-// another order changes the sums (checked: the sweep in reverse order differs for most
-// particles); receivers lie in every block, below and above the list's own (as the 16-item
-// alignment of the block starts gives), the block size does not divide the particle count, and
-// no receiving range is a whole number of blocks on 4 threads.
+// The deferred adds (core/step/force_blocks.hpp) run by receiving block, in parallel: every
+// particle must still receive its entries list by list and in list order, so the sums are
+// bitwise those of one serial sweep over the lists, with 1, 2 and 4 threads. The entries'
+// magnitudes span 1e-6..1e6 with both signs, so that another order changes the sums (checked:
+// the sweep in reverse order differs for most particles); receivers lie in every block, below
+// and above the list's own (as the 16-item alignment of the block starts gives), and the block
+// size does not divide the particle count.
 TEST(ForceBlocks, ParallelDeferredAddsKeepEachParticlesOrder) {
   const std::size_t n = 2003, block = 37, lists = (n + block - 1) / block;
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-1, 1);
   std::uniform_int_distribution<std::uint32_t> who(0, n - 1);
   std::vector<DeferredForces> deferred(lists);
-  std::size_t total = 0;
+  // The same entries as flat lists, for the serial reference.
+  std::vector<std::vector<std::uint32_t>> flat_q(lists);
+  std::vector<std::vector<double>> flat_v(lists);
+  std::size_t buckets = 0;
   for (std::size_t l = 0; l < lists; ++l) {
+    deferred[l].clear(block);
     const std::size_t count = 1500 + l % 50;
     for (std::size_t e = 0; e < count; ++e) {
       // Mostly near the list's own block, as in a Morton-ordered scene; some anywhere.
@@ -418,19 +421,24 @@ TEST(ForceBlocks, ParallelDeferredAddsKeepEachParticlesOrder) {
           e % 5 == 0 ? who(rng)
                      : static_cast<std::uint32_t>(std::min<double>(
                            n - 1, std::max(0.0, double(l * block) + 3.0 * block * u(rng))));
-      deferred[l].q.push_back(q);
-      for (int c = 0; c < 6; ++c) deferred[l].v.push_back(u(rng) * std::pow(10.0, 6 * u(rng)));
+      double v[6];
+      for (double& x : v) x = u(rng) * std::pow(10.0, 6 * u(rng));
+      deferred[l].push(q, v[0], v[1], v[2], v[3], v[4], v[5]);
+      flat_q[l].push_back(q);
+      flat_v[l].insert(flat_v[l].end(), v, v + 6);
     }
-    total += count;
+    ASSERT_EQ(deferred[l].size(), count);
+    buckets += deferred[l].buckets().size();
   }
-  ASSERT_GT(total, core::k_parallel_deferred) << "the parallel path must run";
+  ASSERT_GT(buckets, 10 * lists) << "each list must feed many receiving blocks";
   auto serial = [&](bool reverse) {
     std::vector<std::vector<double>> c(6, std::vector<double>(n, 1.0));
     for (std::size_t l = 0; l < lists; ++l) {
-      const DeferredForces& d = deferred[reverse ? lists - 1 - l : l];
-      for (std::size_t k = 0; k < d.size(); ++k) {
-        const std::size_t e = reverse ? d.size() - 1 - k : k;
-        for (int a = 0; a < 6; ++a) c[a][d.q[e]] += d.v[6 * e + a];
+      const std::size_t ll = reverse ? lists - 1 - l : l;
+      const std::size_t m = flat_q[ll].size();
+      for (std::size_t k = 0; k < m; ++k) {
+        const std::size_t e = reverse ? m - 1 - k : k;
+        for (int a = 0; a < 6; ++a) c[a][flat_q[ll][e]] += flat_v[ll][6 * e + a];
       }
     }
     return c;
@@ -646,8 +654,7 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
             if (q >= own_begin && q < own_end) {
               for (int a = 0; a < 6; ++a) c[a][q] += v[a];
             } else {
-              d.q.push_back(q);
-              d.v.insert(d.v.end(), v.begin(), v.end());
+              d.push(q, v[0], v[1], v[2], v[3], v[4], v[5]);
             }
           }
         }
@@ -674,10 +681,15 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
       for (int a = 0; a < 6; ++a)
         EXPECT_EQ(std::memcmp(c[a].data(), want[a].data(), n * sizeof(double)), 0)
             << what << ", column " << a;
-      EXPECT_EQ(d.q, want_d.q) << what;
-      // (compared by value: a contribution read back from a zeroed column is +0 where the
-      // kernel defers -0)
-      EXPECT_EQ(d.v, want_d.v) << what;
+      // The deferred entries bucket by bucket (one bucket here: no block size was set).
+      ASSERT_EQ(d.buckets().size(), want_d.buckets().size()) << what;
+      for (std::size_t b = 0; b < d.buckets().size(); ++b) {
+        EXPECT_EQ(d.buckets()[b].block, want_d.buckets()[b].block) << what;
+        EXPECT_EQ(d.buckets()[b].q, want_d.buckets()[b].q) << what;
+        // (compared by value: a contribution read back from a zeroed column is +0 where the
+        // kernel defers -0)
+        EXPECT_EQ(d.buckets()[b].v, want_d.buckets()[b].v) << what;
+      }
     }
   }
 }

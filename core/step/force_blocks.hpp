@@ -29,17 +29,12 @@ std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
                                             std::span<const std::uint32_t> i,
                                             std::span<const std::uint32_t> j, bool lower_is_i);
 
-// Below this many deferred entries in all the lists, one serial sweep is cheaper than
-// splitting them by receiving particle (both give the same sums). The 97k-particle bench
-// scenes have ~22k entries a list set: alone, 0.094 ms serial and 0.098 ms split on 2 threads
-// (AMD EPYC Zen 5, 2 vCPUs); the split buys nothing there and costs a parallel_for.
-inline constexpr std::size_t k_parallel_deferred = 65536;
-
-// Adds the deferred contributions to `f`, list by list in order (torques with `torques`).
-// Every particle receives its entries in that order, so the sums are those of one serial
-// sweep; on more than one thread, ranges of receiving particles (one per thread, of the n) are
-// summed in parallel, each from its own entries of every list, taken list by list and in list
-// order. `block` is the force-block size (one block: serial).
+// Adds the deferred contributions to `f` (torques with `torques`): each receiving block of
+// `block` particles (the lists' bucket size) takes its buckets list by list in order, so every
+// particle receives its entries in the order of one serial sweep over the lists, whatever the
+// thread count; the receiving blocks run in parallel, and each block's force lines stay in
+// cache while it takes its entries (before 2026-12-25 one sweep over every list, serial below
+// 65 536 entries, missing on the receivers' lines).
 void add_deferred(std::span<const kernels::DeferredForces> deferred,
                   const kernels::ParticleForces& f, bool torques, std::size_t n, std::size_t block);
 
@@ -61,7 +56,7 @@ std::vector<R> run_force_blocks(std::size_t n, std::size_t block, std::span<cons
       for (const kernels::mspan& c : {f.fx, f.fy, f.fz, f.tx, f.ty, f.tz})
         if (!c.empty()) std::fill(c.begin() + begin, c.begin() + end, 0.0);
     kernels::DeferredForces& d = deferred[b];
-    d.clear();
+    d.clear(block);
     kernels::ForceSink sink{f, begin, end, &d, torques};
     sink.zeroed = zero_first;
     out[b] = kernel(sink, start[b], start[b + 1]);
