@@ -73,6 +73,8 @@ struct DeferredForces {
     used_ = 0;
     last_ = 0;
   }
+  // Appends an entry to its receiving block's bucket: the last one used, else found by a
+  // linear search (a block of a Morton-ordered list feeds a handful of receiving blocks).
   void push(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
     const auto rb = static_cast<std::uint32_t>(q / block_);
     if (last_ >= used_ || buckets_[last_].block != rb) last_ = find(rb);
