@@ -76,8 +76,12 @@ struct DeferredForces {
   // Appends an entry to its receiving block's bucket: the last one used, else found by a
   // linear search (a block of a Morton-ordered list feeds a handful of receiving blocks).
   void push(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
-    const auto rb = static_cast<std::uint32_t>(q / block_);
-    if (last_ >= used_ || buckets_[last_].block != rb) last_ = find(rb);
+    // No division while q stays in the last bucket's block (unsigned: q below it counts too).
+    if (used_ == 0 || q - last_first_ >= block_) {
+      const std::size_t rb = q / block_;
+      last_ = find(static_cast<std::uint32_t>(rb));
+      last_first_ = rb * block_;
+    }
     Bucket& b = buckets_[last_];
     b.q.push_back(q);
     b.v.insert(b.v.end(), {f0, f1, f2, m0, m1, m2});
@@ -99,6 +103,7 @@ struct DeferredForces {
   }
   std::vector<Bucket> buckets_;
   std::size_t used_ = 0, last_ = 0;
+  std::size_t last_first_ = 0;                // first particle of bucket last_'s block
   std::size_t block_ = ~std::size_t{0} >> 1;  // one bucket unless clear() says otherwise
 };
 
