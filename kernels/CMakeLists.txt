@@ -16,7 +16,10 @@ target_link_libraries(fracdem_kernels PUBLIC xsimd TBB::tbb PRIVATE fracdem_warn
 # AVX-512 unit is the fast variant: it contracts into FMA and uses refined reciprocal and
 # root estimates (kernels/fast_math.hpp), within ~2 ulp per operation of the reference.
 # The gather has no products to contract and stays bitwise equal in every unit.
-target_compile_options(fracdem_kernels PRIVATE -ffp-contract=off)
+# -fno-math-errno: std::sqrt compiles to the bare instruction, without the test and the
+# library call that would set errno for a negative argument (the result is the same IEEE
+# root; the laws never read errno).
+target_compile_options(fracdem_kernels PRIVATE -ffp-contract=off -fno-math-errno)
 set_source_files_properties(kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 set_source_files_properties(kernels_avx512.cpp kernels_avx512_f32.cpp PROPERTIES
   COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512vl;-mavx512bw;-mavx2;-mfma;-ffp-contract=fast;-Wno-maybe-uninitialized;-Wno-uninitialized")
