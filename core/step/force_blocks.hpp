@@ -32,9 +32,8 @@ std::vector<std::size_t> force_block_starts(std::size_t n, std::size_t block,
 // Adds the deferred contributions to `f` (torques with `torques`): each receiving block of
 // `block` particles (the lists' bucket size) takes its buckets list by list in order, so every
 // particle receives its entries in the order of one serial sweep over the lists, whatever the
-// thread count; the receiving blocks run in parallel, and each block's force lines stay in
-// cache while it takes its entries (before 2026-12-25 one sweep over every list, serial below
-// 65 536 entries, missing on the receivers' lines).
+// thread count; the receiving blocks run in parallel (before 2026-12-25: one sweep over every
+// list, serial below 65 536 entries, on the calling thread while the others waited).
 void add_deferred(std::span<const kernels::DeferredForces> deferred,
                   const kernels::ParticleForces& f, bool torques, std::size_t n, std::size_t block);
 
