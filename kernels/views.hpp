@@ -57,39 +57,40 @@ struct ParticleForces {
 // lists in block order, so each particle's sum has one order whatever the thread count, and a
 // receiving block's force lines stay in cache while it takes its entries.
 struct DeferredForces {
+  struct Entry {
+    std::uint32_t q;  // the receiving particle
+    double v[6];      // force x y z, torque x y z
+  };
   struct Bucket {
     std::uint32_t block = 0;  // the receiving block
-    std::vector<std::uint32_t> q;
-    std::vector<double> v;  // six per entry: force x y z, torque x y z
+    std::vector<Entry> entries;
   };
   // Starts an empty list for receiving blocks of `block_size` particles; keeps the buckets'
   // storage for the next step.
   void clear(std::size_t block_size) {
     block_ = block_size;
-    for (std::size_t b = 0; b < used_; ++b) {
-      buckets_[b].q.clear();
-      buckets_[b].v.clear();
-    }
+    shift_ = -1;
+    for (int s = 0; s < 32; ++s)
+      if (block_size == std::size_t{1} << s) shift_ = s;
+    for (std::size_t b = 0; b < used_; ++b) buckets_[b].entries.clear();
     used_ = 0;
     last_ = 0;
   }
   // Appends an entry to its receiving block's bucket: the last one used, else found by a
   // linear search (a block of a Morton-ordered list feeds a handful of receiving blocks).
   void push(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
-    // No division while q stays in the last bucket's block (unsigned: q below it counts too).
+    // Nothing to find while q stays in the last bucket's block (unsigned: q below it too).
     if (used_ == 0 || q - last_first_ >= block_) {
-      const std::size_t rb = q / block_;
+      const std::size_t rb = shift_ >= 0 ? q >> shift_ : q / block_;
       last_ = find(static_cast<std::uint32_t>(rb));
       last_first_ = rb * block_;
     }
-    Bucket& b = buckets_[last_];
-    b.q.push_back(q);
-    b.v.insert(b.v.end(), {f0, f1, f2, m0, m1, m2});
+    buckets_[last_].entries.push_back({q, {f0, f1, f2, m0, m1, m2}});
   }
   std::span<const Bucket> buckets() const { return {buckets_.data(), used_}; }
   std::size_t size() const {
     std::size_t n = 0;
-    for (const Bucket& b : buckets()) n += b.q.size();
+    for (const Bucket& b : buckets()) n += b.entries.size();
     return n;
   }
 
@@ -105,6 +106,7 @@ struct DeferredForces {
   std::size_t used_ = 0, last_ = 0;
   std::size_t last_first_ = 0;                // first particle of bucket last_'s block
   std::size_t block_ = ~std::size_t{0} >> 1;  // one bucket unless clear() says otherwise
+  int shift_ = -1;                            // log2(block_) when a power of two
 };
 
 // Where a force kernel adds its items' forces and moments (DESIGN §6): straight into the

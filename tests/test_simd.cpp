@@ -684,11 +684,17 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
       // The deferred entries bucket by bucket (one bucket here: no block size was set).
       ASSERT_EQ(d.buckets().size(), want_d.buckets().size()) << what;
       for (std::size_t b = 0; b < d.buckets().size(); ++b) {
-        EXPECT_EQ(d.buckets()[b].block, want_d.buckets()[b].block) << what;
-        EXPECT_EQ(d.buckets()[b].q, want_d.buckets()[b].q) << what;
-        // (compared by value: a contribution read back from a zeroed column is +0 where the
-        // kernel defers -0)
-        EXPECT_EQ(d.buckets()[b].v, want_d.buckets()[b].v) << what;
+        const auto& got = d.buckets()[b];
+        const auto& ref = want_d.buckets()[b];
+        EXPECT_EQ(got.block, ref.block) << what;
+        ASSERT_EQ(got.entries.size(), ref.entries.size()) << what;
+        for (std::size_t e = 0; e < got.entries.size(); ++e) {
+          EXPECT_EQ(got.entries[e].q, ref.entries[e].q) << what << ", entry " << e;
+          // (compared by value: a contribution read back from a zeroed column is +0 where the
+          // kernel defers -0)
+          for (int a = 0; a < 6; ++a)
+            EXPECT_EQ(got.entries[e].v[a], ref.entries[e].v[a]) << what << ", entry " << e;
+        }
       }
     }
   }

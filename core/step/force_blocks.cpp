@@ -47,10 +47,9 @@ void add_deferred(std::span<const kernels::DeferredForces> deferred,
   // Receiving blocks in parallel: each writes only its own particles.
   for_each_block(nb, [&](std::size_t c) {
     for (std::size_t k = start[c]; k < start[c + 1]; ++k) {
-      const Bucket& b = *order[k];
-      for (std::size_t e = 0; e < b.q.size(); ++e) {
-        const std::uint32_t q = b.q[e];
-        const double* v = &b.v[6 * e];
+      for (const kernels::DeferredForces::Entry& e : order[k]->entries) {
+        const std::uint32_t q = e.q;
+        const double* v = e.v;
         f.fx[q] += v[0];
         f.fy[q] += v[1];
         f.fz[q] += v[2];
