@@ -240,17 +240,11 @@ struct Scatter {
   }
   // The scalar twin: v = {f, mi, mj}, the moment at offset t; without torques no moment.
   FRACDEM_INLINE void add_column(std::uint32_t q, double sign, const double (&v)[9], int t) {
-    const double f0 = sign * v[0], f1 = sign * v[1], f2 = sign * v[2];
-    const double m0 = out.torques ? v[t] : 0.0, m1 = out.torques ? v[t + 1] : 0.0,
-                 m2 = out.torques ? v[t + 2] : 0.0;
-    if (!owned(q)) return defer(q, f0, f1, f2, m0, m1, m2);
-    out.f.fx[q] += f0;
-    out.f.fy[q] += f1;
-    out.f.fz[q] += f2;
-    if (!out.torques) return;
-    out.f.tx[q] += m0;
-    out.f.ty[q] += m1;
-    out.f.tz[q] += m2;
+    const bool m = out.torques;
+    const double e[6] = {sign * v[0], sign * v[1], sign * v[2],
+                         m ? v[t] : 0.0, m ? v[t + 1] : 0.0, m ? v[t + 2] : 0.0};
+    if (!owned(q)) return defer(q, e[0], e[1], e[2], e[3], e[4], e[5]);
+    out.f.add(q, e, m);
   }
   void release() {
     if (held == k_none) return;

@@ -2,6 +2,7 @@
 // (STYLE.md 2: kernels see spans, never containers).
 #pragma once
 
+#include <bit>
 #include <cstdint>
 #include <span>
 #include <type_traits>
@@ -48,6 +49,16 @@ struct PairView {
 // Per-particle force and torque columns.
 struct ParticleForces {
   mspan fx, fy, fz, tx, ty, tz;
+  // Particle q's force += v[0..3) and, with `torques`, its torque += v[3..6).
+  void add(std::size_t q, const double* v, bool torques) const {
+    fx[q] += v[0];
+    fy[q] += v[1];
+    fz[q] += v[2];
+    if (!torques) return;
+    tx[q] += v[3];
+    ty[q] += v[4];
+    tz[q] += v[5];
+  }
 };
 
 // Contributions of one block's items to particles the block does not own, in the order the
@@ -69,9 +80,7 @@ struct DeferredForces {
   // storage for the next step.
   void clear(std::size_t block_size) {
     block_ = block_size;
-    shift_ = -1;
-    for (int s = 0; s < 32; ++s)
-      if (block_size == std::size_t{1} << s) shift_ = s;
+    shift_ = std::has_single_bit(block_size) ? std::countr_zero(block_size) : -1;
     for (std::size_t b = 0; b < used_; ++b) buckets_[b].entries.clear();
     used_ = 0;
     last_ = 0;

@@ -47,17 +47,7 @@ void add_deferred(std::span<const kernels::DeferredForces> deferred,
   // Receiving blocks in parallel: each writes only its own particles.
   for_each_block(nb, [&](std::size_t c) {
     for (std::size_t k = start[c]; k < start[c + 1]; ++k) {
-      for (const kernels::DeferredForces::Entry& e : order[k]->entries) {
-        const std::uint32_t q = e.q;
-        const double* v = e.v;
-        f.fx[q] += v[0];
-        f.fy[q] += v[1];
-        f.fz[q] += v[2];
-        if (!torques) continue;
-        f.tx[q] += v[3];
-        f.ty[q] += v[4];
-        f.tz[q] += v[5];
-      }
+      for (const kernels::DeferredForces::Entry& e : order[k]->entries) f.add(e.q, e.v, torques);
     }
   });
 }
