@@ -197,16 +197,32 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   state.SetLabel(s.kernel_set.name);
 }
 
+// The step benchmarks' window: every run of every kernel and thread count steps the same
+// trajectory, k_window_steps steps from the built scene after k_window_warmup more. The scene
+// relaxes while it is stepped (its free z faces open, contacts fall from 2.9 to 2.2 per
+// particle over LAMMPS' 550 steps and the rebuild rate rises), so runs timed by
+// --benchmark_min_time ran as many steps as their speed allowed and a faster run (2 threads,
+// AVX-512) was charged a later, costlier stretch: 0.043 rebuilds per step at 2 threads against
+// 0.024 at 1 thread in one run (2026-12-25). $FRACDEM_BENCH_STEPS and $FRACDEM_BENCH_WARMUP
+// override the window (FRACDEM_BENCH_WARMUP=45 FRACDEM_BENCH_STEPS=500: LAMMPS' own, 50 + 500).
+long env_steps(const char* name, long fallback) {
+  const char* e = std::getenv(name);
+  return e && std::atol(e) >= 0 && *e ? std::atol(e) : fallback;
+}
+const long k_window_steps = std::max(1L, env_steps("FRACDEM_BENCH_STEPS", 100));
+const long k_window_warmup = env_steps("FRACDEM_BENCH_WARMUP", 0);
+
 // `per_call` steps per advance() call: 1 ends every step with its own kick pass (the stage
 // runner's step when something observes every step); more lets the end of one step and the
 // start of the next share one pass over the particles (step-fused/..., 10 per call; the runner
 // advances up to k_max_chunk steps per call between the steps something must look at).
 void step(benchmark::State& state, std::string scene_name, KernelArg k, int threads, int per_call) {
-  // A copy of the built scene: every run starts from the same state. The scene relaxes while it
-  // is stepped, so runs on the shared scene met other contact densities and rebuild rates, and
-  // rates of one kernel at 1 and 2 threads were taken at different states.
+  // A copy of the built scene: every run starts from the same state and, with the fixed
+  // iteration count register_all() sets, steps the same window.
   core::System s = scene(scene_name, k);
   tbb::task_arena arena(threads);
+  if (k_window_warmup > 0)
+    arena.execute([&] { s.advance(static_cast<std::uint64_t>(k_window_warmup)); });
   const std::size_t builds0 = s.neighbors.rebuild_count();
   double contacts = 0;  // loaded contacts after each call, for the side-by-side with LAMMPS
   for (auto _ : state) {
@@ -297,10 +313,12 @@ void register_all() {
       for (const char* scene_name : {"granular", "bonded"}) {
         benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
                                      step, scene_name, k, th, 1)
+            ->Iterations(k_window_steps)
             ->Unit(benchmark::kMillisecond);
         benchmark::RegisterBenchmark(
             ("step-fused/" + std::string(scene_name) + "/" + suffix).c_str(), step, scene_name, k,
             th, 10)
+            ->Iterations(std::max(1L, k_window_steps / 10))
             ->Unit(benchmark::kMillisecond);
       }
       // A scene that stores no spin or torque columns (issue Step 8 item 2), and the same scene
@@ -308,6 +326,7 @@ void register_all() {
       for (const char* scene_name : {"granular-frictionless", "granular-frictionless-kept"})
         benchmark::RegisterBenchmark(("step/" + std::string(scene_name) + "/" + suffix).c_str(),
                                      step, scene_name, k, th, 1)
+            ->Iterations(k_window_steps)
             ->Unit(benchmark::kMillisecond);
       // 200 steps per call, so that a call includes the neighbour rebuilds (and their history
       // archive) at the scene's own rate: for instruction counts (callgrind) per particle-step.
