@@ -225,9 +225,11 @@ void step(benchmark::State& state, std::string scene_name, KernelArg k, int thre
     arena.execute([&] { s.advance(static_cast<std::uint64_t>(k_window_warmup)); });
   const std::size_t builds0 = s.neighbors.rebuild_count();
   double contacts = 0;  // loaded contacts after each call, for the side-by-side with LAMMPS
+  double sliding = 0;   // and those at the Coulomb cap
   for (auto _ : state) {
     arena.execute([&] { s.advance(static_cast<std::uint64_t>(per_call)); });
     contacts += double(s.counters.contacts);
+    sliding += double(s.counters.sliding);
   }
   state.counters["rebuilds_per_step"] =
       double(s.neighbors.rebuild_count() - builds0) / double(state.iterations() * per_call);
@@ -240,6 +242,8 @@ void step(benchmark::State& state, std::string scene_name, KernelArg k, int thre
   // while it is stepped, and bench/lammps/run prints the same figure for LAMMPS's run.
   state.counters["contacts_per_particle"] =
       contacts / double(state.iterations()) / double(s.particles.size());
+  state.counters["sliding_per_particle"] =
+      sliding / double(state.iterations()) / double(s.particles.size());
   state.counters["bonds_per_particle"] = double(s.bonds.size()) / double(s.particles.size());
   state.SetLabel(s.kernel_set.name);
 }
