@@ -11,6 +11,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <map>
 #include <memory>
@@ -248,6 +249,49 @@ void step(benchmark::State& state, std::string scene_name, KernelArg k, int thre
   state.SetLabel(s.kernel_set.name);
 }
 
+// Two threads against one on one trajectory, in wall-clock time: two copies of the scene step
+// the window in alternating chunks of 10 single steps, one copy on a 1-thread arena and one on a
+// 2-thread arena (the states stay bitwise equal, DESIGN §6), so the drift of a shared VM
+// between runs seconds or minutes apart falls on both alike. The step/ benchmarks' rates are per
+// second of the calling thread's CPU time, which leaves out its waits for the worker (their
+// 2-thread over 1-thread ratios can exceed 2); this one times the wall clock of both.
+//   two_over_one: wall time at 1 thread over wall time at 2 threads, over the whole window.
+void step_threads(benchmark::State& state, std::string scene_name, KernelArg k) {
+  core::System s1 = scene(scene_name, k);
+  core::System s2 = s1;
+  tbb::task_arena a1(1), a2(2);
+  if (k_window_warmup > 0) {
+    a1.execute([&] { s1.advance(static_cast<std::uint64_t>(k_window_warmup)); });
+    a2.execute([&] { s2.advance(static_cast<std::uint64_t>(k_window_warmup)); });
+  }
+  using clock = std::chrono::steady_clock;
+  double t1 = 0, t2 = 0;
+  bool first = true;  // which copy goes first in a chunk: alternated
+  const auto chunk = [](tbb::task_arena& a, core::System& s) {
+    const auto t0 = clock::now();
+    a.execute([&] {
+      for (int q = 0; q < 10; ++q) s.advance();
+    });
+    return std::chrono::duration<double>(clock::now() - t0).count();
+  };
+  for (auto _ : state) {
+    if (first) {
+      t1 += chunk(a1, s1);
+      t2 += chunk(a2, s2);
+    } else {
+      t2 += chunk(a2, s2);
+      t1 += chunk(a1, s1);
+    }
+    first = !first;
+  }
+  const double ps = double(s1.particles.size()) * 10.0 * double(state.iterations());
+  state.counters["two_over_one"] = t1 / t2;
+  state.counters["rate_1_thread"] = ps / t1;
+  state.counters["rate_2_threads"] = ps / t2;
+  state.counters["same_state"] = s1.particles.x == s2.particles.x && s1.particles.vx == s2.particles.vx;
+  state.SetLabel(s1.kernel_set.name);
+}
+
 // What each skipped feature saves: the contact kernel on the granular scene's pairs with a
 // feature set forced (friction and plasticity off or on; periodic always needed here).
 void features(benchmark::State& state, const char* isa, int index) {
@@ -332,6 +376,13 @@ void register_all() {
                                      step, scene_name, k, th, 1)
             ->Iterations(k_window_steps)
             ->Unit(benchmark::kMillisecond);
+      if (th == 1)
+        for (const char* scene_name : {"granular", "bonded"})
+          benchmark::RegisterBenchmark(
+              ("step-threads/" + std::string(scene_name) + "/" + std::string(k.label)).c_str(),
+              step_threads, scene_name, k)
+              ->Iterations(std::max(1L, k_window_steps / 10))
+              ->Unit(benchmark::kMillisecond);
       // 200 steps per call, so that a call includes the neighbour rebuilds (and their history
       // archive) at the scene's own rate: for instruction counts (callgrind) per particle-step.
       benchmark::RegisterBenchmark(("step-long/granular-frictionless/" + suffix).c_str(), step,

@@ -65,6 +65,19 @@ def rates(path):
     return out, data.get("context", {})
 
 
+def lockstep(path):
+    """name -> per-repetition two_over_one of the step-threads/ benchmarks: wall time at 1 thread
+    over wall time at 2 threads on one trajectory, stepped in alternating chunks."""
+    with open(path) as f:
+        data = json.load(f)
+    out = {}
+    for b in data.get("benchmarks", []):
+        if b.get("run_type", "iteration") == "iteration" and "two_over_one" in b:
+            name = re.sub(r"/iterations:\d+", "", b.get("run_name", b["name"]))
+            out.setdefault(name, []).append(float(b["two_over_one"]))
+    return out
+
+
 def reference_of(name):
     """The benchmark a ratio is taken against, or None."""
     m = re.match(r"^(contacts|bonds|step/[\w-]+)/([\w-]+)/threads:(\d+)(/n:\d+)?$", name)
@@ -120,7 +133,12 @@ def main(path, write=False):
                 print(f"float over double, {name}: {ratio(v, r[ref]):.2f}x")
         m = re.match(r"^(.*)/threads:2$", name)
         if m and f"{m.group(1)}/threads:1" in r:
-            print(f"2 threads over 1, {m.group(1)}: {ratio(v, r[m.group(1) + '/threads:1']):.2f}x")
+            print(f"2 threads over 1, {m.group(1)}: {ratio(v, r[m.group(1) + '/threads:1']):.2f}x"
+                  " (per second of the calling thread's CPU time)")
+    wall = lockstep(path)
+    for name, v in wall.items():
+        print(f"2 threads over 1, wall clock, {name}: {statistics.median(v):.2f}x (median of "
+              f"{len(v)}, {min(v):.2f}-{max(v):.2f})")
     stream = r.get("memory/stream/threads:1")
     for name, v in r.items():
         if not re.match(r"^contacts/[\w-]+/threads:1$", name) or "f32" in name:
@@ -133,6 +151,7 @@ def main(path, write=False):
                   f"{per_pair:.0f} B/pair), {v.rate / ISSUE_STREAM_BOUND:.0%} of the issue's "
                   f"300 M/s")
     summary = {"ratios_vs_reference": q}
+    summary["two_over_one_wall"] = {k: statistics.median(v) for k, v in wall.items()}
     summary["side_by_side"] = side_by_side(r)
     summary["scaling"] = scaling(r)
     summary["roofline"] = roofline(r)
