@@ -288,7 +288,8 @@ void step_threads(benchmark::State& state, std::string scene_name, KernelArg k) 
   state.counters["two_over_one"] = t1 / t2;
   state.counters["rate_1_thread"] = ps / t1;
   state.counters["rate_2_threads"] = ps / t2;
-  state.counters["same_state"] = s1.particles.x == s2.particles.x && s1.particles.vx == s2.particles.vx;
+  state.counters["same_state"] =
+      s1.particles.x == s2.particles.x && s1.particles.vx == s2.particles.vx;
   state.SetLabel(s1.kernel_set.name);
 }
 

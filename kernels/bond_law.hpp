@@ -128,8 +128,8 @@ FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T
     const T yt = p.yield_t + p.h_n * max0(st.up_n);
     const T yc = p.yield_c + p.h_n * max0(-st.up_n);
     const Mask<T> tension = st.n > yt, compression = st.n < -yc;
-    // The return mappings only when a lane yields (any_lane): the same bits, less work while the
-    // springs are elastic.
+    // The return mappings only when a lane yields (any_lane): the values the selects would give,
+    // less work while the springs are elastic.
     T du = zero;
     if (any_lane(tension) | any_lane(compression)) {
       const PlasticFlow<T> ft = normal_flow(st.n, p.kn_a, p.yield_t, p.h_n, st.up_n);

@@ -3,9 +3,10 @@
 // rotated into the current contact plane, Coulomb slip. Returns the force on j and the torques
 // on i and j, and the updated history. Branch-free (select), so that the same source runs on
 // scalars and on SIMD batches, except for the rare cases (yield, slide, release), which are
-// skipped when no lane meets them (any_lane, vec3.hpp). Features switched off at compile time cost nothing: without
-// friction there is no shear spring (and rotation cannot be excited by contacts), without
-// plasticity no return mapping. Cost per pair (all on): ~150 flops, two sqrt, four divisions.
+// skipped when no lane meets them (any_lane, vec3.hpp). Features switched off at compile time
+// cost nothing: without friction there is no shear spring (and rotation cannot be excited by
+// contacts), without plasticity no return mapping. Cost per pair (all on): ~150 flops, two sqrt,
+// four divisions.
 #pragma once
 
 #include "kernels/vec3.hpp"
