@@ -424,7 +424,9 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
         in_buf[DY][l] = static_cast<Real>(dy);
         in_buf[DZ][l] = static_cast<Real>(p.z[j] - p.z[i]);
         const double ri = p.radius[i], rj = p.radius[j];
-        const std::uint32_t mi = p.material[i], mj = p.material[j];
+        // One material: index 0 without loading the material column, a line per end that the
+        // prefetch does not fetch (perf: the scalar twin stalled on the j end's).
+        const std::uint32_t mi = nm == 1 ? 0 : p.material[i], mj = nm == 1 ? 0 : p.material[j];
         in_buf[RI][l] = static_cast<Real>(ri);
         in_buf[RJ][l] = static_cast<Real>(rj);
         in_buf[KI][l] = static_cast<Real>(t.kn_const[mi] + t.kn_per_r[mi] * ri);
