@@ -3,9 +3,8 @@
 // carried into the current plane like the contact shear force; optional elasto-plastic normal
 // and shear springs (1D return mapping, linear hardening); peak-stress break test
 // (tension-only normal part, Mohr–Coulomb shear). Returns the force on j, moments on i and j
-// and the new state. Branch-free (select) so that one source serves scalars and SIMD batches,
-// except that the return mappings are skipped when no lane yields (any_lane, vec3.hpp); without
-// the plasticity feature they are compiled out.
+// and the new state. Branch-free (select) so that one source serves scalars and SIMD batches;
+// without the plasticity feature the return mappings are compiled out.
 // Cost per bond: ~220 flops, five sqrt, eight divisions.
 #pragma once
 
@@ -128,15 +127,10 @@ FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T
     const T yt = p.yield_t + p.h_n * max0(st.up_n);
     const T yc = p.yield_c + p.h_n * max0(-st.up_n);
     const Mask<T> tension = st.n > yt, compression = st.n < -yc;
-    // The return mappings only when a lane yields (any_lane): the values the selects would give,
-    // less work while the springs are elastic.
-    T du = zero;
-    if (any_lane(tension) | any_lane(compression)) {
-      const PlasticFlow<T> ft = normal_flow(st.n, p.kn_a, p.yield_t, p.h_n, st.up_n);
-      const PlasticFlow<T> fc = normal_flow(-st.n, p.kn_a, p.yield_c, p.h_n, -st.up_n);
-      du = select(tension, ft.du, select(compression, -fc.du, zero));
-      out.plastic_work = select(tension, ft.work, select(compression, fc.work, zero));
-    }
+    const PlasticFlow<T> ft = normal_flow(st.n, p.kn_a, p.yield_t, p.h_n, st.up_n);
+    const PlasticFlow<T> fc = normal_flow(-st.n, p.kn_a, p.yield_c, p.h_n, -st.up_n);
+    const T du = select(tension, ft.du, select(compression, -fc.du, zero));
+    out.plastic_work = select(tension, ft.work, select(compression, fc.work, zero));
     st.up_n = st.up_n + du;
     st.up_acc = st.up_acc + abs(du);
     st.n = st.n - p.kn_a * du;
@@ -144,17 +138,12 @@ FRACDEM_INLINE BondOutput<T> bond_law(const BondInput<T>& in, const BondParams<T
     const T ys = p.yield_s + p.h_s * st.up_s;
     const T s2 = norm2(st.s);
     const Mask<T> sliding = s2 > ys * ys;
-    T dus = zero, ws = zero, scale = T(1);
-    if (any_lane(sliding)) {
-      const T m = root(s2);
-      dus = select(sliding, divide(m - ys, p.ks_a + p.h_s), zero);
-      ws = select(sliding, dus * (ys + half * p.h_s * dus), zero);
-      scale = select(sliding, divide(m - p.ks_a * dus, m), T(1));
-    }
-    out.plastic_work = out.plastic_work + ws;
+    const T m = root(s2);
+    const T dus = select(sliding, divide(m - ys, p.ks_a + p.h_s), zero);
+    out.plastic_work = out.plastic_work + select(sliding, dus * (ys + half * p.h_s * dus), zero);
     st.up_s = st.up_s + dus;
     st.up_acc = st.up_acc + dus;
-    st.s = scale * st.s;
+    st.s = select(sliding, divide(m - p.ks_a * dus, m), T(1)) * st.s;
   }
   // Moments stay elastic.
   st.t = old.t - p.ks_j * wn * in.dt;

@@ -2,11 +2,9 @@
 // elasto-plastic return mapping and linear hardening, incremental shear spring with history,
 // rotated into the current contact plane, Coulomb slip. Returns the force on j and the torques
 // on i and j, and the updated history. Branch-free (select), so that the same source runs on
-// scalars and on SIMD batches, except for the rare cases (yield, slide, release), which are
-// skipped when no lane meets them (any_lane, vec3.hpp). Features switched off at compile time
-// cost nothing: without friction there is no shear spring (and rotation cannot be excited by
-// contacts), without plasticity no return mapping. Cost per pair (all on): ~150 flops, two sqrt,
-// four divisions.
+// scalars and on SIMD batches. Features switched off at compile time cost nothing: without
+// friction there is no shear spring (and rotation cannot be excited by contacts), without
+// plasticity no return mapping. Cost per pair (all on): ~150 flops, two sqrt, four divisions.
 #pragma once
 
 #include "kernels/vec3.hpp"
@@ -74,13 +72,9 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
     const T trial = in.kn * (un - up);
     const T yield = in.fy + in.h * up;
     const Mask<T> yielding = trial > yield;
-    T dup = zero;
-    out.plastic_work = zero;
-    if (any_lane(yielding)) {
-      dup = select(yielding, divide(trial - yield, in.kn + in.h), zero);
-      // Work along the hardening line from U_p to U_p + dU_p.
-      out.plastic_work = select(yielding, dup * (in.fy + in.h * (up + half * dup)), zero);
-    }
+    const T dup = select(yielding, divide(trial - yield, in.kn + in.h), zero);
+    // Work along the hardening line from U_p to U_p + dU_p.
+    out.plastic_work = select(yielding, dup * (in.fy + in.h * (up + half * dup)), zero);
     up = up + dup;
     fn = max0(in.kn * (un - up));
   } else {
@@ -110,35 +104,25 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
     const T cap = in.mu * fn;
     const T fs2 = norm2(fs);
     const Mask<T> slipping = fs2 > cap * cap;
+    const T m = root(fs2);
     // Dissipated by slip: what the particles did on the spring over the step by the trapezoid
     // (the rule velocity Verlet's kinetic energy follows), ½(a + c)·(-v_t Δt), less the change of
     // its energy (|c|² - |a|²)/(2K_s); with the trial t = a - K_s v_t Δt and the capped c = cap t/m
     // that is (m - cap)(a·t/m + cap)/(2K_s). Booking cap (m - cap)/K_s instead (the final force
     // over the slip length) is off by (m - cap)(cap - a·t/m)/(2K_s) whenever the cap moves while
     // sliding: an O(Δt) drift of the account in frictional runs.
-    // Slides are rare (0.6-3.5 % of the granular benchmark's contacts, none in its bonded
-    // block), and a lane that does not touch is overwritten below: the root and the quotients
-    // run only when a touching lane slides (any_lane), for every lane as before.
     const T at = dot(carried, fs);
-    out.slip_work = zero;
-    out.slipped = zero;
-    T scale = one;
-    if (any_lane(mask_and(slipping, touching))) {
-      const T m = root(fs2);
-      out.slip_work = select(mask_and(slipping, in.ks > zero),
-                             divide((m - cap) * (divide(at, m) + cap), (one + one) * in.ks), zero);
-      scale = select(slipping, divide(cap, m), one);
-      out.slipped = select(mask_and(slipping, loaded), one, zero);
-    }
-    fs = scale * fs;
+    out.slip_work = select(mask_and(slipping, in.ks > zero),
+                           divide((m - cap) * (divide(at, m) + cap), (one + one) * in.ks), zero);
+    fs = select(slipping, divide(cap, m), one) * fs;
+    out.slipped = select(mask_and(slipping, loaded), one, zero);
     out.ti = -(li * cross(n, fs));
     out.tj = -(lj * cross(n, fs));
     // Separation drops the history. The particles felt the stored force only in the step's first
     // half-kick, so the same trapezoid with c = 0 gives the energy lost: a·t/(2K_s), i.e. the
     // stored |a|²/(2K_s) less the work ½a·v_t Δt they still received from it.
-    T released = zero;
-    if (any_lane(mask_and(!touching, old.active > zero)))
-      released = select(mask_and(old.active > zero, in.ks > zero), divide(half * at, in.ks), zero);
+    const T released =
+        select(mask_and(old.active > zero, in.ks > zero), divide(half * at, in.ks), zero);
     out.slip_work = select(touching, out.slip_work, released);
     out.ti = select(touching, out.ti, zero3);
     out.tj = select(touching, out.tj, zero3);

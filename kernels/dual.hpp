@@ -31,11 +31,6 @@ inline DualMask<M> operator!(const DualMask<M>& x) {
   return {M(!x.a), M(!x.b)};
 }
 
-template <class M>
-inline bool any_lane(const DualMask<M>& m) {
-  return any_lane(m.a) | any_lane(m.b);
-}
-
 template <class B>
 struct Dual {
   using value_type = typename B::value_type;

@@ -95,17 +95,6 @@ inline M mask_and(const M& a, const M& b) {
   return M(a & b);
 }
 
-// Whether any lane of a mask is set. The laws skip what only rare lanes need (a slide, a yield,
-// a separation that releases stored shear energy) when no lane needs it, and otherwise compute
-// it for every lane as before. A skipped lane gets the value the select would have given it, so
-// the scalar and AVX2 results are the same bits either way; the AVX-512 unit, which contracts
-// into FMA, may fuse differently around the branch (last-bit differences).
-inline bool any_lane(bool m) { return m; }
-template <class T, class A>
-inline bool any_lane(const xsimd::batch_bool<T, A>& m) {
-  return xsimd::any(m);
-}
-
 template <class T>
 inline T max0(const T& a) {
   return select(a > T(0), a, T(0));
