@@ -33,9 +33,10 @@ for t in tags:
         if a:
             q = [x / l for x, l in zip(a, rows["lammps"])]
             print(f"{t} granular {isa} 1 thread over LAMMPS: {fmt(q)}   median {st.median(q):.3f}")
-if {"new", "old"} <= set(tags):
+if "old" in tags and len(tags) == 2:
+    other = next(t for t in tags if t != "old")
     for k in [k for k in rows if k.startswith("old ") and not k.endswith("rebuilds")]:
-        k2 = "new" + k[3:]
+        k2 = other + k[3:]
         if k2 in rows:
             q = [b / a for a, b in zip(rows[k], rows[k2])]
-            print(f"new over old, {k[4:]}: {fmt(q)}   median {st.median(q):.3f}")
+            print(f"{other} over old, {k[4:]}: {fmt(q)}   median {st.median(q):.3f}")
