@@ -207,7 +207,7 @@ struct Scatter {
         __attribute__((always_inline)) {
       if (q == h) return add_row_to<B>(a, a, r);
       const std::size_t rq = q - ob;  // unsigned: at least `on` when q is not owned
-      if (rq >= on) return defer(q, r[0], r[1], r[2], r[3], r[4], r[5]);
+      if (rq >= on) return out.deferred->push(q, r);
       double* s = rw + 8 * rq;
       if (hold) {
         if (h != k_none) std::copy_n(a, 8, rw + 8 * (h - ob));
@@ -235,15 +235,12 @@ struct Scatter {
 
  private:
   bool owned(std::size_t q) const { return q >= out.own_begin && q < out.own_end; }
-  void defer(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
-    out.deferred->push(q, f0, f1, f2, m0, m1, m2);
-  }
   // The scalar twin: v = {f, mi, mj}, the moment at offset t; without torques no moment.
   FRACDEM_INLINE void add_column(std::uint32_t q, double sign, const double (&v)[9], int t) {
     const bool m = out.torques;
     const double e[6] = {sign * v[0], sign * v[1], sign * v[2],
                          m ? v[t] : 0.0, m ? v[t + 1] : 0.0, m ? v[t + 2] : 0.0};
-    if (!owned(q)) return defer(q, e[0], e[1], e[2], e[3], e[4], e[5]);
+    if (!owned(q)) return out.deferred->push(q, e);
     out.f.add(q, e, m);
   }
   void release() {

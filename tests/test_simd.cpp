@@ -423,7 +423,7 @@ TEST(ForceBlocks, ParallelDeferredAddsKeepEachParticlesOrder) {
                            n - 1, std::max(0.0, double(l * block) + 3.0 * block * u(rng))));
       double v[6];
       for (double& x : v) x = u(rng) * std::pow(10.0, 6 * u(rng));
-      deferred[l].push(q, v[0], v[1], v[2], v[3], v[4], v[5]);
+      deferred[l].push(q, v);
       flat_q[l].push_back(q);
       flat_v[l].insert(flat_v[l].end(), v, v + 6);
     }
@@ -654,7 +654,7 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
             if (q >= own_begin && q < own_end) {
               for (int a = 0; a < 6; ++a) c[a][q] += v[a];
             } else {
-              d.push(q, v[0], v[1], v[2], v[3], v[4], v[5]);
+              d.push(q, v.data());
             }
           }
         }
