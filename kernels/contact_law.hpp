@@ -137,5 +137,28 @@ FRACDEM_INLINE ContactOutput<T> contact_law(const ContactInput<T>& in,
   return out;
 }
 
+// A pair clearly apart (|d|² above (R_i + R_j)² by a margin that covers the rounding of the
+// law's root, so that its U_n is negative) and without history (`active` 0): the law's result
+// for it is all zeros (no force, no torques, no history, no released shear energy), and
+// contact_apart() gives exactly those bits without the law. The scalar twin takes it per pair,
+// as LAMMPS's pair loop skips a pair after its distance test; the SIMD kernels run the law on
+// every lane. Pairs within the margin run the law, which gives the same zeros
+// (tests/test_bonds.cpp, ContactLaw.ApartPairsGetTheLawsZeros).
+template <class T>
+FRACDEM_INLINE bool contact_is_apart(const ContactInput<T>& in, const ContactHistory<T>& old) {
+  const T s = in.ri + in.rj;
+  return norm2(in.dx) > s * s * T(1 + 1e-6) && !(old.active > T(0));
+}
+template <class T>
+FRACDEM_INLINE ContactOutput<T> contact_apart() {
+  const T zero(0);
+  const Vec3<T> zero3{zero, zero, zero};
+  ContactOutput<T> out;
+  out.f = out.ti = out.tj = zero3;
+  out.hist = {zero3, zero, zero};
+  out.slip_work = out.plastic_work = out.slipped = out.loaded = zero;
+  return out;
+}
+
 }  // namespace FRACDEM_ISA
 }  // namespace fracdem::kernels

@@ -207,7 +207,7 @@ struct Scatter {
         __attribute__((always_inline)) {
       if (q == h) return add_row_to<B>(a, a, r);
       const std::size_t rq = q - ob;  // unsigned: at least `on` when q is not owned
-      if (rq >= on) return out.deferred->push(q, r);
+      if (rq >= on) return defer(q, r[0], r[1], r[2], r[3], r[4], r[5]);
       double* s = rw + 8 * rq;
       if (hold) {
         if (h != k_none) std::copy_n(a, 8, rw + 8 * (h - ob));
@@ -235,12 +235,15 @@ struct Scatter {
 
  private:
   bool owned(std::size_t q) const { return q >= out.own_begin && q < out.own_end; }
+  void defer(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
+    out.deferred->push(q, f0, f1, f2, m0, m1, m2);
+  }
   // The scalar twin: v = {f, mi, mj}, the moment at offset t; without torques no moment.
   FRACDEM_INLINE void add_column(std::uint32_t q, double sign, const double (&v)[9], int t) {
     const bool m = out.torques;
     const double e[6] = {sign * v[0], sign * v[1], sign * v[2],
                          m ? v[t] : 0.0, m ? v[t + 1] : 0.0, m ? v[t + 2] : 0.0};
-    if (!owned(q)) return out.deferred->push(q, e);
+    if (!owned(q)) return defer(q, e[0], e[1], e[2], e[3], e[4], e[5]);
     out.f.add(q, e, m);
   }
   void release() {
@@ -333,6 +336,20 @@ inline double lane_sum(const B& v) {
   return s;
 }
 
+// Without friction (plasticity) the law gives F_s = 0 (U_p = 0), the value the columns
+// already hold (System::select_kernels clears them): nothing to store.
+template <ContactFeatures F, class B>
+FRACDEM_INLINE void store_history(const ItemWriter<B>& put, const ContactHistory<B>& h,
+                                  const PairView& pr) {
+  if constexpr (F.friction) {
+    put(h.fs.x, pr.fs_x);
+    put(h.fs.y, pr.fs_y);
+    put(h.fs.z, pr.fs_z);
+  }
+  if constexpr (F.plasticity) put(h.up, pr.u_p);
+  put.flags(h.active, pr.active);
+}
+
 template <class B, ContactFeatures F, bool Periodic>
 ContactStats contact_block(const ParticleView& p, const PairView& pr, const ForceSink& out,
                            const ContactTables& t, double lx, double ly, double dt,
@@ -409,6 +426,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
       }
     }
     if (!fast) {
+      bool apart = false;
       for (std::size_t l = 0; l < W; ++l) {
         const std::size_t k = k0 + (l < nl ? l : nl - 1);
         const std::uint32_t i = pr.i[k], j = pr.j[k];
@@ -421,6 +439,17 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
         in_buf[DY][l] = static_cast<Real>(dy);
         in_buf[DZ][l] = static_cast<Real>(p.z[j] - p.z[i]);
         const double ri = p.radius[i], rj = p.radius[j];
+        if constexpr (W == 1) {
+          // The scalar twin skips the law for a pair clearly apart without history (below),
+          // before it loads what only the law needs.
+          ContactInput<B> g;
+          g.dx = {in_buf[DX][0], in_buf[DY][0], in_buf[DZ][0]};
+          g.ri = static_cast<Real>(ri);
+          g.rj = static_cast<Real>(rj);
+          ContactHistory<B> h;
+          h.active = pr.active[k] ? Real(1) : Real(0);
+          if ((apart = contact_is_apart(g, h))) break;
+        }
         // One material: index 0 without loading the material column, a line per end that the
         // prefetch does not fetch (perf: the scalar twin stalled on the j end's).
         const std::uint32_t mi = nm == 1 ? 0 : p.material[i], mj = nm == 1 ? 0 : p.material[j];
@@ -455,6 +484,12 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
           in_buf[FSZ][l] = pr.fs_z.at<Real>(k);
           in_buf[ACT][l] = pr.active[k] ? Real(1) : Real(0);
         }
+      }
+      if (apart) {
+        // The law's result for it is zeros, which leave the sums as they are and only clear
+        // the pair's history.
+        store_history<F>(ItemWriter<B>{k0, nl, fast}, contact_apart<B>().hist, pr);
+        continue;
       }
       auto ld = [&](int f) { return L::load(in_buf[f]); };
       in.dx = {ld(DX), ld(DY), ld(DZ)};
@@ -495,6 +530,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
       in.ks = series_spring(si, sj);
       in.mu = mu;
     }
+    const ItemWriter<B> put{k0, nl, fast};
     const ContactOutput<B> r = contact_law<F>(in, old);
     slip = slip + valid * r.slip_work;
     plastic = plastic + valid * r.plastic_work;
@@ -502,16 +538,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
     sliding = sliding + valid * r.slipped;
     force_sum = force_sum + valid * r.loaded * root(norm2(r.f));
     scatter(k0, nl, r.f, r.ti, r.tj);  // frictionless: the sink adds no moments
-    // Without friction (plasticity) the law gives F_s = 0 (U_p = 0), the value the columns
-    // already hold (System::select_kernels clears them): nothing to store.
-    const ItemWriter<B> put{k0, nl, fast};
-    if constexpr (F.friction) {
-      put(r.hist.fs.x, pr.fs_x);
-      put(r.hist.fs.y, pr.fs_y);
-      put(r.hist.fs.z, pr.fs_z);
-    }
-    if constexpr (F.plasticity) put(r.hist.up, pr.u_p);
-    put.flags(r.hist.active, pr.active);
+    store_history<F>(put, r.hist, pr);
   }
   scatter.finish();
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all

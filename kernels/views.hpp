@@ -2,7 +2,6 @@
 // (STYLE.md 2: kernels see spans, never containers).
 #pragma once
 
-#include <algorithm>
 #include <bit>
 #include <cstdint>
 #include <span>
@@ -88,17 +87,16 @@ struct DeferredForces {
   }
   // Appends an entry to its receiving block's bucket: the last one used, else found by a
   // linear search (a block of a Morton-ordered list feeds a handful of receiving blocks).
-  // v: force x y z, torque x y z (as ParticleForces::add takes them).
-  void push(std::uint32_t q, const double* v) {
+  // The six values by value: a pointer version (88e5773, reverted) changed the kernels'
+  // inlining, +13 % instructions in the scalar bond kernel and 3x the AVX2 scatter's code.
+  void push(std::uint32_t q, double f0, double f1, double f2, double m0, double m1, double m2) {
     // Nothing to find while q stays in the last bucket's block (unsigned: q below it too).
     if (used_ == 0 || q - last_first_ >= block_) {
       const std::size_t rb = shift_ >= 0 ? q >> shift_ : q / block_;
       last_ = find(static_cast<std::uint32_t>(rb));
       last_first_ = rb * block_;
     }
-    Entry& e = buckets_[last_].entries.emplace_back();
-    e.q = q;
-    std::copy_n(v, 6, e.v);
+    buckets_[last_].entries.push_back({q, {f0, f1, f2, m0, m1, m2}});
   }
   std::span<const Bucket> buckets() const { return {buckets_.data(), used_}; }
   std::size_t size() const {

@@ -1,13 +1,16 @@
 // Parallel-bond physics against closed forms (DESIGN §3.3–3.5): stiffness of one bond in each
 // mode, tensile/shear (Mohr–Coulomb) breaking and the crack record, a straight chain's static
 // stiffness and fundamental period, a bonded cantilever's tip deflection, the elasto-plastic
-// contact and bond hysteresis loops, and the external-load feature the beam tests use.
+// contact and bond hysteresis loops, the external-load feature the beam tests use, and the
+// contact law's zero result for pairs apart that the scalar twin takes without the law.
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <functional>
 #include <numbers>
+#include <random>
 #include <vector>
 
 #include "kernels/bond_law.hpp"
@@ -840,6 +843,76 @@ TEST(ElastoPlastic, CyclicBondInASystemBreaksByDuctilityAtThePredictedStep) {
   EXPECT_EQ(broke_at, c.predicted_step);
   ASSERT_EQ(s.cracks.size(), 1u);
   EXPECT_EQ(s.cracks[0].mode, core::CrackMode::ductile);
+}
+
+// The scalar twin skips the contact law for a pair apart without history and uses
+// contact_apart() instead: the law's own result must be those bits, field by field, at every
+// separation including exactly zero overlap (inside the shortcut's margin, where the law runs),
+// whatever stale shear force or dent the columns hold, with or without friction and plasticity.
+// A pair touching, or apart but still carrying history (its release energy is booked), must run
+// the law.
+template <kernels::ContactFeatures F>
+void check_apart_pairs_get_the_laws_zeros() {
+  std::mt19937_64 rng(20261225);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto bits = [](const kernels::ContactOutput<double>& o) {
+    const double v[] = {o.f.x,       o.f.y,          o.f.z,       o.ti.x,      o.ti.y,
+                        o.ti.z,      o.tj.x,         o.tj.y,      o.tj.z,      o.hist.fs.x,
+                        o.hist.fs.y, o.hist.fs.z,    o.hist.up,   o.hist.active, o.slip_work,
+                        o.plastic_work, o.slipped,   o.loaded};
+    std::vector<std::uint64_t> b;
+    for (double x : v) b.push_back(std::bit_cast<std::uint64_t>(x));
+    return b;
+  };
+  const std::vector<std::uint64_t> zeros = bits(kernels::contact_apart<double>());
+  for (std::uint64_t b : zeros) EXPECT_EQ(b, 0u);  // +0.0 everywhere, as the law's selects give
+  int apart = 0;
+  for (int k = 0; k < 2000; ++k) {
+    kernels::ContactInput<double> in{};
+    in.ri = k_r * (1 + 0.5 * u(rng));
+    in.rj = k_r * (1 + 0.5 * u(rng));
+    double nx = u(rng), ny = u(rng), nz = u(rng);
+    const double len = std::sqrt(nx * nx + ny * ny + nz * nz);
+    nx /= len, ny /= len, nz /= len;
+    // Gaps from overlapping to 0.1 R apart, and exact contact every fourth pair along an axis.
+    const double gap = k % 4 == 0 ? 0.0 : 0.1 * k_r * u(rng);
+    const double d = in.ri + in.rj + gap;
+    in.dx = k % 4 == 0 ? kernels::Vec3<double>{0.0, 0.0, d}
+                       : kernels::Vec3<double>{d * nx, d * ny, d * nz};
+    in.vi = {u(rng), u(rng), u(rng)};
+    in.vj = {u(rng), u(rng), u(rng)};
+    in.wi = {1e3 * u(rng), 1e3 * u(rng), 1e3 * u(rng)};
+    in.wj = {1e3 * u(rng), 1e3 * u(rng), 1e3 * u(rng)};
+    in.kn = 1e6;
+    in.ks = F.friction ? 4e5 : 0.0;
+    in.mu = F.friction ? 0.5 : 0.0;
+    in.fy = F.plasticity ? 10.0 : 0.0;
+    in.h = F.plasticity ? 2.5e5 : 0.0;
+    in.dt = 1e-7;
+    kernels::ContactHistory<double> old{{u(rng), u(rng), u(rng)}, 1e-6 * (1 + u(rng)), 0.0};
+    old.active = k % 3 == 0 ? 1.0 : 0.0;
+    const bool touching = in.ri + in.rj - std::sqrt(kernels::norm2(in.dx)) > 0;
+    const bool skipped = kernels::contact_is_apart(in, old);
+    // Never a pair the law would give anything but zeros; always one clearly apart.
+    if (touching || old.active != 0.0) {
+      ASSERT_FALSE(skipped) << "pair " << k;
+    }
+    if (gap > 1e-5 * k_r && old.active == 0.0) {
+      ASSERT_TRUE(skipped) << "pair " << k;
+    }
+    if (!touching && old.active == 0.0) {  // the shortcut's zeros are the law's, margin or not
+      ++apart;
+      EXPECT_EQ(bits(kernels::contact_law<F>(in, old)), zeros) << "pair " << k << " gap " << gap;
+    }
+  }
+  EXPECT_GT(apart, 500);  // the draw did reach the shortcut, exact contact included
+}
+
+TEST(ContactLaw, ApartPairsGetTheLawsZeros) {
+  check_apart_pairs_get_the_laws_zeros<kernels::ContactFeatures{true, true}>();
+  check_apart_pairs_get_the_laws_zeros<kernels::ContactFeatures{true, false}>();
+  check_apart_pairs_get_the_laws_zeros<kernels::ContactFeatures{false, true}>();
+  check_apart_pairs_get_the_laws_zeros<kernels::ContactFeatures{false, false}>();
 }
 
 }  // namespace

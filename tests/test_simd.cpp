@@ -26,6 +26,7 @@
 #include "core/step/force_blocks.hpp"
 #include "core/step/parallel.hpp"
 #include "core/step/system.hpp"
+#include "kernels/contact_law.hpp"
 #include "kernels/dispatch.hpp"
 #include "kernels/forces_scalar.hpp"
 #include "physics_util.hpp"
@@ -423,7 +424,7 @@ TEST(ForceBlocks, ParallelDeferredAddsKeepEachParticlesOrder) {
                            n - 1, std::max(0.0, double(l * block) + 3.0 * block * u(rng))));
       double v[6];
       for (double& x : v) x = u(rng) * std::pow(10.0, 6 * u(rng));
-      deferred[l].push(q, v);
+      deferred[l].push(q, v[0], v[1], v[2], v[3], v[4], v[5]);
       flat_q[l].push_back(q);
       flat_v[l].insert(flat_v[l].end(), v, v + 6);
     }
@@ -531,7 +532,8 @@ TEST(ForceBlocks, ThreadsIsasAndBlockSizesAgree) {
 // receive its items' additions in item order, each end as if added through memory, so the
 // result is bitwise that of adding each item's contributions one by one in item order (end i,
 // then end j; only end self_side[k] for a full list), the unowned ends deferred in that order,
-// for every compiled instruction set.
+// for every compiled instruction set. (The scalar twin skips the items clearly apart without
+// history, whose contributions are zeros.)
 // The item contributions come from the same kernel run on one item at a time (the lanes'
 // arithmetic does not depend on the batch). The lists make every case the one-entry cache
 // meets: j of one item equal to i of the next, runs of equal i, items whose ends are swapped
@@ -620,6 +622,25 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
         active[k] = base.active[b];
         h[0].push_back(0), h[1].push_back(0), h[2].push_back(0), h[3].push_back(base.u_p[b]);
       }
+      // The scalar twin adds nothing for an item clearly apart without history
+      // (kernels::contact_is_apart: the law's zeros, which leave the sums' bits as they are);
+      // the SIMD kernels add every lane.
+      std::vector<bool> skipped(m, false);
+      std::size_t n_skipped = 0;
+      if (isa == Isa::scalar) {
+        for (std::size_t k = 0; k < m; ++k) {
+          const std::uint32_t a = l.i[k], b = l.j[k];
+          kernels::ContactInput<double> g;
+          g.dx = {s.x[b] - s.x[a] + sx[k] * s.lx, s.y[b] - s.y[a] + sy[k] * s.ly, s.z[b] - s.z[a]};
+          g.ri = s.r[a];
+          g.rj = s.r[b];
+          kernels::ContactHistory<double> hist;
+          hist.active = active[k] ? 1.0 : 0.0;
+          skipped[k] = kernels::contact_is_apart(g, hist);
+          n_skipped += skipped[k];
+        }
+        ASSERT_GT(n_skipped, m / 10) << "the lattice's diagonal pairs are apart";
+      }
       // Each item alone on zeroed forces, all particles owned: its contribution to each end.
       std::vector<std::array<double, 6>> to_i(m), to_j(m);
       {
@@ -647,6 +668,7 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
         std::vector<std::vector<double>> c(start, start + 6);
         for (std::size_t e = 0; e < m; ++e) {
           const std::size_t k = reverse ? m - 1 - e : e;
+          if (skipped[k]) continue;
           for (int end = 0; end < 2; ++end) {
             if (!l.side.empty() && end != l.side[k]) continue;
             const std::uint32_t q = end == 0 ? l.i[k] : l.j[k];
@@ -654,7 +676,7 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
             if (q >= own_begin && q < own_end) {
               for (int a = 0; a < 6; ++a) c[a][q] += v[a];
             } else {
-              d.push(q, v.data());
+              d.push(q, v[0], v[1], v[2], v[3], v[4], v[5]);
             }
           }
         }
