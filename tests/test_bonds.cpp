@@ -856,9 +856,9 @@ void check_apart_pairs_get_the_laws_zeros() {
   std::mt19937_64 rng(20261225);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   auto bits = [](const kernels::ContactOutput<double>& o) {
-    const double v[] = {o.f.x,       o.f.y,          o.f.z,       o.ti.x,      o.ti.y,
-                        o.ti.z,      o.tj.x,         o.tj.y,      o.tj.z,      o.hist.fs.x,
-                        o.hist.fs.y, o.hist.fs.z,    o.hist.up,   o.hist.active, o.slip_work,
+    const double v[] = {o.f.x,          o.f.y,       o.f.z,     o.ti.x,        o.ti.y,
+                        o.ti.z,         o.tj.x,      o.tj.y,    o.tj.z,        o.hist.fs.x,
+                        o.hist.fs.y,    o.hist.fs.z, o.hist.up, o.hist.active, o.slip_work,
                         o.plastic_work, o.slipped,   o.loaded};
     std::vector<std::uint64_t> b;
     for (double x : v) b.push_back(std::bit_cast<std::uint64_t>(x));
