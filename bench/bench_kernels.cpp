@@ -208,7 +208,7 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
 // override the window (FRACDEM_BENCH_WARMUP=45 FRACDEM_BENCH_STEPS=500: LAMMPS' own, 50 + 500).
 long env_steps(const char* name, long fallback) {
   const char* e = std::getenv(name);
-  return e && std::atol(e) >= 0 && *e ? std::atol(e) : fallback;
+  return e && *e && std::atol(e) >= 0 ? std::atol(e) : fallback;
 }
 const long k_window_steps = std::max(1L, env_steps("FRACDEM_BENCH_STEPS", 100));
 const long k_window_warmup = env_steps("FRACDEM_BENCH_WARMUP", 0);

@@ -530,7 +530,6 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
       in.ks = series_spring(si, sj);
       in.mu = mu;
     }
-    const ItemWriter<B> put{k0, nl, fast};
     const ContactOutput<B> r = contact_law<F>(in, old);
     slip = slip + valid * r.slip_work;
     plastic = plastic + valid * r.plastic_work;
@@ -538,7 +537,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
     sliding = sliding + valid * r.slipped;
     force_sum = force_sum + valid * r.loaded * root(norm2(r.f));
     scatter(k0, nl, r.f, r.ti, r.tj);  // frictionless: the sink adds no moments
-    store_history<F>(put, r.hist, pr);
+    store_history<F>(ItemWriter<B>{k0, nl, fast}, r.hist, pr);
   }
   scatter.finish();
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
