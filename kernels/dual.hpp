@@ -108,17 +108,26 @@ struct Lanes<Dual<B>> {
   }
 };
 
-template <class B>
-struct FastIo<Dual<B>> {
+template <class B, bool SortedI>
+struct FastIo<Dual<B>, SortedI> {
   static constexpr std::size_t H = Lanes<B>::W;
-  FastIo<B> lo, hi;
+  FastIo<B, SortedI> lo, hi;
+  static constexpr bool k_near = FastIo<B, SortedI>::k_near;
   FastIo(std::span<const std::uint32_t> i, std::span<const std::uint32_t> j, std::size_t k)
       : lo(i, j, k), hi(i, j, k + H) {}
-  Dual<B> pi(std::span<const double> c) const { return {lo.pi(c), hi.pi(c)}; }
+  bool near_ok(std::size_t n) const { return lo.near_ok(n) && hi.near_ok(n); }
+  template <bool Near = false>
+  Dual<B> pi(std::span<const double> c) const {
+    return {lo.template pi<Near>(c), hi.template pi<Near>(c)};
+  }
   Dual<B> pj(std::span<const double> c) const { return {lo.pj(c), hi.pj(c)}; }
-  Dual<B> diff(std::span<const double> c) const { return {lo.diff(c), hi.diff(c)}; }
+  template <bool Near = false>
+  Dual<B> diff(std::span<const double> c) const {
+    return {lo.template diff<Near>(c), hi.template diff<Near>(c)};
+  }
+  template <bool Near = false>
   Dual<B> diff(std::span<const double> c, std::span<const std::int8_t> shift, double len) const {
-    return {lo.diff(c, shift, len), hi.diff(c, shift, len)};
+    return {lo.template diff<Near>(c, shift, len), hi.template diff<Near>(c, shift, len)};
   }
   Dual<B> item(std::span<const double> c) const { return {lo.item(c), hi.item(c)}; }
   Dual<B> item(const StateSpan& c) const { return {lo.item(c), hi.item(c)}; }

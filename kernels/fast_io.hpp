@@ -8,6 +8,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <type_traits>
 #include <xsimd/xsimd.hpp>
 
 #include "kernels/lanes.hpp"
@@ -16,25 +17,105 @@
 namespace fracdem::kernels {
 inline namespace FRACDEM_ISA {
 
-template <class B>
+// SortedI: the list is sorted by i (the contact pair list). On AVX-512 a batch whose i ends lie
+// close together (near_ok) may then load them through SortedEnds (below), for the whole batch
+// (the Near = true loads); contact_block decides what the other batches take. Both ways load
+// the same values.
+template <class B, bool SortedI = false>
 struct FastIo;
 
-template <class A>
-struct FastIo<xsimd::batch<double, A>> {
+struct NoEnds {};
+
+// The i ends of a batch from a list sorted by i (~3 pairs a particle): in nearly every batch its
+// 8 ends lie within 8 consecutive particles, and then one contiguous load and a lane permute
+// give what the hardware gather would, in two instructions instead of one that costs ~16
+// cycles of throughput (8-wide vgatherqpd on Zen 5, measured in L1 with any index pattern).
+// Batches whose ends spread wider, or whose window would pass the columns' end, are not near.
+// AVX-512 only: on AVX2 (4-wide gathers, a permute through 32-bit lanes) it measured slower.
+// The bond list, sorted by its lower end with bonds that keep their orientation, took its lower
+// ends this way and selected per lane: no faster on either (README Step 8).
+#if defined(__AVX512F__)
+struct SortedEnds {
+  std::size_t base = 0;
+  __m512i rel;  // lane l takes window element rel_l
+  bool local = false;
+  SortedEnds() = default;
+  SortedEnds(__m512i idx, std::uint32_t first) : base(first) {
+    rel = _mm512_sub_epi64(idx, _mm512_set1_epi64(static_cast<long long>(first)));
+    local = _mm512_cmplt_epu64_mask(rel, _mm512_set1_epi64(8)) == 0xff;
+  }
+  // Whether the window fits columns of n elements and holds every end.
+  bool ok(std::size_t n) const { return local && base + 8 <= n; }
+  __m512d load(std::span<const double> c) const {
+    return _mm512_permutexvar_pd(rel, _mm512_loadu_pd(c.data() + base));
+  }
+};
+#else
+struct SortedEnds {};                                           // AVX-512 units only
+#endif
+
+// The i ends of one double batch of items: near (SortedEnds) or gathered.
+template <class A, bool SortedI>
+struct NearEnds {
+  using D = xsimd::batch<double, A>;
+  using I = xsimd::batch<std::int64_t, A>;
+#if defined(__AVX512F__)
+  static constexpr bool k_near = SortedI && std::is_same_v<A, xsimd::avx512f>;
+#else
+  static constexpr bool k_near = SortedI && std::is_void_v<A>;  // false, but dependent
+#endif
+  [[no_unique_address]] std::conditional_t<k_near, SortedEnds, NoEnds> near;
+  NearEnds(const I& ii, const std::uint32_t* i) {
+    if constexpr (k_near) near = SortedEnds(ii, i[0]);
+  }
+  bool ok(std::size_t n) const {
+    if constexpr (k_near)
+      return near.ok(n);
+    else
+      return false;
+  }
+  template <bool Near>
+  D get(std::span<const double> c, const I& ii) const {
+    if constexpr (Near && k_near)
+      return near.load(c);
+    else
+      return gather(c, ii);
+  }
+  // xsimd 8.1's batch::gather passes the element type as a second explicit template argument,
+  // which rules out the architecture's own double gather and falls back to a lane loop; name
+  // the architecture kernel directly.
+  static D gather(std::span<const double> c, const I& idx) {
+    return xsimd::kernel::gather<A>(c.data(), idx, A{});
+  }
+};
+
+template <class A, bool SortedI>
+struct FastIo<xsimd::batch<double, A>, SortedI> {
   using B = xsimd::batch<double, A>;
   using I = xsimd::batch<std::int64_t, A>;
   I ii, jj;
   std::size_t k0;
+  NearEnds<A, SortedI> near;
+  static constexpr bool k_near = NearEnds<A, SortedI>::k_near;
   FastIo(std::span<const std::uint32_t> i, std::span<const std::uint32_t> j, std::size_t k)
-      : ii(load_index<A>(i.data() + k)), jj(load_index<A>(j.data() + k)), k0(k) {}
-  // xsimd 8.1's batch::gather passes the element type as a second explicit template argument,
-  // which rules out the architecture's own double gather and falls back to a lane loop; name
-  // the architecture kernel directly.
-  B pi(std::span<const double> c) const { return xsimd::kernel::gather<A>(c.data(), ii, A{}); }
-  B pj(std::span<const double> c) const { return xsimd::kernel::gather<A>(c.data(), jj, A{}); }
-  B diff(std::span<const double> c) const { return pj(c) - pi(c); }
+      : ii(load_index<A>(i.data() + k)),
+        jj(load_index<A>(j.data() + k)),
+        k0(k),
+        near(ii, i.data() + k) {}
+  // Whether the batch may take the Near loads from particle columns of n elements.
+  bool near_ok(std::size_t n) const { return near.ok(n); }
+  template <bool Near = false>
+  B pi(std::span<const double> c) const {
+    return near.template get<Near>(c, ii);
+  }
+  B pj(std::span<const double> c) const { return NearEnds<A, SortedI>::gather(c, jj); }
+  template <bool Near = false>
+  B diff(std::span<const double> c) const {
+    return pj(c) - pi<Near>(c);
+  }
+  template <bool Near = false>
   B diff(std::span<const double> c, std::span<const std::int8_t> shift, double len) const {
-    return diff(c) + load_i8_as_double<A>(shift.data() + k0) * B(len);
+    return diff<Near>(c) + load_i8_as_double<A>(shift.data() + k0) * B(len);
   }
   B item(std::span<const double> c) const { return B::load_unaligned(c.data() + k0); }
   B item(const StateSpan& c) const { return item(c.d); }  // double state
@@ -49,18 +130,21 @@ struct FastIo<xsimd::batch<double, A>> {
   }
 };
 
-template <class A>
-struct FastIo<xsimd::batch<float, A>> {
+template <class A, bool SortedI>
+struct FastIo<xsimd::batch<float, A>, SortedI> {
   using B = xsimd::batch<float, A>;
   using D = xsimd::batch<double, A>;
   using I = xsimd::batch<std::int64_t, A>;
   static constexpr std::size_t H = D::size;  // lanes per double half
   I ii[2], jj[2];
   std::size_t k0;
+  NearEnds<A, SortedI> near[2];  // the two double halves
+  static constexpr bool k_near = NearEnds<A, SortedI>::k_near;
   FastIo(std::span<const std::uint32_t> i, std::span<const std::uint32_t> j, std::size_t k)
       : ii{load_index<A>(i.data() + k), load_index<A>(i.data() + k + H)},
         jj{load_index<A>(j.data() + k), load_index<A>(j.data() + k + H)},
-        k0(k) {}
+        k0(k),
+        near{{ii[0], i.data() + k}, {ii[1], i.data() + k + H}} {}
 
   static B pack(const D& lo, const D& hi) {
     if constexpr (std::is_same_v<A, xsimd::avx512f>)
@@ -83,18 +167,26 @@ struct FastIo<xsimd::batch<float, A>> {
       return _mm256_cvtps_pd(_mm256_extractf128_ps(v, 1));
   }
   static D gather(std::span<const double> c, const I& idx) {
-    return xsimd::kernel::gather<A>(c.data(), idx, A{});
+    return NearEnds<A, SortedI>::gather(c, idx);
   }
-  B pi(std::span<const double> c) const { return pack(gather(c, ii[0]), gather(c, ii[1])); }
+  bool near_ok(std::size_t n) const { return near[0].ok(n) && near[1].ok(n); }
+  template <bool Near = false>
+  B pi(std::span<const double> c) const {
+    return pack(near[0].template get<Near>(c, ii[0]), near[1].template get<Near>(c, ii[1]));
+  }
   B pj(std::span<const double> c) const { return pack(gather(c, jj[0]), gather(c, jj[1])); }
+  template <bool Near = false>
   B diff(std::span<const double> c) const {
-    return pack(gather(c, jj[0]) - gather(c, ii[0]), gather(c, jj[1]) - gather(c, ii[1]));
+    return pack(gather(c, jj[0]) - near[0].template get<Near>(c, ii[0]),
+                gather(c, jj[1]) - near[1].template get<Near>(c, ii[1]));
   }
+  template <bool Near = false>
   B diff(std::span<const double> c, std::span<const std::int8_t> shift, double len) const {
     const D l(len);
-    return pack(
-        gather(c, jj[0]) - gather(c, ii[0]) + load_i8_as_double<A>(shift.data() + k0) * l,
-        gather(c, jj[1]) - gather(c, ii[1]) + load_i8_as_double<A>(shift.data() + k0 + H) * l);
+    return pack(gather(c, jj[0]) - near[0].template get<Near>(c, ii[0]) +
+                    load_i8_as_double<A>(shift.data() + k0) * l,
+                gather(c, jj[1]) - near[1].template get<Near>(c, ii[1]) +
+                    load_i8_as_double<A>(shift.data() + k0 + H) * l);
   }
   B item(std::span<const double> c) const {
     return pack(D::load_unaligned(c.data() + k0), D::load_unaligned(c.data() + k0 + H));

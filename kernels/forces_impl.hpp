@@ -89,21 +89,23 @@ inline B lookup(cspan table, const Key& key) {
 }
 
 // Gathers the geometry of items (x_j + image - x_i, radii) and, with `velocities`, the
-// velocities of both ends into a law input: shared by the contact and bond fast paths.
-template <bool Periodic, class B, class Input>
-inline void gather_kinematics(const FastIo<B>& io, const ParticleView& p,
-                              std::span<const std::int8_t> sx, std::span<const std::int8_t> sy,
-                              double lx, double ly, bool velocities, Input& in) {
+// velocities of both ends into a law input: shared by the contact and bond fast paths. Near:
+// the i ends load through the batch's SortedEnds (FastIo::near_ok).
+template <bool Periodic, bool Near = false, class IO, class Input>
+inline void gather_kinematics(const IO& io, const ParticleView& p, std::span<const std::int8_t> sx,
+                              std::span<const std::int8_t> sy, double lx, double ly,
+                              bool velocities, Input& in) {
   if constexpr (Periodic)
-    in.dx = {io.diff(p.x, sx, lx), io.diff(p.y, sy, ly), io.diff(p.z)};
+    in.dx = {io.template diff<Near>(p.x, sx, lx), io.template diff<Near>(p.y, sy, ly),
+             io.template diff<Near>(p.z)};
   else
-    in.dx = {io.diff(p.x), io.diff(p.y), io.diff(p.z)};
-  in.ri = io.pi(p.radius);
+    in.dx = {io.template diff<Near>(p.x), io.template diff<Near>(p.y), io.template diff<Near>(p.z)};
+  in.ri = io.template pi<Near>(p.radius);
   in.rj = io.pj(p.radius);
   if (!velocities) return;
-  in.vi = {io.pi(p.vx), io.pi(p.vy), io.pi(p.vz)};
+  in.vi = {io.template pi<Near>(p.vx), io.template pi<Near>(p.vy), io.template pi<Near>(p.vz)};
   in.vj = {io.pj(p.vx), io.pj(p.vy), io.pj(p.vz)};
-  in.wi = {io.pi(p.wx), io.pi(p.wy), io.pi(p.wz)};
+  in.wi = {io.template pi<Near>(p.wx), io.template pi<Near>(p.wy), io.template pi<Near>(p.wz)};
   in.wj = {io.pj(p.wx), io.pj(p.wy), io.pj(p.wz)};
 }
 
@@ -241,7 +243,7 @@ struct Scatter {
   // The scalar twin: v = {f, mi, mj}, the moment at offset t; without torques no moment.
   FRACDEM_INLINE void add_column(std::uint32_t q, double sign, const double (&v)[9], int t) {
     const bool m = out.torques;
-    const double e[6] = {sign * v[0], sign * v[1], sign * v[2],
+    const double e[6] = {sign * v[0],    sign * v[1],        sign * v[2],
                          m ? v[t] : 0.0, m ? v[t + 1] : 0.0, m ? v[t + 2] : 0.0};
     if (!owned(q)) return defer(q, e[0], e[1], e[2], e[3], e[4], e[5]);
     out.f.add(q, e, m);
@@ -390,38 +392,54 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
     old.active = zero;
     in.vi = in.vj = in.wi = in.wj = zero3;
     bool fast = false;
-    if constexpr (k_fast_path<B>) fast = nl == W;
     if constexpr (k_fast_path<B>) {
-      if (fast) {
-        const FastIo<B> io(pr.i, pr.j, k0);
-        gather_kinematics<Periodic>(io, p, pr.sx, pr.sy, lx, ly, F.friction, in);
-        auto mat_i = [&](std::size_t l) { return p.material[pr.i[k0 + l]]; };
-        auto mat_j = [&](std::size_t l) { return p.material[pr.j[k0 + l]]; };
-        auto mat_ij = [&](std::size_t l) { return mat_i(l) * nm + mat_j(l); };
-        if (nm == 1) {
-          ki = B(Real(t.kn_const[0])) + B(Real(t.kn_per_r[0])) * in.ri;
-          kj = B(Real(t.kn_const[0])) + B(Real(t.kn_per_r[0])) * in.rj;
-        } else {
-          ki = lookup<B>(t.kn_const, mat_i) + lookup<B>(t.kn_per_r, mat_i) * in.ri;
-          kj = lookup<B>(t.kn_const, mat_j) + lookup<B>(t.kn_per_r, mat_j) * in.rj;
-        }
-        if constexpr (F.plasticity) {
-          sy = nm == 1 ? B(Real(t.yield_stress[0])) : lookup<B>(t.yield_stress, mat_ij);
-          eta = nm == 1 ? B(Real(t.hardening[0])) : lookup<B>(t.hardening, mat_ij);
-          old.up = io.item(pr.u_p);
-        }
-        if constexpr (F.friction) {
+      // A full batch takes the fast path. On AVX-512 a batch whose i ends lie close together
+      // (FastIo::near_ok: nearly every batch of the list sorted by i) loads them without
+      // gathers. In double the other full batches take the lane path, which gives the same
+      // bits (ForceBlocks.RegisterSumsAddEveryEndInItemOrder): a branch between near and
+      // gathered loads inside the fast path measured as fast, but changed which products the
+      // AVX-512 unit contracts into FMAs after it, and with them the results' last bits. In
+      // float the lane path rounds the stiffnesses otherwise (in double, then to float), so
+      // there the fast path branches.
+      using IO = FastIo<B, /*SortedI=*/true>;  // the pair list is sorted by i
+      constexpr bool far_by_lanes = IO::k_near && std::is_same_v<Real, double>;
+      if (nl == W) {
+        const IO io(pr.i, pr.j, k0);
+        const bool near = IO::k_near && io.near_ok(p.x.size());
+        fast = near || !far_by_lanes;
+        if (fast) {
+          if (near)
+            gather_kinematics<Periodic, IO::k_near>(io, p, pr.sx, pr.sy, lx, ly, F.friction, in);
+          else
+            gather_kinematics<Periodic>(io, p, pr.sx, pr.sy, lx, ly, F.friction, in);
+          auto mat_i = [&](std::size_t l) { return p.material[pr.i[k0 + l]]; };
+          auto mat_j = [&](std::size_t l) { return p.material[pr.j[k0 + l]]; };
+          auto mat_ij = [&](std::size_t l) { return mat_i(l) * nm + mat_j(l); };
           if (nm == 1) {
-            si = B(Real(t.ks_const[0])) + B(Real(t.ks_per_r[0])) * in.ri;
-            sj = B(Real(t.ks_const[0])) + B(Real(t.ks_per_r[0])) * in.rj;
-            mu = B(Real(t.friction[0]));
+            ki = B(Real(t.kn_const[0])) + B(Real(t.kn_per_r[0])) * in.ri;
+            kj = B(Real(t.kn_const[0])) + B(Real(t.kn_per_r[0])) * in.rj;
           } else {
-            si = lookup<B>(t.ks_const, mat_i) + lookup<B>(t.ks_per_r, mat_i) * in.ri;
-            sj = lookup<B>(t.ks_const, mat_j) + lookup<B>(t.ks_per_r, mat_j) * in.rj;
-            mu = lookup<B>(t.friction, mat_ij);
+            ki = lookup<B>(t.kn_const, mat_i) + lookup<B>(t.kn_per_r, mat_i) * in.ri;
+            kj = lookup<B>(t.kn_const, mat_j) + lookup<B>(t.kn_per_r, mat_j) * in.rj;
           }
-          old.fs = {io.item(pr.fs_x), io.item(pr.fs_y), io.item(pr.fs_z)};
-          old.active = io.flag(pr.active);
+          if constexpr (F.plasticity) {
+            sy = nm == 1 ? B(Real(t.yield_stress[0])) : lookup<B>(t.yield_stress, mat_ij);
+            eta = nm == 1 ? B(Real(t.hardening[0])) : lookup<B>(t.hardening, mat_ij);
+            old.up = io.item(pr.u_p);
+          }
+          if constexpr (F.friction) {
+            if (nm == 1) {
+              si = B(Real(t.ks_const[0])) + B(Real(t.ks_per_r[0])) * in.ri;
+              sj = B(Real(t.ks_const[0])) + B(Real(t.ks_per_r[0])) * in.rj;
+              mu = B(Real(t.friction[0]));
+            } else {
+              si = lookup<B>(t.ks_const, mat_i) + lookup<B>(t.ks_per_r, mat_i) * in.ri;
+              sj = lookup<B>(t.ks_const, mat_j) + lookup<B>(t.ks_per_r, mat_j) * in.rj;
+              mu = lookup<B>(t.friction, mat_ij);
+            }
+            old.fs = {io.item(pr.fs_x), io.item(pr.fs_y), io.item(pr.fs_z)};
+            old.active = io.flag(pr.active);
+          }
         }
       }
     }

@@ -542,6 +542,11 @@ TEST(ForceBlocks, ThreadsIsasAndBlockSizesAgree) {
 // starting forces span 0.1..10 of the largest pair force with both signs, so another order
 // changes the sums (checked: the items in reverse order give other bits for over a tenth of the
 // owned particles; ~2-5 of a particle's ~8 items touch).
+// Every periodic contact feature set runs. On AVX-512 a full batch takes the fast path only when
+// its i ends lie within 8 consecutive particles per half (kernels/fast_io.hpp, SortedEnds: loaded
+// without gathers), and the lane path otherwise; the one-item runs take the lane path. So the
+// sorted list, whose batches are nearly all near, shows that the near loads give the lane
+// path's bits, and list 3 mixes the two paths in one call.
 TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
   const LatticeScene base(6);
   const std::size_t n = base.x.size(), own_begin = n / 5, own_end = n - n / 6;
@@ -552,7 +557,7 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
     std::vector<std::uint8_t> side;  // empty: both ends
     std::vector<std::size_t> from;   // item of base
   };
-  std::vector<List> lists(3);
+  std::vector<List> lists(4);
   for (std::size_t k = 0; k < base.i.size(); ++k) {  // 0: as built, sorted by (i, j)
     lists[0].i.push_back(base.i[k]);
     lists[0].j.push_back(base.j[k]);
@@ -576,6 +581,11 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
   lists[2] = lists[1];
   for (std::size_t k = 0; k < lists[2].i.size(); ++k)
     lists[2].side.push_back(static_cast<std::uint8_t>(rng() % 2));
+  // 3: the sorted list with the ends of some items in every third run of 16 swapped: near and
+  // gathered batches in one call.
+  lists[3] = lists[0];
+  for (std::size_t k = 0; k < lists[3].i.size(); ++k)
+    if (k / 16 % 3 == 1 && rng() % 4 == 0) std::swap(lists[3].i[k], lists[3].j[k]);
 
   // The cases the cache meets, counted on the lists as the scatter walks them.
   std::size_t next_i = 0, j_to_held = 0, deferred_between = 0;
@@ -606,120 +616,143 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
   ASSERT_GT(j_to_held, 10u) << "j-ends must add to the held particle";
   ASSERT_GT(deferred_between, 10u) << "deferred ends must come between adds to the held one";
 
-  for (Isa isa : compiled_isas()) {
-    const ContactFn fn = table_of(isa).contact[0][7];
-    for (const List& l : lists) {
-      const std::size_t m = l.i.size();
-      PairScene s = base;
-      std::vector<std::int8_t> sx(m), sy(m);
-      std::vector<std::uint8_t> active(m);
-      std::vector<double> h[4];
-      for (std::size_t k = 0; k < m; ++k) {
-        const std::size_t b = l.from[k];
-        const bool swapped = l.i[k] != base.i[b];
-        sx[k] = static_cast<std::int8_t>(swapped ? -base.sx[b] : base.sx[b]);
-        sy[k] = static_cast<std::int8_t>(swapped ? -base.sy[b] : base.sy[b]);
-        active[k] = base.active[b];
-        h[0].push_back(0), h[1].push_back(0), h[2].push_back(0), h[3].push_back(base.u_p[b]);
-      }
-      // The scalar twin adds nothing for an item clearly apart without history
-      // (kernels::contact_is_apart: the law's zeros, which leave the sums' bits as they are);
-      // the SIMD kernels add every lane.
-      std::vector<bool> skipped(m, false);
-      std::size_t n_skipped = 0;
-      if (isa == Isa::scalar) {
+  // Full AVX-512 batches (16 items, two halves of 8) whose halves' i ends lie within 8
+  // particles from the half's first, the condition of SortedEnds::ok.
+  auto near_batches = [&](const List& l) {
+    std::size_t near = 0, full = 0;
+    for (std::size_t k0 = 0; k0 + 16 <= l.i.size(); k0 += 16, ++full) {
+      bool ok = true;
+      for (std::size_t h = k0; h < k0 + 16; h += 8)
+        for (std::size_t q = h; q < h + 8; ++q)
+          ok = ok && l.i[q] >= l.i[h] && l.i[q] - l.i[h] < 8 && l.i[h] + 8 <= n;
+      near += ok;
+    }
+    return std::pair{near, full};
+  };
+  const auto [near0, full0] = near_batches(lists[0]);
+  const auto [near3, full3] = near_batches(lists[3]);
+  ASSERT_GT(near0, full0 * 9 / 10) << "the sorted list's batches must load near";
+  ASSERT_GT(near3, full3 / 2);
+  ASSERT_LT(near3, full3 * 9 / 10) << "list 3 must mix near and gathered batches";
+
+  for (Isa isa : compiled_isas())
+    for (int features = 4; features < 8; ++features) {  // periodic, as the lattice
+      const ContactFn fn = table_of(isa).contact[0][features];
+      ASSERT_NE(fn, nullptr);
+      for (const List& l : lists) {
+        const std::size_t m = l.i.size();
+        PairScene s = base;
+        std::vector<std::int8_t> sx(m), sy(m);
+        std::vector<std::uint8_t> active(m);
+        std::vector<double> h[4];
         for (std::size_t k = 0; k < m; ++k) {
-          const std::uint32_t a = l.i[k], b = l.j[k];
-          kernels::ContactInput<double> g;
-          g.dx = {s.x[b] - s.x[a] + sx[k] * s.lx, s.y[b] - s.y[a] + sy[k] * s.ly, s.z[b] - s.z[a]};
-          g.ri = s.r[a];
-          g.rj = s.r[b];
-          kernels::ContactHistory<double> hist;
-          hist.active = active[k] ? 1.0 : 0.0;
-          skipped[k] = kernels::contact_is_apart(g, hist);
-          n_skipped += skipped[k];
+          const std::size_t b = l.from[k];
+          const bool swapped = l.i[k] != base.i[b];
+          sx[k] = static_cast<std::int8_t>(swapped ? -base.sx[b] : base.sx[b]);
+          sy[k] = static_cast<std::int8_t>(swapped ? -base.sy[b] : base.sy[b]);
+          active[k] = base.active[b];
+          h[0].push_back(0), h[1].push_back(0), h[2].push_back(0), h[3].push_back(base.u_p[b]);
         }
-        ASSERT_GT(n_skipped, m / 10) << "the lattice's diagonal pairs are apart";
-      }
-      // Each item alone on zeroed forces, all particles owned: its contribution to each end.
-      std::vector<std::array<double, 6>> to_i(m), to_j(m);
-      {
-        std::vector<double> h1[4] = {h[0], h[1], h[2], h[3]};
-        std::vector<std::uint8_t> act = active;
-        Staged st({&h1[0], &h1[1], &h1[2], &h1[3]}, 0);
-        const PairView pv{l.i, l.j, sx, sy, st[0], st[1], st[2], st[3], act};
-        Outputs o(n / 2 + 1);
-        for (std::size_t k = 0; k < m; ++k) {
-          for (auto& c : o.c) std::fill(c.begin(), c.end(), 0.0);
-          fn(s.particles(), pv, o.sink(true), s.tables(), s.lx, s.ly, 1e-7, k, k + 1);
-          for (int c = 0; c < 6; ++c) to_i[k][c] = o.c[c][l.i[k]], to_j[k][c] = o.c[c][l.j[k]];
-          ASSERT_TRUE(o.deferred.size() == 0);
+        // The scalar twin adds nothing for an item clearly apart without history
+        // (kernels::contact_is_apart: the law's zeros, which leave the sums' bits as they are);
+        // the SIMD kernels add every lane.
+        std::vector<bool> skipped(m, false);
+        std::size_t n_skipped = 0;
+        if (isa == Isa::scalar) {
+          for (std::size_t k = 0; k < m; ++k) {
+            const std::uint32_t a = l.i[k], b = l.j[k];
+            kernels::ContactInput<double> g;
+            g.dx = {s.x[b] - s.x[a] + sx[k] * s.lx, s.y[b] - s.y[a] + sy[k] * s.ly,
+                    s.z[b] - s.z[a]};
+            g.ri = s.r[a];
+            g.rj = s.r[b];
+            kernels::ContactHistory<double> hist;
+            hist.active = active[k] ? 1.0 : 0.0;
+            skipped[k] = kernels::contact_is_apart(g, hist);
+            n_skipped += skipped[k];
+          }
+          ASSERT_GT(n_skipped, m / 10) << "the lattice's diagonal pairs are apart";
         }
-      }
-      double f_pair = 0;
-      for (const auto& v : to_j) f_pair = std::max({f_pair, std::abs(v[0]), std::abs(v[1])});
-      ASSERT_GT(f_pair, 0.0);
-      std::vector<double> start[6];
-      for (auto& c : start)
-        for (std::size_t q = 0; q < n; ++q) c.push_back(u(rng) * std::pow(10.0, u(rng)) * f_pair);
-      // The reference: the items' ends one by one, in item order (or reversed, to show that the
-      // order shows in the bits).
-      auto reference = [&](bool reverse, DeferredForces& d) {
-        std::vector<std::vector<double>> c(start, start + 6);
-        for (std::size_t e = 0; e < m; ++e) {
-          const std::size_t k = reverse ? m - 1 - e : e;
-          if (skipped[k]) continue;
-          for (int end = 0; end < 2; ++end) {
-            if (!l.side.empty() && end != l.side[k]) continue;
-            const std::uint32_t q = end == 0 ? l.i[k] : l.j[k];
-            const auto& v = end == 0 ? to_i[k] : to_j[k];
-            if (q >= own_begin && q < own_end) {
-              for (int a = 0; a < 6; ++a) c[a][q] += v[a];
-            } else {
-              d.push(q, v[0], v[1], v[2], v[3], v[4], v[5]);
-            }
+        // Each item alone on zeroed forces, all particles owned: its contribution to each end.
+        std::vector<std::array<double, 6>> to_i(m), to_j(m);
+        {
+          std::vector<double> h1[4] = {h[0], h[1], h[2], h[3]};
+          std::vector<std::uint8_t> act = active;
+          Staged st({&h1[0], &h1[1], &h1[2], &h1[3]}, 0);
+          const PairView pv{l.i, l.j, sx, sy, st[0], st[1], st[2], st[3], act};
+          Outputs o(n / 2 + 1);
+          for (std::size_t k = 0; k < m; ++k) {
+            for (auto& c : o.c) std::fill(c.begin(), c.end(), 0.0);
+            fn(s.particles(), pv, o.sink(true), s.tables(), s.lx, s.ly, 1e-7, k, k + 1);
+            for (int c = 0; c < 6; ++c) to_i[k][c] = o.c[c][l.i[k]], to_j[k][c] = o.c[c][l.j[k]];
+            ASSERT_TRUE(o.deferred.size() == 0);
           }
         }
-        return c;
-      };
-      DeferredForces want_d, rev_d;
-      const auto want = reference(false, want_d), rev = reference(true, rev_d);
-      std::size_t differ = 0;
-      for (std::size_t q = own_begin; q < own_end; ++q) differ += want[0][q] != rev[0][q];
-      ASSERT_GT(differ, (own_end - own_begin) / 10) << "the sums must show their order";
+        double f_pair = 0;
+        for (const auto& v : to_j) f_pair = std::max({f_pair, std::abs(v[0]), std::abs(v[1])});
+        ASSERT_GT(f_pair, 0.0);
+        std::vector<double> start[6];
+        for (auto& c : start)
+          for (std::size_t q = 0; q < n; ++q) c.push_back(u(rng) * std::pow(10.0, u(rng)) * f_pair);
+        // The reference: the items' ends one by one, in item order (or reversed, to show that the
+        // order shows in the bits).
+        auto reference = [&](bool reverse, DeferredForces& d) {
+          std::vector<std::vector<double>> c(start, start + 6);
+          for (std::size_t e = 0; e < m; ++e) {
+            const std::size_t k = reverse ? m - 1 - e : e;
+            if (skipped[k]) continue;
+            for (int end = 0; end < 2; ++end) {
+              if (!l.side.empty() && end != l.side[k]) continue;
+              const std::uint32_t q = end == 0 ? l.i[k] : l.j[k];
+              const auto& v = end == 0 ? to_i[k] : to_j[k];
+              if (q >= own_begin && q < own_end) {
+                for (int a = 0; a < 6; ++a) c[a][q] += v[a];
+              } else {
+                d.push(q, v[0], v[1], v[2], v[3], v[4], v[5]);
+              }
+            }
+          }
+          return c;
+        };
+        DeferredForces want_d, rev_d;
+        const auto want = reference(false, want_d), rev = reference(true, rev_d);
+        std::size_t differ = 0;
+        for (std::size_t q = own_begin; q < own_end; ++q) differ += want[0][q] != rev[0][q];
+        ASSERT_GT(differ, (own_end - own_begin) / 10) << "the sums must show their order";
 
-      std::vector<double> c[6];
-      for (int a = 0; a < 6; ++a) c[a] = start[a];
-      std::vector<double> h2[4] = {h[0], h[1], h[2], h[3]};
-      std::vector<std::uint8_t> act = active;
-      Staged st({&h2[0], &h2[1], &h2[2], &h2[3]}, 0);
-      const PairView pv{l.i, l.j, sx, sy, st[0], st[1], st[2], st[3], act};
-      DeferredForces d;
-      ForceSink sink{{c[0], c[1], c[2], c[3], c[4], c[5]}, own_begin, own_end, &d, true};
-      sink.self_side = l.side;
-      fn(s.particles(), pv, sink, s.tables(), s.lx, s.ly, 1e-7, 0, m);
-      const std::string what =
-          std::string(isa_name(isa)) + ", list " + std::to_string(&l - lists.data());
-      for (int a = 0; a < 6; ++a)
-        EXPECT_EQ(std::memcmp(c[a].data(), want[a].data(), n * sizeof(double)), 0)
-            << what << ", column " << a;
-      // The deferred entries bucket by bucket (one bucket here: no block size was set).
-      ASSERT_EQ(d.buckets().size(), want_d.buckets().size()) << what;
-      for (std::size_t b = 0; b < d.buckets().size(); ++b) {
-        const auto& got = d.buckets()[b];
-        const auto& ref = want_d.buckets()[b];
-        EXPECT_EQ(got.block, ref.block) << what;
-        ASSERT_EQ(got.entries.size(), ref.entries.size()) << what;
-        for (std::size_t e = 0; e < got.entries.size(); ++e) {
-          EXPECT_EQ(got.entries[e].q, ref.entries[e].q) << what << ", entry " << e;
-          // (compared by value: a contribution read back from a zeroed column is +0 where the
-          // kernel defers -0)
-          for (int a = 0; a < 6; ++a)
-            EXPECT_EQ(got.entries[e].v[a], ref.entries[e].v[a]) << what << ", entry " << e;
+        std::vector<double> c[6];
+        for (int a = 0; a < 6; ++a) c[a] = start[a];
+        std::vector<double> h2[4] = {h[0], h[1], h[2], h[3]};
+        std::vector<std::uint8_t> act = active;
+        Staged st({&h2[0], &h2[1], &h2[2], &h2[3]}, 0);
+        const PairView pv{l.i, l.j, sx, sy, st[0], st[1], st[2], st[3], act};
+        DeferredForces d;
+        ForceSink sink{{c[0], c[1], c[2], c[3], c[4], c[5]}, own_begin, own_end, &d, true};
+        sink.self_side = l.side;
+        fn(s.particles(), pv, sink, s.tables(), s.lx, s.ly, 1e-7, 0, m);
+        const std::string what = std::string(isa_name(isa)) + ", features " +
+                                 std::to_string(features) + ", list " +
+                                 std::to_string(&l - lists.data());
+        for (int a = 0; a < 6; ++a)
+          EXPECT_EQ(std::memcmp(c[a].data(), want[a].data(), n * sizeof(double)), 0)
+              << what << ", column " << a;
+        // The deferred entries bucket by bucket (one bucket here: no block size was set).
+        ASSERT_EQ(d.buckets().size(), want_d.buckets().size()) << what;
+        for (std::size_t b = 0; b < d.buckets().size(); ++b) {
+          const auto& got = d.buckets()[b];
+          const auto& ref = want_d.buckets()[b];
+          EXPECT_EQ(got.block, ref.block) << what;
+          ASSERT_EQ(got.entries.size(), ref.entries.size()) << what;
+          for (std::size_t e = 0; e < got.entries.size(); ++e) {
+            EXPECT_EQ(got.entries[e].q, ref.entries[e].q) << what << ", entry " << e;
+            // (compared by value: a contribution read back from a zeroed column is +0 where the
+            // kernel defers -0)
+            for (int a = 0; a < 6; ++a)
+              EXPECT_EQ(got.entries[e].v[a], ref.entries[e].v[a]) << what << ", entry " << e;
+          }
         }
       }
     }
-  }
 }
 
 // The integration passes against their scalar twins: n real particles (free, fixed,
