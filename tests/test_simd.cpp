@@ -527,6 +527,70 @@ TEST(ForceBlocks, ThreadsIsasAndBlockSizesAgree) {
   }
 }
 
+// The kernels on a list sorted by (i, j), as the neighbour search builds it. On AVX-512 nearly
+// every full batch then loads its i ends without gathers (kernels/fast_io.hpp, SortedEnds); the
+// double kernels send the other full batches down the lane path, and the float ones gather
+// them. The pair scene of ContactSimd above never has near batches (its items touch particles
+// 2k and 2k + 1). Every instruction set, precision and periodic feature set against the scalar
+// twin, with that test's tolerances; the item count leaves a tail of 3. Some items in every
+// third run of 16 have their ends swapped (and their image shifts negated), so that those runs
+// are far batches.
+TEST(SortedList, ContactKernelsMatchScalar) {
+  PairScene base = LatticeScene(7);
+  std::mt19937_64 rng(5);
+  for (std::size_t k = 0; k < base.i.size(); ++k)
+    if (k / 16 % 3 == 1 && rng() % 4 == 0) {
+      std::swap(base.i[k], base.j[k]);
+      base.sx[k] = static_cast<std::int8_t>(-base.sx[k]);
+      base.sy[k] = static_cast<std::int8_t>(-base.sy[k]);
+    }
+  const std::size_t n = base.x.size(), m = (base.i.size() / 16 - 1) * 16 + 3;
+  std::size_t near = 0, full = 0;
+  for (std::size_t k0 = 0; k0 + 16 <= m; k0 += 16, ++full) {
+    bool ok = true;
+    for (std::size_t h = k0; h < k0 + 16; h += 8)
+      for (std::size_t q = h; q < h + 8; ++q)
+        ok = ok && base.i[q] >= base.i[h] && base.i[q] - base.i[h] < 8 && base.i[h] + 8 <= n;
+    near += ok;
+  }
+  ASSERT_GT(near, full / 2) << "most batches must load near";
+  ASSERT_LT(near, full * 9 / 10) << "and some must not";
+  const KernelTable ref = kernel_table_scalar();
+  for (Isa isa : compiled_isas()) {
+    const KernelTable t = table_of(isa);
+    for (int prec = 0; prec < 2; ++prec)
+      for (int f = 4; f < 8; ++f) {  // periodic, as the lattice
+        PairScene a = base, b = base;
+        Outputs oa(n / 2 + 1), ob(n / 2 + 1);
+        auto run = [&](ContactFn fn, PairScene& s, Outputs& o) {
+          Staged h({&s.fs_x, &s.fs_y, &s.fs_z, &s.u_p}, prec);
+          PairView pv{s.i, s.j, s.sx, s.sy, h[0], h[1], h[2], h[3], s.active};
+          return fn(s.particles(), pv, o.sink((f & 1) != 0), s.tables(), s.lx, s.ly, 1e-7, 0, m);
+        };
+        const ContactStats sa = run(t.contact[prec][f], a, oa);
+        const ContactStats sb = run(ref.contact[prec][f], b, ob);
+        const double tol = prec == 0 ? 1e-12 : k_float_tolerance;
+        const std::string what = std::string(isa_name(isa)) + (prec ? "/f32" : "/f64") +
+                                 " features " + std::to_string(f);
+        const double force_scale = max_abs({&ob.c[0], &ob.c[1], &ob.c[2]});
+        const double r_max = *std::max_element(b.r.begin(), b.r.end());
+        ASSERT_GT(force_scale, 0.0) << what;
+        expect_close({&oa.c[0], &oa.c[1], &oa.c[2]}, {&ob.c[0], &ob.c[1], &ob.c[2]}, tol,
+                     what + " force", force_scale);
+        expect_close({&oa.c[3], &oa.c[4], &oa.c[5]}, {&ob.c[3], &ob.c[4], &ob.c[5]}, tol,
+                     what + " torque", force_scale * r_max);
+        expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol,
+                     what + " history", force_scale);
+        expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
+        EXPECT_EQ(a.active, b.active) << what;
+        EXPECT_EQ(oa.deferred.size(), 0u) << what;
+        EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
+        EXPECT_GT(sb.in_contact, m / 4) << what;
+        EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
+      }
+  }
+}
+
 // The scatter (kernels/forces_impl.hpp) holds the sums of the particle that consecutive i-ends
 // add to in registers and stores them when the i-end moves on: every particle must still
 // receive its items' additions in item order, each end as if added through memory, so the
