@@ -400,7 +400,8 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
       // gathered loads inside the fast path measured as fast, but changed which products the
       // AVX-512 unit contracts into FMAs after it, and with them the results' last bits. In
       // float the lane path rounds the stiffnesses otherwise (in double, then to float), so
-      // there the fast path branches.
+      // there the fast path branches. SortedList.ContactKernelsMatchScalar runs both kinds of
+      // batch in every precision.
       using IO = FastIo<B, /*SortedI=*/true>;  // the pair list is sorted by i
       constexpr bool far_by_lanes = IO::k_near && std::is_same_v<Real, double>;
       if (nl == W) {
