@@ -201,6 +201,62 @@ struct Staged {
   }
 };
 
+// Full AVX-512 batches (16 items, two halves of 8) among items [0, m) of a list whose halves' i
+// ends lie within 8 particles from the half's first, of n: the condition of SortedEnds::ok.
+// Returns {near, full}.
+std::pair<std::size_t, std::size_t> near_batches(const std::vector<std::uint32_t>& i, std::size_t m,
+                                                 std::size_t n) {
+  std::size_t near = 0, full = 0;
+  for (std::size_t k0 = 0; k0 + 16 <= m; k0 += 16, ++full) {
+    bool ok = true;
+    for (std::size_t h = k0; h < k0 + 16; h += 8)
+      for (std::size_t q = h; q < h + 8; ++q)
+        ok = ok && i[q] >= i[h] && i[q] - i[h] < 8 && i[h] + 8 <= n;
+    near += ok;
+  }
+  return {near, full};
+}
+
+// One instruction set's contact kernel (fn) against the scalar twin's (ref) on items [0, m) of a
+// copy of base each, particles' outputs sized for `outputs` pairs, with the tolerances of
+// ContactSimd: forces, torques, shear history, plastic overlap, flags, deferred entries, the
+// force sum and the contact count. The force scale is the largest particle force, and with
+// history_scale also the largest stored shear force. Returns both runs' statistics and the scale
+// for the caller's further checks.
+struct KernelRuns {
+  ContactStats simd, scalar;
+  double force_scale;
+};
+KernelRuns expect_contacts_match_scalar(const PairScene& base, ContactFn fn, ContactFn ref,
+                                        int prec, int f, std::size_t m, std::size_t outputs,
+                                        bool history_scale, const std::string& what) {
+  PairScene a = base, b = base;
+  Outputs oa(outputs), ob(outputs);
+  auto run = [&](ContactFn k, PairScene& s, Outputs& o) {
+    Staged h({&s.fs_x, &s.fs_y, &s.fs_z, &s.u_p}, prec);
+    PairView pv{s.i, s.j, s.sx, s.sy, h[0], h[1], h[2], h[3], s.active};
+    return k(s.particles(), pv, o.sink((f & 1) != 0), s.tables(), s.lx, s.ly, 1e-7, 0, m);
+  };
+  const ContactStats sa = run(fn, a, oa);
+  const ContactStats sb = run(ref, b, ob);
+  const double tol = prec == 0 ? 1e-12 : k_float_tolerance;
+  double force_scale = max_abs({&ob.c[0], &ob.c[1], &ob.c[2]});
+  if (history_scale) force_scale = std::max(force_scale, max_abs({&b.fs_x, &b.fs_y, &b.fs_z}));
+  const double r_max = *std::max_element(b.r.begin(), b.r.end());
+  expect_close({&oa.c[0], &oa.c[1], &oa.c[2]}, {&ob.c[0], &ob.c[1], &ob.c[2]}, tol, what + " force",
+               force_scale);
+  expect_close({&oa.c[3], &oa.c[4], &oa.c[5]}, {&ob.c[3], &ob.c[4], &ob.c[5]}, tol,
+               what + " torque", force_scale * r_max);
+  expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol, what + " history",
+               force_scale);
+  expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
+  EXPECT_EQ(a.active, b.active) << what;
+  EXPECT_EQ(oa.deferred.size(), 0u) << what;
+  EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
+  EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
+  return {sa, sb, force_scale};
+}
+
 class ContactSimd : public ::testing::TestWithParam<std::size_t> {};
 
 TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
@@ -212,32 +268,12 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
       g_worst = 0.0;
       for (int f = 0; f < 8; ++f) {
         const PairScene base(n, 11 + n);
-        PairScene a = base, b = base;
-        Outputs oa(n), ob(n);
-        auto run = [&](ContactFn fn, PairScene& s, Outputs& o) {
-          Staged h({&s.fs_x, &s.fs_y, &s.fs_z, &s.u_p}, prec);
-          PairView pv{s.i, s.j, s.sx, s.sy, h[0], h[1], h[2], h[3], s.active};
-          return fn(s.particles(), pv, o.sink((f & 1) != 0), s.tables(), s.lx, s.ly, 1e-7, 0, n);
-        };
-        const ContactStats sa = run(t.contact[prec][f], a, oa);
-        const ContactStats sb = run(ref.contact[prec][f], b, ob);
-        const double tol = prec == 0 ? 1e-12 : k_float_tolerance;
         const std::string what = std::string(isa_name(isa)) + (prec ? "/f32" : "/f64") +
                                  " features " + std::to_string(f) + " n " + std::to_string(n);
-        const double force_scale =
-            std::max(max_abs({&ob.c[0], &ob.c[1], &ob.c[2]}), max_abs({&b.fs_x, &b.fs_y, &b.fs_z}));
-        const double r_max = *std::max_element(b.r.begin(), b.r.end());
-        expect_close({&oa.c[0], &oa.c[1], &oa.c[2]}, {&ob.c[0], &ob.c[1], &ob.c[2]}, tol,
-                     what + " force", force_scale);
-        expect_close({&oa.c[3], &oa.c[4], &oa.c[5]}, {&ob.c[3], &ob.c[4], &ob.c[5]}, tol,
-                     what + " torque", force_scale * r_max);
-        expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol,
-                     what + " history", force_scale);
-        expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
-        EXPECT_EQ(a.active, b.active) << what;
-        EXPECT_EQ(oa.deferred.size(), 0u) << what;
-        EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
-        EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
+        const auto [sa, sb, scale] =
+            expect_contacts_match_scalar(base, t.contact[prec][f], ref.contact[prec][f], prec, f, n,
+                                         n, /*history_scale=*/true, what);
+        const double tol = prec == 0 ? 1e-12 : k_float_tolerance;
         EXPECT_EQ(sa.sliding, sb.sliding) << what;
         EXPECT_NEAR(sa.slip_work, sb.slip_work, tol * std::abs(sb.slip_work) + 1e-300) << what;
         EXPECT_NEAR(sa.plastic_work, sb.plastic_work, tol * std::abs(sb.plastic_work) + 1e-300)
@@ -545,14 +581,7 @@ TEST(SortedList, ContactKernelsMatchScalar) {
       base.sy[k] = static_cast<std::int8_t>(-base.sy[k]);
     }
   const std::size_t n = base.x.size(), m = (base.i.size() / 16 - 1) * 16 + 3;
-  std::size_t near = 0, full = 0;
-  for (std::size_t k0 = 0; k0 + 16 <= m; k0 += 16, ++full) {
-    bool ok = true;
-    for (std::size_t h = k0; h < k0 + 16; h += 8)
-      for (std::size_t q = h; q < h + 8; ++q)
-        ok = ok && base.i[q] >= base.i[h] && base.i[q] - base.i[h] < 8 && base.i[h] + 8 <= n;
-    near += ok;
-  }
+  const auto [near, full] = near_batches(base.i, m, n);
   ASSERT_GT(near, full / 2) << "most batches must load near";
   ASSERT_LT(near, full * 9 / 10) << "and some must not";
   const KernelTable ref = kernel_table_scalar();
@@ -560,33 +589,13 @@ TEST(SortedList, ContactKernelsMatchScalar) {
     const KernelTable t = table_of(isa);
     for (int prec = 0; prec < 2; ++prec)
       for (int f = 4; f < 8; ++f) {  // periodic, as the lattice
-        PairScene a = base, b = base;
-        Outputs oa(n / 2 + 1), ob(n / 2 + 1);
-        auto run = [&](ContactFn fn, PairScene& s, Outputs& o) {
-          Staged h({&s.fs_x, &s.fs_y, &s.fs_z, &s.u_p}, prec);
-          PairView pv{s.i, s.j, s.sx, s.sy, h[0], h[1], h[2], h[3], s.active};
-          return fn(s.particles(), pv, o.sink((f & 1) != 0), s.tables(), s.lx, s.ly, 1e-7, 0, m);
-        };
-        const ContactStats sa = run(t.contact[prec][f], a, oa);
-        const ContactStats sb = run(ref.contact[prec][f], b, ob);
-        const double tol = prec == 0 ? 1e-12 : k_float_tolerance;
         const std::string what = std::string(isa_name(isa)) + (prec ? "/f32" : "/f64") +
                                  " features " + std::to_string(f);
-        const double force_scale = max_abs({&ob.c[0], &ob.c[1], &ob.c[2]});
-        const double r_max = *std::max_element(b.r.begin(), b.r.end());
-        ASSERT_GT(force_scale, 0.0) << what;
-        expect_close({&oa.c[0], &oa.c[1], &oa.c[2]}, {&ob.c[0], &ob.c[1], &ob.c[2]}, tol,
-                     what + " force", force_scale);
-        expect_close({&oa.c[3], &oa.c[4], &oa.c[5]}, {&ob.c[3], &ob.c[4], &ob.c[5]}, tol,
-                     what + " torque", force_scale * r_max);
-        expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol,
-                     what + " history", force_scale);
-        expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
-        EXPECT_EQ(a.active, b.active) << what;
-        EXPECT_EQ(oa.deferred.size(), 0u) << what;
-        EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
+        const auto [sa, sb, scale] =
+            expect_contacts_match_scalar(base, t.contact[prec][f], ref.contact[prec][f], prec, f, m,
+                                         n / 2 + 1, /*history_scale=*/false, what);
+        ASSERT_GT(scale, 0.0) << what;
         EXPECT_GT(sb.in_contact, m / 4) << what;
-        EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
       }
   }
 }
@@ -680,21 +689,8 @@ TEST(ForceBlocks, RegisterSumsAddEveryEndInItemOrder) {
   ASSERT_GT(j_to_held, 10u) << "j-ends must add to the held particle";
   ASSERT_GT(deferred_between, 10u) << "deferred ends must come between adds to the held one";
 
-  // Full AVX-512 batches (16 items, two halves of 8) whose halves' i ends lie within 8
-  // particles from the half's first, the condition of SortedEnds::ok.
-  auto near_batches = [&](const List& l) {
-    std::size_t near = 0, full = 0;
-    for (std::size_t k0 = 0; k0 + 16 <= l.i.size(); k0 += 16, ++full) {
-      bool ok = true;
-      for (std::size_t h = k0; h < k0 + 16; h += 8)
-        for (std::size_t q = h; q < h + 8; ++q)
-          ok = ok && l.i[q] >= l.i[h] && l.i[q] - l.i[h] < 8 && l.i[h] + 8 <= n;
-      near += ok;
-    }
-    return std::pair{near, full};
-  };
-  const auto [near0, full0] = near_batches(lists[0]);
-  const auto [near3, full3] = near_batches(lists[3]);
+  const auto [near0, full0] = near_batches(lists[0].i, lists[0].i.size(), n);
+  const auto [near3, full3] = near_batches(lists[3].i, lists[3].i.size(), n);
   ASSERT_GT(near0, full0 * 9 / 10) << "the sorted list's batches must load near";
   ASSERT_GT(near3, full3 / 2);
   ASSERT_LT(near3, full3 * 9 / 10) << "list 3 must mix near and gathered batches";
