@@ -170,23 +170,27 @@ struct FastIo<xsimd::batch<float, A>, SortedI> {
     return NearEnds<A, SortedI>::gather(c, idx);
   }
   bool near_ok(std::size_t n) const { return near[0].ok(n) && near[1].ok(n); }
+  // Double half h of the i and j ends.
+  template <bool Near>
+  D half_i(std::span<const double> c, int h) const {
+    return near[h].template get<Near>(c, ii[h]);
+  }
+  D half_j(std::span<const double> c, int h) const { return gather(c, jj[h]); }
   template <bool Near = false>
   B pi(std::span<const double> c) const {
-    return pack(near[0].template get<Near>(c, ii[0]), near[1].template get<Near>(c, ii[1]));
+    return pack(half_i<Near>(c, 0), half_i<Near>(c, 1));
   }
-  B pj(std::span<const double> c) const { return pack(gather(c, jj[0]), gather(c, jj[1])); }
+  B pj(std::span<const double> c) const { return pack(half_j(c, 0), half_j(c, 1)); }
   template <bool Near = false>
   B diff(std::span<const double> c) const {
-    return pack(gather(c, jj[0]) - near[0].template get<Near>(c, ii[0]),
-                gather(c, jj[1]) - near[1].template get<Near>(c, ii[1]));
+    return pack(half_j(c, 0) - half_i<Near>(c, 0), half_j(c, 1) - half_i<Near>(c, 1));
   }
   template <bool Near = false>
   B diff(std::span<const double> c, std::span<const std::int8_t> shift, double len) const {
     const D l(len);
-    return pack(gather(c, jj[0]) - near[0].template get<Near>(c, ii[0]) +
-                    load_i8_as_double<A>(shift.data() + k0) * l,
-                gather(c, jj[1]) - near[1].template get<Near>(c, ii[1]) +
-                    load_i8_as_double<A>(shift.data() + k0 + H) * l);
+    return pack(
+        half_j(c, 0) - half_i<Near>(c, 0) + load_i8_as_double<A>(shift.data() + k0) * l,
+        half_j(c, 1) - half_i<Near>(c, 1) + load_i8_as_double<A>(shift.data() + k0 + H) * l);
   }
   B item(std::span<const double> c) const {
     return pack(D::load_unaligned(c.data() + k0), D::load_unaligned(c.data() + k0 + H));
