@@ -182,6 +182,9 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
   std::vector<kernels::DeferredForces> deferred;
   const auto view = core::particle_view(s.particles);
   const auto bt = s.bond_tables.view();
+  const kernels::ContactTables ct = s.contact_tables();
+  // The bonded pairs' contacts, which the bond kernel runs (PairList::carried).
+  const kernels::PairView carried = s.pairs.view(s.pairs.free_count(), b.size());
   const double lx = s.domain.length(0), ly = s.domain.length(1);
   tbb::task_arena arena(threads);
   for (auto _ : state)
@@ -189,7 +192,7 @@ void bonds(benchmark::State& state, KernelArg k, int threads) {
       core::run_force_blocks<kernels::BondStats>(
           p.size(), core::k_force_block, b.i, b.j, false, out, true, true, deferred,
           [&](const kernels::ForceSink& sink, auto lo, auto hi) {
-            return s.kernel_set.bond(view, bv, sink, bt, lx, ly, 0.0, lo, hi);
+            return s.kernel_set.bond(view, bv, carried, sink, bt, ct, lx, ly, 0.0, lo, hi);
           });
     });
   state.counters["bonds/s"] =

@@ -75,7 +75,7 @@ KernelSet select_kernels(const SceneFeatures& f, Isa isa, Precision precision) {
   k.features = f;
   k.width = p ? t.width_f32 : t.width_f64;
   k.contact = t.contact[p][contact_index(f.friction, f.contact_plasticity, f.periodic)];
-  k.bond = t.bond[p][bond_index(f.bond_plasticity, f.periodic)];
+  k.bond = t.bond[p][bond_index(f.bond_plasticity, f.periodic, f.friction, f.contact_plasticity)];
   const int r = f.rotation ? 1 : 0;
   k.kick = t.kick[r];
   k.damp = t.damp[r];

@@ -4,7 +4,8 @@
 // instantiation at set-up and nothing is dispatched inside the step loop.
 //
 // Compiled combinations (all of them, the product is small):
-//   contact: friction x plasticity x periodic (8), bond: plasticity x periodic (4),
+//   contact: friction x plasticity x periodic (8), bond: plasticity x periodic x the
+//   contact's friction x plasticity (16),
 //   each in double and in float (positions differenced in double); integration in double,
 //   with and without the rotational degrees of freedom (2).
 // The force kernels add straight into the particles (views.hpp ForceSink); there is no
@@ -26,9 +27,10 @@ enum class Precision { f64, f32 };
 using ContactFn = ContactStats (*)(const ParticleView&, const PairView&, const ForceSink&,
                                    const ContactTables&, double lx, double ly, double dt,
                                    std::size_t begin, std::size_t end);
-using BondFn = BondStats (*)(const ParticleView&, const BondView&, const ForceSink&,
-                             const BondTables&, double lx, double ly, double dt, std::size_t begin,
-                             std::size_t end);
+// A bond kernel also runs its pairs' contact law (the pair list's bonded section, `carried`).
+using BondFn = BondStats (*)(const ParticleView&, const BondView&, const PairView& carried,
+                             const ForceSink&, const BondTables&, const ContactTables&, double lx,
+                             double ly, double dt, std::size_t begin, std::size_t end);
 using KickFn = KickWork (*)(const DynamicsView&, double h, const double g[3], const DampingView&,
                             bool track_energy, std::size_t begin, std::size_t end);
 using DampFn = void (*)(const DynamicsView&, cspan damping, const double g[3], const DampingView&,
@@ -57,15 +59,18 @@ struct SceneFeatures {
 inline constexpr int contact_index(bool friction, bool plasticity, bool periodic) {
   return (friction ? 1 : 0) | (plasticity ? 2 : 0) | (periodic ? 4 : 0);
 }
-inline constexpr int bond_index(bool plasticity, bool periodic) {
-  return (plasticity ? 1 : 0) | (periodic ? 2 : 0);
+// With the contact features of the bonded pairs' contacts, which the bond kernel runs.
+inline constexpr int bond_index(bool plasticity, bool periodic, bool friction,
+                                bool contact_plasticity) {
+  return (plasticity ? 1 : 0) | (periodic ? 2 : 0) | (friction ? 4 : 0) |
+         (contact_plasticity ? 8 : 0);
 }
 
 // One instruction set's kernels.
 struct KernelTable {
   std::size_t width_f64 = 1, width_f32 = 1;
   ContactFn contact[2][8] = {};  // [precision][contact_index]
-  BondFn bond[2][4] = {};        // [precision][bond_index]
+  BondFn bond[2][16] = {};       // [precision][bond_index]
   // Integration, [rotation]: 0 translation only, 1 with the rotational degrees of freedom.
   KickFn kick[2] = {};
   DampFn damp[2] = {};

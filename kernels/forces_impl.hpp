@@ -570,17 +570,56 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
   return s;
 }
 
-template <class B, BondFeatures F, bool Periodic>
-BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& out,
-                     const BondTables& t, double lx, double ly, double dt, std::size_t begin,
-                     std::size_t end) {
+// The contact law's constants of a batch of pairs from their radii (in.ri, in.rj) and their
+// ends' materials (mat_i(l), mat_j(l) per lane): series normal stiffness, and with the features
+// the yield force and hardening (plasticity), series shear stiffness and friction. Computed in
+// the batch's number type, lane path and fast path alike.
+template <ContactFeatures F, class B, class MatI, class MatJ>
+FRACDEM_INLINE void set_contact_constants(const ContactTables& t, MatI mat_i, MatJ mat_j,
+                                          ContactInput<B>& in) {
+  using Real = typename Lanes<B>::Real;
+  const std::size_t nm = t.n_mat;
+  const B zero(0), one(1);
+  const auto first = [](cspan c) { return B(static_cast<Real>(c[0])); };
+  const auto mat_ij = [&](std::size_t l) { return mat_i(l) * nm + mat_j(l); };
+  const auto per_i = [&](cspan c) { return nm == 1 ? first(c) : lookup<B>(c, mat_i); };
+  const auto per_j = [&](cspan c) { return nm == 1 ? first(c) : lookup<B>(c, mat_j); };
+  const auto per_pair = [&](cspan c) { return nm == 1 ? first(c) : lookup<B>(c, mat_ij); };
+  in.kn = series_spring(per_i(t.kn_const) + per_i(t.kn_per_r) * in.ri,
+                        per_j(t.kn_const) + per_j(t.kn_per_r) * in.rj);
+  in.fy = zero;
+  in.h = zero;
+  if constexpr (F.plasticity) {
+    const B rmin = select(in.ri < in.rj, in.ri, in.rj);
+    in.fy = per_pair(t.yield_stress) * B(static_cast<Real>(std::numbers::pi)) * rmin * rmin;
+    const B eta = per_pair(t.hardening);
+    in.h = divide(eta * in.kn, one - eta);
+  }
+  in.ks = zero;
+  in.mu = zero;
+  if constexpr (F.friction) {
+    in.ks = series_spring(per_i(t.ks_const) + per_i(t.ks_per_r) * in.ri,
+                          per_j(t.ks_const) + per_j(t.ks_per_r) * in.rj);
+    in.mu = per_pair(t.friction);
+  }
+}
+
+// Bond k's kernel also runs the contact law of its pair, item k of `pc` (the pair list's bonded
+// section, PairList::carried): on the kinematics it has gathered for the bond, with the
+// contact features C, its force and moments added to the bond's before the one scatter, its
+// history stored like the bond state and its statistics in BondStats::contact. A breaking
+// bond's contact acts as every step. The contact pass runs over the unbonded pairs only.
+template <class B, BondFeatures F, ContactFeatures C, bool Periodic>
+BondStats bond_block(const ParticleView& p, const BondView& b, const PairView& pc,
+                     const ForceSink& out, const BondTables& t, const ContactTables& ct, double lx,
+                     double ly, double dt, std::size_t begin, std::size_t end) {
   using L = Lanes<B>;
   using Real = typename L::Real;
   constexpr std::size_t W = L::W;
   // clang-format off
   enum : int {
     DX, DY, DZ, RI, RJ, RBAR, VIX, VIY, VIZ, VJX, VJY, VJZ, WIX, WIY, WIZ, WJX, WJY, WJZ, N, SX,
-    SY, SZ, T, BX, BY, BZ, UPN, UPS, UPA, VALID, N_IN
+    SY, SZ, T, BX, BY, BZ, UPN, UPS, UPA, VALID, FSX, FSY, FSZ, UPC, ACT, N_IN
   };
   // clang-format on
   // clang-format off
@@ -594,6 +633,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
                                     t.yield_s,  t.hardening, t.ductility};
   const bool one_model = t.kn_bar.size() == 1;
   B plastic(0), force_sum(0);
+  B c_slip(0), c_plastic(0), c_touching(0), c_sliding(0), c_force_sum(0);
   std::size_t broken = 0;
   Scatter<B> scatter{out, b.i, b.j};
   const B dtb(static_cast<Real>(dt)), zero(0), one(1);
@@ -607,6 +647,10 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
     B rbar, valid = one;
     B mc[N_MODEL];
     old.up_n = old.up_s = old.up_acc = zero;
+    ContactHistory<B> old_c;  // the pair's contact history, as contact_block loads it
+    old_c.fs = {zero, zero, zero};
+    old_c.up = zero;
+    old_c.active = zero;
     bool fast = false;
     if constexpr (k_fast_path<B>) fast = nl == W;
     if constexpr (k_fast_path<B>) {
@@ -628,6 +672,11 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
           mc[c] = one_model
                       ? B(model_col[c][0])
                       : lookup<B>(model_col[c], [&](std::size_t l) { return b.model[k0 + l]; });
+        if constexpr (C.plasticity) old_c.up = io.item(pc.u_p);
+        if constexpr (C.friction) {
+          old_c.fs = {io.item(pc.fs_x), io.item(pc.fs_y), io.item(pc.fs_z)};
+          old_c.active = io.flag(pc.active);
+        }
       }
     }
     if (!fast) {
@@ -675,6 +724,13 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
           put(UPA, b.up_acc.at<Real>(k));
         }
         for (int f = 0; f < N_MODEL; ++f) model_buf[f][l] = static_cast<Real>(model_col[f][m]);
+        if constexpr (C.plasticity) put(UPC, pc.u_p.at<Real>(k));
+        if constexpr (C.friction) {
+          put(FSX, pc.fs_x.at<Real>(k));
+          put(FSY, pc.fs_y.at<Real>(k));
+          put(FSZ, pc.fs_z.at<Real>(k));
+          put(ACT, pc.active[k] ? 1.0 : 0.0);
+        }
       }
       auto ld = [&](int f) { return L::load(in_buf[f]); };
       in.dx = {ld(DX), ld(DY), ld(DZ)};
@@ -696,6 +752,11 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
         old.up_acc = ld(UPA);
       }
       for (int f = 0; f < N_MODEL; ++f) mc[f] = L::load(model_buf[f]);
+      if constexpr (C.plasticity) old_c.up = ld(UPC);
+      if constexpr (C.friction) {
+        old_c.fs = {ld(FSX), ld(FSY), ld(FSZ)};
+        old_c.active = ld(ACT);
+      }
     }
     in.dt = dtb;
     BondParams<B> bp = make_bond_params(mc[KNB], mc[KSB], mc[MOD], mc[RATIO], rbar, in.ri, in.rj);
@@ -707,22 +768,46 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
                          in.ri, in.rj);
     }
     const BondOutput<B> r = bond_law<F>(in, bp, old);
+    ContactInput<B> ci;
+    ci.dx = in.dx;
+    ci.ri = in.ri;
+    ci.rj = in.rj;
+    ci.vi = in.vi;
+    ci.vj = in.vj;
+    ci.wi = in.wi;
+    ci.wj = in.wj;
+    ci.dt = dtb;
+    {
+      // Lanes past the tail repeat its last item, as the lane buffers do.
+      const auto end_mat = [&](std::span<const std::uint32_t> e) {
+        return [&p, e, k0, nl](std::size_t l) { return p.material[e[k0 + std::min(l, nl - 1)]]; };
+      };
+      set_contact_constants<C>(ct, end_mat(b.i), end_mat(b.j), ci);
+    }
+    const ContactOutput<B> rc = contact_law<C>(ci, old_c);
+    c_slip = c_slip + valid * rc.slip_work;
+    c_plastic = c_plastic + valid * rc.plastic_work;
+    c_touching = c_touching + valid * rc.loaded;
+    c_sliding = c_sliding + valid * rc.slipped;
+    c_force_sum = c_force_sum + valid * rc.loaded * root(norm2(rc.f));
     // A broken bond exerts nothing this step and keeps the state of the step before. The caller
     // books its whole loss (released energy and the plastic work of this last step, DESIGN
     // §3.3–3.4) from that state, so its plastic work is not summed here: it would count twice.
     const auto intact = !(r.broken > zero);
     plastic = plastic + valid * select(intact, r.plastic_work, zero);
     const Vec3<B> zero3{zero, zero, zero};
-    const Vec3<B> f = select(intact, r.f, zero3), mi = select(intact, r.mi, zero3),
-                  mj = select(intact, r.mj, zero3);
+    const Vec3<B> fb = select(intact, r.f, zero3);
+    const Vec3<B> f = fb + rc.f, mi = select(intact, r.mi, zero3) + rc.ti,
+                  mj = select(intact, r.mj, zero3) + rc.tj;
     const BondState<B> st{
         select(intact, r.state.n, old.n),          select(intact, r.state.s, old.s),
         select(intact, r.state.t, old.t),          select(intact, r.state.b, old.b),
         select(intact, r.state.up_n, old.up_n),    select(intact, r.state.up_s, old.up_s),
         select(intact, r.state.up_acc, old.up_acc)};
-    force_sum = force_sum + valid * root(norm2(f));
+    force_sum = force_sum + valid * root(norm2(fb));
     scatter(k0, nl, f, mi, mj);
     const ItemWriter<B> put{k0, nl, fast};
+    store_history<C>(put, rc.hist, pc);
     put(st.n, b.n_force);
     put(st.s.x, b.s_x);
     put(st.s.y, b.s_y);
@@ -744,6 +829,11 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const ForceSink& 
   s.plastic_work = lane_sum(plastic);
   s.force_sum = lane_sum(force_sum);
   s.broken = broken;
+  s.contact.slip_work = lane_sum(c_slip);
+  s.contact.plastic_work = lane_sum(c_plastic);
+  s.contact.force_sum = lane_sum(c_force_sum);
+  s.contact.in_contact = static_cast<std::size_t>(lane_sum(c_touching) + 0.5);
+  s.contact.sliding = static_cast<std::size_t>(lane_sum(c_sliding) + 0.5);
   return s;
 }
 

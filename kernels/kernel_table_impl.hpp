@@ -19,7 +19,8 @@ constexpr ContactFn contact_entry() {
 template <class B, int Index>
 constexpr BondFn bond_entry() {
   constexpr BondFeatures f{(Index & 1) != 0};
-  return &bond_block<B, f, (Index & 2) != 0>;
+  constexpr ContactFeatures c{(Index & 4) != 0, (Index & 8) != 0};
+  return &bond_block<B, f, c, (Index & 2) != 0>;
 }
 
 template <class B, int... I>
@@ -28,7 +29,7 @@ void fill_contact(ContactFn (&row)[8], std::integer_sequence<int, I...>) {
 }
 
 template <class B, int... I>
-void fill_bond(BondFn (&row)[4], std::integer_sequence<int, I...>) {
+void fill_bond(BondFn (&row)[16], std::integer_sequence<int, I...>) {
   ((row[I] = bond_entry<B, I>()), ...);
 }
 
@@ -37,7 +38,7 @@ template <class B64, class F64 = B64>
 void fill_f64(KernelTable& t) {
   t.width_f64 = Lanes<F64>::W;
   fill_contact<F64>(t.contact[0], std::make_integer_sequence<int, 8>{});
-  fill_bond<F64>(t.bond[0], std::make_integer_sequence<int, 4>{});
+  fill_bond<F64>(t.bond[0], std::make_integer_sequence<int, 16>{});
   t.kick[0] = &kick_block<B64, false>;
   t.kick[1] = &kick_block<B64, true>;
   t.damp[0] = &damp_block<B64, false>;
@@ -55,7 +56,7 @@ template <class F32>
 void fill_f32(KernelTable& t) {
   t.width_f32 = Lanes<F32>::W;
   fill_contact<F32>(t.contact[1], std::make_integer_sequence<int, 8>{});
-  fill_bond<F32>(t.bond[1], std::make_integer_sequence<int, 4>{});
+  fill_bond<F32>(t.bond[1], std::make_integer_sequence<int, 16>{});
 }
 
 template <class B64, class B32>

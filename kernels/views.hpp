@@ -37,6 +37,10 @@ struct StateSpan {
   Real at(std::size_t k) const {
     return as<Real>()[k];
   }
+  // Entries [begin, begin + n) (an empty span stays empty).
+  StateSpan sub(std::size_t begin, std::size_t n) const {
+    return {d.empty() ? d : d.subspan(begin, n), f.empty() ? f : f.subspan(begin, n)};
+  }
 };
 
 struct PairView {
@@ -168,9 +172,11 @@ struct ContactStats {
   std::size_t in_contact = 0, sliding = 0;
 };
 
+// contact: the contact statistics of the bonded pairs, whose law the bond kernel runs.
 struct BondStats {
   double plastic_work = 0, force_sum = 0;
   std::size_t broken = 0;
+  ContactStats contact;
 };
 
 }  // namespace fracdem::kernels

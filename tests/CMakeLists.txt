@@ -28,6 +28,7 @@ add_executable(fracdem_tests
   test_loading_path.cpp
   test_stability.cpp
   test_rotation_columns.cpp
+  test_carried_pairs.cpp
 )
 target_link_libraries(fracdem_tests PRIVATE fracdem::core GTest::gtest_main fracdem_warnings)
 target_compile_definitions(fracdem_tests PRIVATE FRACDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

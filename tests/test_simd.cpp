@@ -349,7 +349,8 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
     const KernelTable t = table_of(isa);
     for (int prec = 0; prec < 2; ++prec) {
       g_worst = 0.0;
-      for (int f = 0; f < 4; ++f) {
+      // Bond features (plasticity, periodic) with the carried contact's (friction, plasticity).
+      for (int f = 0; f < 16; ++f) {
         const BondScene base(n, 5 + n);
         BondScene a = base, b = base;
         Outputs oa(n), ob(n);
@@ -357,9 +358,13 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
           Staged h({&s.rbar, &s.n_force, &s.s_x, &s.s_y, &s.s_z, &s.t_moment, &s.b_x, &s.b_y,
                     &s.b_z, &s.up_n, &s.up_s, &s.up_acc},
                    prec);
+          Staged hc({&s.fs_x, &s.fs_y, &s.fs_z, &s.u_p}, prec);
           BondView bv{s.i,  s.j,  s.sx, s.sy, s.model, h[0], h[1],  h[2],  h[3],
                       h[4], h[5], h[6], h[7], h[8],    h[9], h[10], h[11], s.broken};
-          return fn(s.particles(), bv, o.sink(true), s.tables.view(), s.lx, s.ly, 1e-7, 0, n);
+          // Bond k's pair is pair k of the scene, with its contact history.
+          const PairView carried{s.i, s.j, s.sx, s.sy, hc[0], hc[1], hc[2], hc[3], s.active};
+          return fn(s.particles(), bv, carried, o.sink(true), s.tables.view(),
+                    s.PairScene::tables(), s.lx, s.ly, 1e-7, 0, n);
         };
         const BondStats sa = run(t.bond[prec][f], a, oa);
         const BondStats sb = run(ref.bond[prec][f], b, ob);
@@ -380,7 +385,33 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
                      what + " plastic");
         EXPECT_NEAR(sa.plastic_work, sb.plastic_work, tol * std::abs(sb.plastic_work) + 1e-300);
         EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
+        // The carried contacts: history on the force scale of the set, as in ContactSimd (a
+        // sliding contact's F_s = mu F_n carries the normal force's error, K e d), statistics.
+        const double fs_scale =
+            std::max(max_abs({&b.fs_x, &b.fs_y, &b.fs_z}), max_abs({&ob.c[0], &ob.c[1], &ob.c[2]}));
+        expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol,
+                     what + " contact history", fs_scale);
+        expect_close({&a.u_p}, {&b.u_p}, tol, what + " contact plastic overlap");
+        EXPECT_EQ(a.active, b.active) << what;
+        EXPECT_EQ(sa.contact.in_contact, sb.contact.in_contact) << what;
+        EXPECT_EQ(sa.contact.sliding, sb.contact.sliding) << what;
+        EXPECT_NEAR(sa.contact.force_sum, sb.contact.force_sum, tol * sb.contact.force_sum) << what;
+        EXPECT_NEAR(sa.contact.slip_work, sb.contact.slip_work,
+                    tol * std::abs(sb.contact.slip_work) + 1e-300)
+            << what;
+        EXPECT_NEAR(sa.contact.plastic_work, sb.contact.plastic_work,
+                    tol * std::abs(sb.contact.plastic_work) + 1e-300)
+            << what;
         if (n >= 1000 && prec == 0) {
+          if (f & 2) {  // periodic: the scene's pairs across a face are not apart
+            EXPECT_GT(sb.contact.in_contact, n / 2) << what << ": the bonded pairs must touch";
+            if (f & 4) {
+              EXPECT_GT(sb.contact.sliding, 0u) << what;
+            }
+            if (f & 8) {
+              EXPECT_GT(sb.contact.plastic_work, 0.0) << what;
+            }
+          }
           EXPECT_GT(sb.broken, n / 50) << "the scene must exercise breaks";
           if (f & 1) {  // plasticity: ductility breaks too
             EXPECT_GT(std::count(b.broken.begin(), b.broken.end(), std::uint8_t{3}), 0) << what;

@@ -683,7 +683,10 @@ void write_checkpoint(const std::filesystem::path& path, const core::System& s,
     {
       h5::Handle g = h5::create_group(file, "pairs");
       seal(g, "/pairs");
-      pair_columns(s.pairs, list_columns(g, "/pairs", s.pairs.size()));
+      // Without the bonded section (PairList::carried), in the (i, j) order the reader checks;
+      // the restart carries the bonded pairs again, into the same list.
+      const core::PairList plain = core::plain_pairs(s.pairs);
+      pair_columns(plain, list_columns(g, "/pairs", plain.size()));
     }
     {
       h5::Handle g = h5::create_group(file, "bonds");
@@ -916,8 +919,9 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   {
     const Node g = r.group(file, "pairs");
     const std::size_t np = r.length<std::uint32_t>(g, "i");
-    pair_columns(pairs,
-                 [&](const char* name, auto& col) { r.column(g, name, col, np, " (as many as /pairs/i)"); });
+    pair_columns(pairs, [&](const char* name, auto& col) {
+      r.column(g, name, col, np, " (as many as /pairs/i)");
+    });
     check_below(r, ds(g, "i"), pairs.i, n);
     check_below(r, ds(g, "j"), pairs.j, n);
     for (std::size_t k = 0; k < np; ++k) {
@@ -943,8 +947,9 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   {
     const Node g = r.group(file, "bonds");
     const std::size_t nb = r.length<std::uint32_t>(g, "i");
-    bond_columns(bonds,
-                 [&](const char* name, auto& col) { r.column(g, name, col, nb, " (as many as /bonds/i)"); });
+    bond_columns(bonds, [&](const char* name, auto& col) {
+      r.column(g, name, col, nb, " (as many as /bonds/i)");
+    });
     check_below(r, ds(g, "i"), bonds.i, n);
     check_below(r, ds(g, "j"), bonds.j, n);
     check_below(r, ds(g, "model"), bonds.model, n_bond_models);
@@ -1072,6 +1077,7 @@ AttributeList read_checkpoint(const std::filesystem::path& path, core::System& s
   s.dtz = std::move(scratch.dtz);
   s.pairs = std::move(pairs);
   s.bonds = std::move(bonds);
+  core::carry_bonded(s.pairs, s.bonds);
   s.force_sums = force_sums;
   s.energy = energy;
   s.cracks = std::move(cracks);

@@ -1,7 +1,9 @@
 #include "core/model/pairs.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 
+#include "core/model/bonds.hpp"
 #include "core/step/parallel.hpp"
 
 namespace fracdem::core {
@@ -15,6 +17,176 @@ void PairList::resize(std::size_t n) {
     for (auto* c : {&fs_x, &fs_y, &fs_z}) c->resize(n, 0.0);
   if (plastic) u_p.resize(n, 0.0);
   active.resize(n, 0);
+  carried = 0;
+}
+
+kernels::PairView PairList::view(std::size_t begin, std::size_t n) {
+  return {std::span<const std::uint32_t>(i).subspan(begin, n),
+          std::span<const std::uint32_t>(j).subspan(begin, n),
+          std::span<const std::int8_t>(sx).subspan(begin, n),
+          std::span<const std::int8_t>(sy).subspan(begin, n),
+          fs_x.view().sub(begin, n),
+          fs_y.view().sub(begin, n),
+          fs_z.view().sub(begin, n),
+          u_p.view().sub(begin, n),
+          std::span<std::uint8_t>(active).subspan(begin, n)};
+}
+
+namespace {
+
+constexpr std::uint32_t k_no_pair = 0xffffffffu;
+
+std::uint64_t ends_key(std::uint32_t a, std::uint32_t b) {
+  return std::uint64_t{std::min(a, b)} << 32 | std::max(a, b);
+}
+
+// A list of the same columns and precision whose pair t is pair src[t] of `from`, turned round
+// where turn[t] (i and j swapped, image shifts and F_s negated); src[t] = k_no_pair leaves pair
+// t empty (ends 0, no history: the caller sets its ends).
+PairList gathered(const PairList& from, std::span<const std::uint32_t> src,
+                  std::span<const std::uint8_t> turn) {
+  PairList out;
+  out.friction = from.friction;
+  out.plastic = from.plastic;
+  out.set_single(from.fs_x.single());
+  out.resize(src.size());
+  const bool fs = !from.fs_x.empty() && !out.fs_x.empty();
+  const bool up = !from.u_p.empty() && !out.u_p.empty();
+  for_blocks(src.size(), [&](std::size_t begin, std::size_t end) {
+    for (std::size_t t = begin; t < end; ++t) {
+      const std::uint32_t q = src[t];
+      if (q == k_no_pair) continue;
+      const bool r = turn[t] != 0;
+      out.i[t] = r ? from.j[q] : from.i[q];
+      out.j[t] = r ? from.i[q] : from.j[q];
+      out.sx[t] = static_cast<std::int8_t>(r ? -from.sx[q] : from.sx[q]);
+      out.sy[t] = static_cast<std::int8_t>(r ? -from.sy[q] : from.sy[q]);
+      if (fs) {
+        const double sign = r ? -1.0 : 1.0;
+        out.fs_x.set(t, sign * from.fs_x[q]);
+        out.fs_y.set(t, sign * from.fs_y[q]);
+        out.fs_z.set(t, sign * from.fs_z[q]);
+      }
+      if (up) out.u_p.set(t, from.u_p[q]);
+      out.active[t] = from.active[q];
+    }
+  });
+  return out;
+}
+
+// The unbonded pairs of `pairs` merged with the bonded ones that `keep` does not keep (all of
+// them when keep is empty), turned round to i < j, in ascending (i, j), an unbonded pair
+// before a freed one of the same ends and freed ones in bond order; then the kept bonded pairs.
+PairList merged(const PairList& pairs, std::span<const std::uint8_t> keep) {
+  const std::size_t nf = pairs.free_count(), nb = pairs.carried;
+  if (!keep.empty() && keep.size() != nb)
+    throw std::logic_error("release_bonded: one keep flag per bond is needed");
+  const auto kept = [&](std::size_t k) { return !keep.empty() && keep[k] != 0; };
+  std::vector<std::uint32_t> freed;
+  for (std::size_t k = 0; k < nb; ++k)
+    if (!kept(k)) freed.push_back(static_cast<std::uint32_t>(nf + k));
+  const auto key = [&](std::uint32_t q) { return ends_key(pairs.i[q], pairs.j[q]); };
+  std::stable_sort(freed.begin(), freed.end(),
+                   [&](std::uint32_t a, std::uint32_t b) { return key(a) < key(b); });
+  std::vector<std::uint32_t> src;
+  std::vector<std::uint8_t> turn;
+  src.reserve(pairs.size());
+  turn.reserve(pairs.size());
+  std::size_t f = 0;
+  for (std::uint32_t t = 0; t < nf; ++t) {
+    for (; f < freed.size() && key(freed[f]) < key(t); ++f) {
+      src.push_back(freed[f]);
+      turn.push_back(pairs.i[freed[f]] > pairs.j[freed[f]]);
+    }
+    src.push_back(t);
+    turn.push_back(0);
+  }
+  for (; f < freed.size(); ++f) {
+    src.push_back(freed[f]);
+    turn.push_back(pairs.i[freed[f]] > pairs.j[freed[f]]);
+  }
+  const std::size_t free_after = src.size();
+  for (std::size_t k = 0; k < nb; ++k)
+    if (kept(k)) {
+      src.push_back(static_cast<std::uint32_t>(nf + k));
+      turn.push_back(0);
+    }
+  PairList out = gathered(pairs, src, turn);
+  out.carried = src.size() - free_after;
+  return out;
+}
+
+}  // namespace
+
+void carry_bonded(PairList& pairs, const BondList& bonds) {
+  if (pairs.carried != 0) throw std::logic_error("carry_bonded: the list has a bonded section");
+  const std::size_t np = pairs.size(), nb = bonds.size();
+  if (nb == 0) return;
+  // Bond k's pair: the same ends and image, looked up by bisection in the (i, j) order.
+  std::vector<std::uint32_t> found(nb, k_no_pair);
+  for_blocks(nb, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      const std::uint32_t bi = bonds.i[k], bj = bonds.j[k];
+      const bool turned = bi > bj;
+      const int sx = turned ? -bonds.sx[k] : bonds.sx[k], sy = turned ? -bonds.sy[k] : bonds.sy[k];
+      const std::uint64_t want = ends_key(bi, bj);
+      std::size_t lo = 0, hi = np;
+      while (lo < hi) {
+        const std::size_t mid = lo + (hi - lo) / 2;
+        if ((std::uint64_t{pairs.i[mid]} << 32 | pairs.j[mid]) < want)
+          lo = mid + 1;
+        else
+          hi = mid;
+      }
+      for (std::size_t q = lo; q < np && (std::uint64_t{pairs.i[q]} << 32 | pairs.j[q]) == want;
+           ++q)
+        if (pairs.sx[q] == sx && pairs.sy[q] == sy) {
+          found[k] = static_cast<std::uint32_t>(q);
+          break;
+        }
+    }
+  });
+  std::vector<std::uint8_t> taken(np, 0);
+  for (std::uint32_t& q : found) {  // two bonds of one pair: the second gets an empty one
+    if (q == k_no_pair) continue;
+    if (taken[q])
+      q = k_no_pair;
+    else
+      taken[q] = 1;
+  }
+  std::vector<std::uint32_t> src;
+  std::vector<std::uint8_t> turn;
+  src.reserve(np + nb);
+  turn.reserve(np + nb);
+  for (std::uint32_t q = 0; q < np; ++q)
+    if (!taken[q]) {
+      src.push_back(q);
+      turn.push_back(0);
+    }
+  const std::size_t nf = src.size();
+  for (std::size_t k = 0; k < nb; ++k) {
+    src.push_back(found[k]);
+    turn.push_back(found[k] != k_no_pair && pairs.i[found[k]] != bonds.i[k]);
+  }
+  PairList out = gathered(pairs, src, turn);
+  for (std::size_t k = 0; k < nb; ++k) {  // the bond's ends and image, found or not
+    out.i[nf + k] = bonds.i[k];
+    out.j[nf + k] = bonds.j[k];
+    out.sx[nf + k] = bonds.sx[k];
+    out.sy[nf + k] = bonds.sy[k];
+  }
+  out.carried = nb;
+  pairs = std::move(out);
+}
+
+void release_bonded(PairList& pairs, std::span<const std::uint8_t> keep) {
+  if (std::all_of(keep.begin(), keep.end(), [](std::uint8_t v) { return v != 0; })) return;
+  pairs = merged(pairs, keep);
+}
+
+PairList plain_pairs(const PairList& pairs) {
+  if (pairs.carried == 0) return pairs;
+  return merged(pairs, {});
 }
 
 void PairList::set_friction(bool with_friction) {

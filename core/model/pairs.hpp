@@ -4,6 +4,12 @@
 // carried across rebuilds and reorders by the stable id pair. F_s is the shear force on j.
 // A list stores only the history its contact law has (System::fit_columns): F_s with friction,
 // U_p with contact plasticity; a column not stored is empty and reads as 0.
+//
+// With bonds the list has two sections (carry_bonded): the unbonded pairs first, in ascending
+// (i, j), which the contact pass runs over; then one pair per bond, pair free_count() + k for
+// bond k, in the bond's orientation (its i, j and image shifts; F_s is the force on the bond's
+// j), whose contact law the bond kernel runs with the bond's (issue 12: one set of gathers and
+// one scatter for both laws). Everything else reads the whole list, in either orientation.
 #pragma once
 
 #include <cstdint>
@@ -27,6 +33,8 @@ struct PairList {
   AlignedVector<std::uint8_t> active;
   bool friction = true;
   bool plastic = true;
+  // How many pairs at the end carry the bonds' contacts (0: no bonded section).
+  std::size_t carried = 0;
 
   // Stores F_s (zeros) or frees it, as `with_friction` says (System::fit_columns decides).
   void set_friction(bool with_friction);
@@ -40,19 +48,39 @@ struct PairList {
     if (fs_x.empty()) return 0.0;
     return fs_x[k] * fs_x[k] + fs_y[k] * fs_y[k] + fs_z[k] * fs_z[k];
   }
-  // The columns as the contact kernels see them.
-  kernels::PairView view() {
-    return {i, j, sx, sy, fs_x.view(), fs_y.view(), fs_z.view(), u_p.view(), active};
-  }
+  // The columns as the contact kernels see them: the whole list, or pairs [begin, begin + n).
+  kernels::PairView view() { return view(0, size()); }
+  kernels::PairView view(std::size_t begin, std::size_t n);
 
   std::size_t size() const { return i.size(); }
+  // The unbonded pairs, [0, free_count()).
+  std::size_t free_count() const { return size() - carried; }
+  // Empties the list (and its bonded section).
   void clear();
   // Appends a pair with empty history.
   void push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y);
   // Resizes every column to n pairs; new pairs have empty history (their i, j and shifts are
-  // for the caller to fill).
+  // for the caller to fill). The list is then one unbonded section (carried = 0).
   void resize(std::size_t n);
 };
+
+struct BondList;
+
+// Makes the bonded section of a list that has none (ascending (i, j), as find_pairs gives it):
+// each bond's pair (same ends and image) moves, with its history, to pair free_count() + k,
+// turned round into the bond's orientation (F_s negated); a bond whose spheres are beyond the
+// search distance gets a pair with empty history. The other pairs keep their order.
+void carry_bonded(PairList& pairs, const BondList& bonds);
+
+// After bonds broke (keep[k] == 0 for bond k, as BondList::compact takes it): their pairs move
+// into the unbonded section, turned round to i < j and merged into the ascending (i, j) order
+// (after an unbonded pair of the same ends); the others stay in bond order.
+void release_bonded(PairList& pairs, std::span<const std::uint8_t> keep);
+
+// The list without its bonded section: every pair i < j, in ascending (i, j), as
+// release_bonded would leave it if every bond broke. A checkpoint stores this form, and
+// carry_bonded of it gives the list back as it was.
+PairList plain_pairs(const PairList& pairs);
 
 // Key of an unordered id pair: (min << 32) | max.
 constexpr std::uint64_t pair_key(ParticleId a, ParticleId b) {

@@ -166,6 +166,7 @@ RebuildStats NeighborSearch::rebuild(ParticleStore& p, const Domain& d, PairList
   pairs.clear();
   find_pairs(p, d, grid_, s_.skin, pairs);
   stats.histories_restored = archive_.restore(pairs, p.id);
+  if (bonds) carry_bonded(pairs, *bonds);
   stats.pairs = pairs.size();
 
   x0_.assign(p.x.begin(), p.x.begin() + n);

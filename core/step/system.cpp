@@ -248,22 +248,53 @@ void System::compute_forces() {
   const kernels::ParticleView pv = particle_view(p);
   const double lx = domain.length(0), ly = domain.length(1);
   const kernels::ContactTables tables = contact_tables();
-  const kernels::PairView pairs_view = pairs.view();
+  // The unbonded pairs; the bond kernel runs the bonded pairs' contacts (PairList::carried).
+  if (pairs.carried != bonds.size())
+    throw std::logic_error("the pair list carries " + std::to_string(pairs.carried) +
+                           " bonded pairs for " + std::to_string(bonds.size()) +
+                           " bonds: rebuild the neighbours after changing the bonds");
+  const std::size_t n_free = pairs.free_count();
+  const kernels::PairView pairs_view = pairs.view(0, n_free);
   const auto contact = kernel_set.contact;
   kernels::ContactStats cs;
-  // The contact pass zeroes each block's particles first (no separate pass); bonds, walls and
-  // loads then add to the totals.
-  const kernels::ParticleForces forces{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
-  for (const auto& b : run_force_blocks<kernels::ContactStats>(
-           n, force_block, pairs.i, pairs.j, true, forces, true, kernel_set.features.friction,
-           deferred_, [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
-             return contact(pv, pairs_view, sink, tables, lx, ly, dt, begin, end);
-           })) {
+  const auto add_contact_stats = [&cs](const kernels::ContactStats& b) {
     cs.slip_work += b.slip_work;
     cs.plastic_work += b.plastic_work;
     cs.force_sum += b.force_sum;
     cs.in_contact += b.in_contact;
     cs.sliding += b.sliding;
+  };
+  // The contact pass zeroes each block's particles first (no separate pass); bonds, walls and
+  // loads then add to the totals.
+  const kernels::ParticleForces forces{p.fx, p.fy, p.fz, p.tx, p.ty, p.tz};
+  for (const auto& b : run_force_blocks<kernels::ContactStats>(
+           n, force_block, pairs_view.i, pairs_view.j, true, forces, true,
+           kernel_set.features.friction, deferred_,
+           [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
+             return contact(pv, pairs_view, sink, tables, lx, ly, dt, begin, end);
+           }))
+    add_contact_stats(b);
+
+  counters.bonds_broken_step = 0;
+  kernels::BondStats bs;
+  if (bonds.size() > 0) {
+    if (!p.rotation())  // scene_features asks for rotation where there are bonds
+      throw std::logic_error("bonds without the rotation columns: call select_kernels()");
+    bond_broken.resize(bonds.size());  // the bond kernel writes every entry
+    const kernels::BondView bv = bonds.view(bond_broken);
+    const kernels::PairView carried = pairs.view(n_free, bonds.size());
+    const kernels::BondTables bt = bond_tables.view();
+    const auto bond = kernel_set.bond;
+    for (const auto& b : run_force_blocks<kernels::BondStats>(
+             n, force_block, bonds.i, bonds.j, false, forces, false, true, deferred_,
+             [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
+               return bond(pv, bv, carried, sink, bt, tables, lx, ly, dt, begin, end);
+             })) {
+      bs.plastic_work += b.plastic_work;
+      bs.force_sum += b.force_sum;
+      bs.broken += b.broken;
+      add_contact_stats(b.contact);
+    }
   }
   counters.contacts = cs.in_contact;
   counters.sliding = cs.sliding;
@@ -273,24 +304,7 @@ void System::compute_forces() {
   const bool mark = track_plastic_zone && any_shale_;
   if (mark && kernel_set.features.contact_plasticity) mark_yielded_contacts(p, pairs, shale_);
 
-  counters.bonds_broken_step = 0;
   if (bonds.size() > 0) {
-    if (!p.rotation())  // scene_features asks for rotation where there are bonds
-      throw std::logic_error("bonds without the rotation columns: call select_kernels()");
-    bond_broken.resize(bonds.size());  // the bond kernel writes every entry
-    const kernels::BondView bv = bonds.view(bond_broken);
-    const kernels::BondTables bt = bond_tables.view();
-    const auto bond = kernel_set.bond;
-    kernels::BondStats bs;
-    for (const auto& b : run_force_blocks<kernels::BondStats>(
-             n, force_block, bonds.i, bonds.j, false, forces, false, true, deferred_,
-             [&](const kernels::ForceSink&sink, std::size_t begin, std::size_t end) {
-               return bond(pv, bv, sink, bt, lx, ly, dt, begin, end);
-             })) {
-      bs.plastic_work += b.plastic_work;
-      bs.force_sum += b.force_sum;
-      bs.broken += b.broken;
-    }
     energy.plastic += bs.plastic_work;
     force_sums.bond = bs.force_sum;
     force_sums.bonds = bonds.size() - bs.broken;
@@ -347,6 +361,7 @@ void System::compute_forces() {
         energy.plastic += 0.5 * r.plastic_work;
       }
       bonds.compact(keep);
+      release_bonded(pairs, keep);  // their contacts join the contact pass's pairs
       bonds_broken += bs.broken;
       counters.bonds_broken_step = bs.broken;
     }
