@@ -65,7 +65,7 @@ struct BondOutput {
 // Carries a vector that lies in the old contact plane into the plane normal to n: drop the
 // normal component, restore the magnitude, turn by the mean spin about n (DESIGN §3.1 step 1).
 template <class T>
-inline Vec3<T> rotate_into_plane(const Vec3<T>& v, const Vec3<T>& n, const T& spin) {
+FRACDEM_INLINE Vec3<T> rotate_into_plane(const Vec3<T>& v, const Vec3<T>& n, const T& spin) {
   const T m_old2 = norm2(v);
   Vec3<T> r = v - dot(v, n) * n;
   const T m_new2 = norm2(r);

@@ -79,19 +79,19 @@ inline Dual<B> abs(const Dual<B>& x) {
 }
 // The quotients and roots of fast_math.hpp, half by half (refined estimates on AVX-512).
 template <class B>
-inline Dual<B> recip(const Dual<B>& x) {
+FRACDEM_INLINE Dual<B> recip(const Dual<B>& x) {
   return {recip(x.a), recip(x.b)};
 }
 template <class B>
-inline Dual<B> divide(const Dual<B>& x, const Dual<B>& y) {
+FRACDEM_INLINE Dual<B> divide(const Dual<B>& x, const Dual<B>& y) {
   return {divide(x.a, y.a), divide(x.b, y.b)};
 }
 template <class B>
-inline Dual<B> root(const Dual<B>& x) {
+FRACDEM_INLINE Dual<B> root(const Dual<B>& x) {
   return {root(x.a), root(x.b)};
 }
 template <class B>
-inline RootPair<Dual<B>> root_and_inverse(const Dual<B>& d2) {
+FRACDEM_INLINE RootPair<Dual<B>> root_and_inverse(const Dual<B>& d2) {
   const auto a = root_and_inverse(d2.a), b = root_and_inverse(d2.b);
   return {{a.d, b.d}, {a.inv_d, b.inv_d}};
 }

@@ -19,19 +19,25 @@
 #include <type_traits>
 #include <xsimd/xsimd.hpp>
 
+// The laws return several batches by value; left out of line they go through the stack. The
+// bond kernel, which also runs its pair's contact law, outgrew GCC's inlining limits and left
+// these helpers out of line (perf, 2026-12-25: 13 % of its step in gather_kinematics alone).
+#ifndef FRACDEM_INLINE
+#define FRACDEM_INLINE inline __attribute__((always_inline))
+#endif
+
 namespace fracdem::kernels {
 inline namespace FRACDEM_ISA {
-
 template <class T>
-inline T recip(const T& x) {
+FRACDEM_INLINE T recip(const T& x) {
   return T(1) / x;
 }
 template <class T>
-inline T divide(const T& a, const T& b) {
+FRACDEM_INLINE T divide(const T& a, const T& b) {
   return a / b;
 }
 template <class T>
-inline T root(const T& x) {
+FRACDEM_INLINE T root(const T& x) {
   using std::sqrt;
   return sqrt(x);
 }
@@ -41,7 +47,7 @@ struct RootPair {
   T d, inv_d;
 };
 template <class T>
-inline RootPair<T> root_and_inverse(const T& d2) {
+FRACDEM_INLINE RootPair<T> root_and_inverse(const T& d2) {
   const T d = root(d2);
   return {d, T(1) / d};
 }
@@ -50,19 +56,20 @@ template <class A>
 using Avx512Double = std::enable_if_t<std::is_same_v<A, xsimd::avx512f>, xsimd::batch<double, A>>;
 
 template <class A>
-inline Avx512Double<A> recip(const xsimd::batch<double, A>& x) {
+FRACDEM_INLINE Avx512Double<A> recip(const xsimd::batch<double, A>& x) {
   const __m512d one = _mm512_set1_pd(1.0);
   __m512d y = _mm512_rcp14_pd(x);
   for (int step = 0; step < 2; ++step) y = _mm512_fmadd_pd(y, _mm512_fnmadd_pd(x, y, one), y);
   return y;
 }
 template <class A>
-inline Avx512Double<A> divide(const xsimd::batch<double, A>& a, const xsimd::batch<double, A>& b) {
+FRACDEM_INLINE Avx512Double<A> divide(const xsimd::batch<double, A>& a,
+                                      const xsimd::batch<double, A>& b) {
   return a * recip(b);
 }
 // 1 / sqrt(x) refined: y += y (1 - x y^2) / 2, twice.
 template <class A>
-inline xsimd::batch<double, A> inv_root_avx512(const xsimd::batch<double, A>& x) {
+FRACDEM_INLINE xsimd::batch<double, A> inv_root_avx512(const xsimd::batch<double, A>& x) {
   const __m512d one = _mm512_set1_pd(1.0), half = _mm512_set1_pd(0.5);
   __m512d y = _mm512_rsqrt14_pd(x);
   for (int step = 0; step < 2; ++step) {
@@ -72,12 +79,12 @@ inline xsimd::batch<double, A> inv_root_avx512(const xsimd::batch<double, A>& x)
   return y;
 }
 template <class A>
-inline Avx512Double<A> root(const xsimd::batch<double, A>& x) {
+FRACDEM_INLINE Avx512Double<A> root(const xsimd::batch<double, A>& x) {
   const xsimd::batch<double, A> zero(0.0);
   return xsimd::select(x > zero, x * inv_root_avx512(x), x);
 }
 template <class A>
-inline RootPair<Avx512Double<A>> root_and_inverse(const xsimd::batch<double, A>& d2) {
+FRACDEM_INLINE RootPair<Avx512Double<A>> root_and_inverse(const xsimd::batch<double, A>& d2) {
   const xsimd::batch<double, A> inv = inv_root_avx512(d2);
   return {d2 * inv, inv};
 }

@@ -28,14 +28,15 @@ inline namespace FRACDEM_ISA {
 
 // Series spring k_i k_j / (k_i + k_j); zero when both are zero (no shear spring).
 template <class T>
-inline T series_spring(const T& a, const T& b) {
+FRACDEM_INLINE T series_spring(const T& a, const T& b) {
   const T sum = a + b;
   return select(sum > T(0), divide(a * b, sum), T(0));
 }
 
 template <class T>
-inline BondParams<T> make_bond_params(const T& kn_bar, const T& ks_bar, const T& modulus,
-                                      const T& ratio, const T& rbar, const T& ri, const T& rj) {
+FRACDEM_INLINE BondParams<T> make_bond_params(const T& kn_bar, const T& ks_bar, const T& modulus,
+                                              const T& ratio, const T& rbar, const T& ri,
+                                              const T& rj) {
   BondParams<T> bp;
   const T pi(std::numbers::pi);
   const Mask<T> by_modulus = modulus > T(0);
@@ -57,10 +58,10 @@ inline BondParams<T> make_bond_params(const T& kn_bar, const T& ks_bar, const T&
 }
 
 template <class T>
-inline void set_bond_strengths(BondParams<T>& bp, const T& sigma_c, const T& cohesion,
-                               const T& tan_phi, const T& beta, const T& yield_t, const T& yield_c,
-                               const T& yield_s, const T& hardening, const T& ductility,
-                               const T& ri, const T& rj) {
+FRACDEM_INLINE void set_bond_strengths(BondParams<T>& bp, const T& sigma_c, const T& cohesion,
+                                       const T& tan_phi, const T& beta, const T& yield_t,
+                                       const T& yield_c, const T& yield_s, const T& hardening,
+                                       const T& ductility, const T& ri, const T& rj) {
   bp.sigma_c = sigma_c;
   bp.cohesion = cohesion;
   bp.tan_phi = tan_phi;
@@ -81,7 +82,7 @@ inline constexpr bool k_fast_path = Lanes<B>::W > 1;
 
 // Per-lane values of a small table (per material or per model) selected by a per-item index.
 template <class B, class Key>
-inline B lookup(cspan table, const Key& key) {
+FRACDEM_INLINE B lookup(cspan table, const Key& key) {
   using Real = typename Lanes<B>::Real;
   alignas(64) Real buf[Lanes<B>::W];
   for (std::size_t l = 0; l < Lanes<B>::W; ++l) buf[l] = static_cast<Real>(table[key(l)]);
@@ -92,9 +93,10 @@ inline B lookup(cspan table, const Key& key) {
 // velocities of both ends into a law input: shared by the contact and bond fast paths. Near:
 // the i ends load through the batch's SortedEnds (FastIo::near_ok).
 template <bool Periodic, bool Near = false, class IO, class Input>
-inline void gather_kinematics(const IO& io, const ParticleView& p, std::span<const std::int8_t> sx,
-                              std::span<const std::int8_t> sy, double lx, double ly,
-                              bool velocities, Input& in) {
+FRACDEM_INLINE void gather_kinematics(const IO& io, const ParticleView& p,
+                                      std::span<const std::int8_t> sx,
+                                      std::span<const std::int8_t> sy, double lx, double ly,
+                                      bool velocities, Input& in) {
   if constexpr (Periodic)
     in.dx = {io.template diff<Near>(p.x, sx, lx), io.template diff<Near>(p.y, sy, ly),
              io.template diff<Near>(p.z)};

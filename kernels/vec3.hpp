@@ -19,9 +19,6 @@
 
 #include "kernels/fast_math.hpp"
 
-// The laws return several batches by value; left out of line they go through the stack.
-#define FRACDEM_INLINE inline __attribute__((always_inline))
-
 namespace fracdem::kernels {
 inline namespace FRACDEM_ISA {
 
@@ -82,7 +79,7 @@ struct real_of<T, std::void_t<typename T::value_type>> {
 // step makes NaN where IEEE division is finite. A bond's bending moment decayed to ~1e-154 N m (a
 // bonded two-grain fragment flying free after the peak, local damping on) turned NaN there.
 template <class T>
-inline T restore_magnitude(const T& m_old2, const T& m_new2) {
+FRACDEM_INLINE T restore_magnitude(const T& m_old2, const T& m_new2) {
   using R = typename real_of<T>::type;
   return select(m_new2 > T(std::numeric_limits<R>::min()), root(divide(m_old2, m_new2)), T(1));
 }
