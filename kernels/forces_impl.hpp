@@ -354,6 +354,28 @@ FRACDEM_INLINE void store_history(const ItemWriter<B>& put, const ContactHistory
   put.flags(h.active, pr.active);
 }
 
+// Per-lane sums of a kernel's contact statistics (ContactStats), the valid lanes only.
+template <class B>
+struct ContactSums {
+  B slip = B(0), plastic = B(0), touching = B(0), sliding = B(0), force_sum = B(0);
+  FRACDEM_INLINE void add(const B& valid, const ContactOutput<B>& r) {
+    slip = slip + valid * r.slip_work;
+    plastic = plastic + valid * r.plastic_work;
+    touching = touching + valid * r.loaded;
+    sliding = sliding + valid * r.slipped;
+    force_sum = force_sum + valid * r.loaded * root(norm2(r.f));
+  }
+  ContactStats stats() const {
+    ContactStats s;
+    s.slip_work = lane_sum(slip);
+    s.plastic_work = lane_sum(plastic);
+    s.force_sum = lane_sum(force_sum);
+    s.in_contact = static_cast<std::size_t>(lane_sum(touching) + 0.5);
+    s.sliding = static_cast<std::size_t>(lane_sum(sliding) + 0.5);
+    return s;
+  }
+};
+
 template <class B, ContactFeatures F, bool Periodic>
 ContactStats contact_block(const ParticleView& p, const PairView& pr, const ForceSink& out,
                            const ContactTables& t, double lx, double ly, double dt,
@@ -369,7 +391,7 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
   // clang-format on
   alignas(64) Real in_buf[N_IN][W];
   const std::size_t nm = t.n_mat;
-  B slip(0), plastic(0), touching(0), sliding(0), force_sum(0);
+  ContactSums<B> sums;
   Scatter<B> scatter{out, pr.i, pr.j};
   const B dtb(static_cast<Real>(dt)), pi(static_cast<Real>(std::numbers::pi));
   const B zero(0), one(1);
@@ -552,24 +574,13 @@ ContactStats contact_block(const ParticleView& p, const PairView& pr, const Forc
       in.mu = mu;
     }
     const ContactOutput<B> r = contact_law<F>(in, old);
-    slip = slip + valid * r.slip_work;
-    plastic = plastic + valid * r.plastic_work;
-    touching = touching + valid * r.loaded;
-    sliding = sliding + valid * r.slipped;
-    force_sum = force_sum + valid * r.loaded * root(norm2(r.f));
+    sums.add(valid, r);
     scatter(k0, nl, r.f, r.ti, r.tj);  // frictionless: the sink adds no moments
     store_history<F>(ItemWriter<B>{k0, nl, fast}, r.hist, pr);
   }
   scatter.finish();
   if constexpr (k_fast_path<B>) _mm_sfence();  // the streamed stores are visible to all
-  ContactStats s;
-  s.slip_work = lane_sum(slip);
-  s.plastic_work = lane_sum(plastic);
-  s.force_sum = lane_sum(force_sum);
-  const double in_contact = lane_sum(touching), slid = lane_sum(sliding);
-  s.in_contact = static_cast<std::size_t>(in_contact + 0.5);
-  s.sliding = static_cast<std::size_t>(slid + 0.5);
-  return s;
+  return sums.stats();
 }
 
 // The contact law's constants of a batch of pairs from their radii (in.ri, in.rj) and their
@@ -635,7 +646,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const PairView& p
                                     t.yield_s,  t.hardening, t.ductility};
   const bool one_model = t.kn_bar.size() == 1;
   B plastic(0), force_sum(0);
-  B c_slip(0), c_plastic(0), c_touching(0), c_sliding(0), c_force_sum(0);
+  ContactSums<B> contact_sums;  // the carried contacts'
   std::size_t broken = 0;
   Scatter<B> scatter{out, b.i, b.j};
   const B dtb(static_cast<Real>(dt)), zero(0), one(1);
@@ -787,11 +798,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const PairView& p
       set_contact_constants<C>(ct, end_mat(b.i), end_mat(b.j), ci);
     }
     const ContactOutput<B> rc = contact_law<C>(ci, old_c);
-    c_slip = c_slip + valid * rc.slip_work;
-    c_plastic = c_plastic + valid * rc.plastic_work;
-    c_touching = c_touching + valid * rc.loaded;
-    c_sliding = c_sliding + valid * rc.slipped;
-    c_force_sum = c_force_sum + valid * rc.loaded * root(norm2(rc.f));
+    contact_sums.add(valid, rc);
     // A broken bond exerts nothing this step and keeps the state of the step before. The caller
     // books its whole loss (released energy and the plastic work of this last step, DESIGN
     // §3.3–3.4) from that state, so its plastic work is not summed here: it would count twice.
@@ -831,11 +838,7 @@ BondStats bond_block(const ParticleView& p, const BondView& b, const PairView& p
   s.plastic_work = lane_sum(plastic);
   s.force_sum = lane_sum(force_sum);
   s.broken = broken;
-  s.contact.slip_work = lane_sum(c_slip);
-  s.contact.plastic_work = lane_sum(c_plastic);
-  s.contact.force_sum = lane_sum(c_force_sum);
-  s.contact.in_contact = static_cast<std::size_t>(lane_sum(c_touching) + 0.5);
-  s.contact.sliding = static_cast<std::size_t>(lane_sum(c_sliding) + 0.5);
+  s.contact = contact_sums.stats();
   return s;
 }
 
