@@ -7,8 +7,10 @@ STAGES. Each row is (scene, stage, unit, bytes read, bytes written, flops, what 
   scene  "granular", "bonded" or "frictionless": the stages each step benchmark scene runs
          ("bonded" runs the granular rows too, plus its own; "frictionless", the granular scene
          with friction 0 and no spins, runs only its own rows);
-  unit   "particle", "pair" or "bond": multiplied by 1, pairs_per_particle or bonds_per_particle
-         (the benchmarks' counters) to give per particle-step figures.
+  unit   "particle", "pair" or "bond": multiplied by 1, the unbonded pairs per particle
+         (pairs_per_particle - bonds_per_particle, the benchmarks' counters: the pair list holds
+         one pair per bond behind the unbonded ones, and the bond kernel runs those) or
+         bonds_per_particle, to give per particle-step figures.
 Counting conventions, so that the bound is consistent with the STREAM figure it divides:
   * a column element streamed once per stage counts once (a read-modify-write counts in both
     columns); write-allocate reads are not counted (STREAM's triad does not count them either);
@@ -55,6 +57,11 @@ STAGES = [
     # broken flag (1) out; forces and moments accumulated in cache. bond_law ~220 flops + 12.
     ("bonded", "bond kernel: bond columns", "bond", 86, 65, 232,
      "i,j,sx,sy,model,rbar,N,S,T,B in; N,S,T,B,broken out"),
+    # the bonded pair's contact, carried by the bond kernel on the bond's gathers and added
+    # before its one scatter (2026-12-25): history (24) active (1) in and out; contact_law and
+    # its constants ~192 flops, the statistics 12.
+    ("bonded", "bond kernel: carried contact history", "bond", 25, 25, 204,
+     "fs,active in; fs,active out"),
     ("bonded", "deferred cross-block adds", "bond", 3, 3, 1, "deferred entries"),
     # damp_batch inside damp_kick_block: material (4) for the damping table; f t rewritten,
     # the damping forces (48) kept for the energy account. v w f t are the kick's (counted).
@@ -86,12 +93,14 @@ STAGES = [
 FLOAT_SAVED = {
     "contact kernel: pair columns": (12, 12),  # shear history 24 -> 12 B, in and out
     "bond kernel: bond columns": (32, 32),     # N S T B state 64 -> 32 B, in and out
+    "bond kernel: carried contact history": (12, 12),  # shear history 24 -> 12 B
 }
 
 
 def per_particle_step(scene, pairs_per_particle, bonds_per_particle, precision="double"):
     """(bytes, flops) per particle-step of a step benchmark on `scene`."""
-    mult = {"particle": 1.0, "pair": pairs_per_particle, "bond": bonds_per_particle}
+    free_pairs = max(pairs_per_particle - bonds_per_particle, 0.0)  # the contact pass's
+    mult = {"particle": 1.0, "pair": free_pairs, "bond": bonds_per_particle}
     scenes = {"granular": ("granular",), "bonded": ("granular", "bonded"),
               "granular-frictionless": ("frictionless",)}[scene]
     b = f = 0.0
