@@ -1,7 +1,8 @@
 // Half Verlet pair list with per-pair contact history (DESIGN §6).
-// Pair k joins particles i[k] < j[k] (storage indices, valid until the next rebuild); j is seen
-// through the periodic image shift (sx, sy) box lengths. History (F_s, U_p) is kept per pair and
-// carried across rebuilds and reorders by the stable id pair. F_s is the shear force on j.
+// Pair k joins particles i[k] and j[k] (storage indices, valid until the next rebuild), with
+// i < j except in the bonded section (below); j is seen through the periodic image shift
+// (sx, sy) box lengths. History (F_s, U_p) is kept per pair and carried across rebuilds and
+// reorders by the stable id pair. F_s is the shear force on j.
 // A list stores only the history its contact law has (System::fit_columns): F_s with friction,
 // U_p with contact plasticity; a column not stored is empty and reads as 0.
 //
