@@ -64,6 +64,9 @@ class NeighborSearch {
   double rebuild_distance2() const { return 0.25 * s_.skin * s_.skin; }
   // Forces the next needs_rebuild() to be true (radii or particle set changed).
   void invalidate() { valid_ = false; }
+  // Wraps, bins, reorders (per the policy) and lists the pairs with their carried history;
+  // with `bonds`, the bonds follow the reorder and the list gets its bonded section
+  // (carry_bonded, pairs.hpp).
   RebuildStats rebuild(ParticleStore& p, const Domain& d, PairList& pairs, BondList* bonds);
   std::size_t rebuild_count() const { return builds_; }
   const CellGrid& grid() const { return grid_; }
