@@ -8,6 +8,7 @@
 #include <numeric>
 #include <random>
 
+#include "core/model/bonds.hpp"
 #include "core/step/neighbor_search.hpp"
 
 using namespace fracdem::core;
@@ -63,8 +64,36 @@ void run(benchmark::State& state, bool sorted, ReorderPolicy policy) {
   state.SetLabel("N=100000 phi=0.6 skin=0.1R periodic_xy");
 }
 
+// What a step with breaks pays to give the broken bonds' pairs back to the contact pass
+// (release_bonded, core/model/pairs.hpp): the sorted 100k scene, a bond on every other pair,
+// `state.range(0)` bonds broken (spread over the list). Timed on a copy of the carried list.
+void release(benchmark::State& state) {
+  Scene s = make_scene(true);
+  PairList pairs;
+  NeighborSearch ns({k_skin, ReorderPolicy::never, 1});
+  ns.rebuild(s.p, s.d, pairs, nullptr);
+  BondList bonds;
+  for (std::size_t k = 0; k < pairs.size(); k += 2) bonds.add(pairs.i[k], pairs.j[k], s.p, 0, 1e-4);
+  bonds.update_shifts(s.p, s.d);
+  carry_bonded(pairs, bonds);
+  std::vector<std::uint8_t> keep(bonds.size(), 1);
+  const auto broken = static_cast<std::size_t>(state.range(0));
+  for (std::size_t b = 0; b < broken; ++b) keep[(2 * b + 1) * bonds.size() / (2 * broken)] = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    PairList l = pairs;
+    state.ResumeTiming();
+    release_bonded(l, keep);
+    benchmark::DoNotOptimize(l.i.data());
+  }
+  state.counters["pairs"] = static_cast<double>(pairs.size());
+  state.counters["pairs/s"] = benchmark::Counter(
+      static_cast<double>(pairs.size()) * state.iterations(), benchmark::Counter::kIsRate);
+}
+
 }  // namespace
 
+BENCHMARK(release)->Name("pairs/release_bonded")->Arg(1)->Arg(64)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run, sorted, true, ReorderPolicy::never)
     ->Name("neighbors/sorted")
     ->Unit(benchmark::kMillisecond);

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <stdexcept>
+#include <type_traits>
+#include <utility>
 
 #include "core/model/bonds.hpp"
 #include "core/step/parallel.hpp"
@@ -74,17 +76,34 @@ PairList gathered(const PairList& from, std::span<const std::uint32_t> src,
   return out;
 }
 
-// The unbonded pairs of `pairs` merged with the bonded ones that `keep` does not keep (all of
-// them when keep is empty), turned round to i < j, in ascending (i, j), an unbonded pair
-// before a freed one of the same ends and freed ones in bond order; then the kept bonded pairs.
-PairList merged(const PairList& pairs, std::span<const std::uint8_t> keep) {
+// f(column of a, the same column of b) for every stored column of two lists of one layout and
+// precision (the state columns as the vectors they store).
+template <class F>
+void each_column_pair(PairList& a, const PairList& b, F&& f) {
+  f(a.i, b.i);
+  f(a.j, b.j);
+  f(a.sx, b.sx);
+  f(a.sy, b.sy);
+  f(a.active, b.active);
+  for (auto [ca, cb] : {std::pair{&a.fs_x, &b.fs_x}, std::pair{&a.fs_y, &b.fs_y},
+                        std::pair{&a.fs_z, &b.fs_z}, std::pair{&a.u_p, &b.u_p}}) {
+    if (ca->empty() || cb->empty()) continue;
+    ca->visit([&](auto& va) {
+      cb->visit([&](const auto& vb) {
+        if constexpr (std::is_same_v<std::decay_t<decltype(va)>, std::decay_t<decltype(vb)>>)
+          f(va, vb);
+      });
+    });
+  }
+}
+
+// The list without its bonded section: the bonded pairs turned round to i < j and merged into
+// the unbonded ones' ascending (i, j) order, an unbonded pair before a bonded one of the same
+// ends and bonded ones in bond order.
+PairList merged(const PairList& pairs) {
   const std::size_t nf = pairs.free_count(), nb = pairs.carried;
-  if (!keep.empty() && keep.size() != nb)
-    throw std::logic_error("release_bonded: one keep flag per bond is needed");
-  const auto kept = [&](std::size_t k) { return !keep.empty() && keep[k] != 0; };
-  std::vector<std::uint32_t> freed;
-  for (std::size_t k = 0; k < nb; ++k)
-    if (!kept(k)) freed.push_back(static_cast<std::uint32_t>(nf + k));
+  std::vector<std::uint32_t> freed(nb);
+  for (std::size_t k = 0; k < nb; ++k) freed[k] = static_cast<std::uint32_t>(nf + k);
   const auto key = [&](std::uint32_t q) { return ends_key(pairs.i[q], pairs.j[q]); };
   std::stable_sort(freed.begin(), freed.end(),
                    [&](std::uint32_t a, std::uint32_t b) { return key(a) < key(b); });
@@ -92,28 +111,18 @@ PairList merged(const PairList& pairs, std::span<const std::uint8_t> keep) {
   std::vector<std::uint8_t> turn;
   src.reserve(pairs.size());
   turn.reserve(pairs.size());
+  const auto take_freed = [&](std::uint32_t q) {
+    src.push_back(q);
+    turn.push_back(pairs.i[q] > pairs.j[q]);
+  };
   std::size_t f = 0;
   for (std::uint32_t t = 0; t < nf; ++t) {
-    for (; f < freed.size() && key(freed[f]) < key(t); ++f) {
-      src.push_back(freed[f]);
-      turn.push_back(pairs.i[freed[f]] > pairs.j[freed[f]]);
-    }
+    for (; f < freed.size() && key(freed[f]) < key(t); ++f) take_freed(freed[f]);
     src.push_back(t);
     turn.push_back(0);
   }
-  for (; f < freed.size(); ++f) {
-    src.push_back(freed[f]);
-    turn.push_back(pairs.i[freed[f]] > pairs.j[freed[f]]);
-  }
-  const std::size_t free_after = src.size();
-  for (std::size_t k = 0; k < nb; ++k)
-    if (kept(k)) {
-      src.push_back(static_cast<std::uint32_t>(nf + k));
-      turn.push_back(0);
-    }
-  PairList out = gathered(pairs, src, turn);
-  out.carried = src.size() - free_after;
-  return out;
+  for (; f < freed.size(); ++f) take_freed(freed[f]);
+  return gathered(pairs, src, turn);
 }
 
 }  // namespace
@@ -180,13 +189,63 @@ void carry_bonded(PairList& pairs, const BondList& bonds) {
 }
 
 void release_bonded(PairList& pairs, std::span<const std::uint8_t> keep) {
-  if (std::all_of(keep.begin(), keep.end(), [](std::uint8_t v) { return v != 0; })) return;
-  pairs = merged(pairs, keep);
+  const std::size_t nf = pairs.free_count(), nb = pairs.carried;
+  if (keep.size() != nb) throw std::logic_error("release_bonded: one keep flag per bond is needed");
+  std::vector<std::uint32_t> gone;  // the broken bonds, ascending
+  for (std::size_t k = 0; k < nb; ++k)
+    if (!keep[k]) gone.push_back(static_cast<std::uint32_t>(k));
+  if (gone.empty()) return;
+  const std::size_t m = gone.size();
+  // In place, in runs (a step with breaks must not copy the whole list, ~3 ms for 276k pairs):
+  // the list keeps its size, the unbonded section grows by m and the bonded one shrinks by m.
+  // 1. The freed pairs aside, turned to i < j, in ascending (i, j), bond order among equals.
+  const auto key = [&](std::size_t q) { return ends_key(pairs.i[q], pairs.j[q]); };
+  std::vector<std::uint32_t> src(m);
+  for (std::size_t e = 0; e < m; ++e) src[e] = static_cast<std::uint32_t>(nf + gone[e]);
+  std::stable_sort(src.begin(), src.end(),
+                   [&](std::uint32_t a, std::uint32_t b) { return key(a) < key(b); });
+  std::vector<std::uint8_t> turn(m);
+  for (std::size_t e = 0; e < m; ++e) turn[e] = pairs.i[src[e]] > pairs.j[src[e]];
+  const PairList freed = gathered(pairs, src, turn);
+  // The freed pair e goes after the unbonded pairs of keys up to its own: at[e] of them.
+  std::vector<std::size_t> at(m + 1, nf);
+  for (std::size_t e = 0; e < m; ++e) {
+    std::size_t lo = 0, hi = nf;
+    const std::uint64_t want = ends_key(freed.i[e], freed.j[e]);
+    while (lo < hi) {
+      const std::size_t mid = lo + (hi - lo) / 2;
+      if (key(mid) <= want)
+        lo = mid + 1;
+      else
+        hi = mid;
+    }
+    at[e] = lo;
+  }
+  const auto shift = [&](std::size_t begin, std::size_t end, std::size_t by) {
+    if (by == 0 || begin == end) return;
+    each_column_pair(pairs, pairs, [&](auto& c, const auto&) {
+      std::copy_backward(c.begin() + begin, c.begin() + end, c.begin() + end + by);
+    });
+  };
+  // 2. The kept bonds' pairs to [nf + m, size): the run after the r-th broken one moves right by
+  // the m - r - 1 broken after it; the rightmost runs first, so no source is overwritten.
+  for (std::size_t r = m; r-- > 0;) {
+    const std::size_t end = r + 1 < m ? gone[r + 1] : nb;
+    shift(nf + gone[r] + 1, nf + end, m - r - 1);
+  }
+  if (gone[0] > 0) shift(nf, nf + gone[0], m);
+  // 3. The unbonded run before freed pair e moves right by e, and the pair goes in front of it.
+  for (std::size_t e = m; e > 0; --e) {
+    shift(at[e - 1], at[e], e);
+    const std::size_t to = at[e - 1] + e - 1;
+    each_column_pair(pairs, freed, [&](auto& c, const auto& fc) { c[to] = fc[e - 1]; });
+  }
+  pairs.carried = nb - m;
 }
 
 PairList plain_pairs(const PairList& pairs) {
   if (pairs.carried == 0) return pairs;
-  return merged(pairs, {});
+  return merged(pairs);
 }
 
 void PairList::set_friction(bool with_friction) {
