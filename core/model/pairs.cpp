@@ -234,7 +234,8 @@ void release_bonded(PairList& pairs, std::span<const std::uint8_t> keep) {
     shift(nf + gone[r] + 1, nf + end, m - r - 1);
   }
   if (gone[0] > 0) shift(nf, nf + gone[0], m);
-  // 3. The unbonded run before freed pair e moves right by e, and the pair goes in front of it.
+  // 3. The unbonded run between freed pairs e - 1 and e moves right by e, and freed pair e - 1
+  // goes in front of it.
   for (std::size_t e = m; e > 0; --e) {
     shift(at[e - 1], at[e], e);
     const std::size_t to = at[e - 1] + e - 1;
