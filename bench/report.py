@@ -24,7 +24,8 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import dataflow  # noqa: E402
 
-RATE_KEYS = ("contacts/s", "bonds/s", "particle-steps/s", "particles/s", "bytes/s", "flops/s")
+RATE_KEYS = ("contacts/s", "bonds/s", "particle-steps/s", "particles/s", "pairs/s", "bytes/s",
+             "flops/s")
 ISSUE_STREAM_BOUND = 300e6  # pair updates/s per core the issue quotes (120 B at 36 GB/s)
 # LAMMPS BPM (bpm/rotational, 100k spheres, 330k bonds), per core, as issue 12 quotes it (LAMMPS
 # 29 Aug 2024 -O3 -march=native on this machine kind); Debian's LAMMPS has no BPM to run here.
