@@ -1,6 +1,7 @@
 #include "core/model/pairs.hpp"
 
 #include <algorithm>
+#include <ranges>
 #include <stdexcept>
 #include <type_traits>
 #include <utility>
@@ -40,6 +41,17 @@ constexpr std::uint32_t k_no_pair = 0xffffffffu;
 
 std::uint64_t ends_key(std::uint32_t a, std::uint32_t b) {
   return std::uint64_t{std::min(a, b)} << 32 | std::max(a, b);
+}
+
+// How many of the first n pairs (ascending (i, j), i < j) have ends below `key`, or with
+// `or_equal` up to it: by bisection.
+std::size_t pairs_before(const PairList& pairs, std::size_t n, std::uint64_t key, bool or_equal) {
+  const auto first = std::views::iota(std::size_t{0}, n);
+  const auto q = std::ranges::partition_point(first, [&](std::size_t k) {
+    const std::uint64_t e = ends_key(pairs.i[k], pairs.j[k]);
+    return or_equal ? e <= key : e < key;
+  });
+  return static_cast<std::size_t>(q - first.begin());
 }
 
 // A list of the same columns and precision whose pair t is pair src[t] of `from`, turned round
@@ -139,16 +151,8 @@ void carry_bonded(PairList& pairs, const BondList& bonds) {
       const bool turned = bi > bj;
       const int sx = turned ? -bonds.sx[k] : bonds.sx[k], sy = turned ? -bonds.sy[k] : bonds.sy[k];
       const std::uint64_t want = ends_key(bi, bj);
-      std::size_t lo = 0, hi = np;
-      while (lo < hi) {
-        const std::size_t mid = lo + (hi - lo) / 2;
-        if ((std::uint64_t{pairs.i[mid]} << 32 | pairs.j[mid]) < want)
-          lo = mid + 1;
-        else
-          hi = mid;
-      }
-      for (std::size_t q = lo; q < np && (std::uint64_t{pairs.i[q]} << 32 | pairs.j[q]) == want;
-           ++q)
+      for (std::size_t q = pairs_before(pairs, np, want, false);
+           q < np && ends_key(pairs.i[q], pairs.j[q]) == want; ++q)
         if (pairs.sx[q] == sx && pairs.sy[q] == sy) {
           found[k] = static_cast<std::uint32_t>(q);
           break;
@@ -209,18 +213,8 @@ void release_bonded(PairList& pairs, std::span<const std::uint8_t> keep) {
   const PairList freed = gathered(pairs, src, turn);
   // The freed pair e goes after the unbonded pairs of keys up to its own: at[e] of them.
   std::vector<std::size_t> at(m + 1, nf);
-  for (std::size_t e = 0; e < m; ++e) {
-    std::size_t lo = 0, hi = nf;
-    const std::uint64_t want = ends_key(freed.i[e], freed.j[e]);
-    while (lo < hi) {
-      const std::size_t mid = lo + (hi - lo) / 2;
-      if (key(mid) <= want)
-        lo = mid + 1;
-      else
-        hi = mid;
-    }
-    at[e] = lo;
-  }
+  for (std::size_t e = 0; e < m; ++e)
+    at[e] = pairs_before(pairs, nf, ends_key(freed.i[e], freed.j[e]), true);
   const auto shift = [&](std::size_t begin, std::size_t end, std::size_t by) {
     if (by == 0 || begin == end) return;
     each_column_pair(pairs, pairs, [&](auto& c, const auto&) {
@@ -261,15 +255,6 @@ void PairList::set_plastic(bool with_plastic) {
 
 void PairList::set_single(bool with_float) {
   for (auto* c : {&fs_x, &fs_y, &fs_z, &u_p}) c->set_single(with_float);
-}
-
-void PairList::push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y) {
-  const std::size_t k = size();
-  resize(k + 1);
-  i[k] = pi;
-  j[k] = pj;
-  sx[k] = static_cast<std::int8_t>(shift_x);
-  sy[k] = static_cast<std::int8_t>(shift_y);
 }
 
 void HistoryArchive::record(const PairList& pairs, std::span<const ParticleId> ids) {

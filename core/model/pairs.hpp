@@ -58,8 +58,6 @@ struct PairList {
   std::size_t free_count() const { return size() - carried; }
   // Empties the list (and its bonded section).
   void clear();
-  // Appends a pair with empty history.
-  void push(std::uint32_t pi, std::uint32_t pj, int shift_x, int shift_y);
   // Resizes every column to n pairs; new pairs have empty history (their i, j and shifts are
   // for the caller to fill). The list is then one unbonded section (carried = 0).
   void resize(std::size_t n);
