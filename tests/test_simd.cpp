@@ -217,6 +217,23 @@ std::pair<std::size_t, std::size_t> near_batches(const std::vector<std::uint32_t
   return {near, full};
 }
 
+// The contact state and statistics of a run (a, sa) against the scalar twin's (b, sb) within
+// tol: the shear history on `scale`, the plastic overlap, the flags, the force sum, the counts
+// of contacts and sliding ones, the slip and plastic work.
+void expect_same_contacts(PairScene& a, PairScene& b, const ContactStats& sa,
+                          const ContactStats& sb, double tol, double scale,
+                          const std::string& what) {
+  expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol, what + " history",
+               scale);
+  expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
+  EXPECT_EQ(a.active, b.active) << what;
+  EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
+  EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
+  EXPECT_EQ(sa.sliding, sb.sliding) << what;
+  EXPECT_NEAR(sa.slip_work, sb.slip_work, tol * std::abs(sb.slip_work) + 1e-300) << what;
+  EXPECT_NEAR(sa.plastic_work, sb.plastic_work, tol * std::abs(sb.plastic_work) + 1e-300) << what;
+}
+
 // One instruction set's contact kernel (fn) against the scalar twin's (ref) on items [0, m) of a
 // copy of base each, particles' outputs sized for `outputs` pairs, with the tolerances of
 // ContactSimd: forces, torques, shear history, plastic overlap, flags, deferred entries, the
@@ -247,13 +264,8 @@ KernelRuns expect_contacts_match_scalar(const PairScene& base, ContactFn fn, Con
                force_scale);
   expect_close({&oa.c[3], &oa.c[4], &oa.c[5]}, {&ob.c[3], &ob.c[4], &ob.c[5]}, tol,
                what + " torque", force_scale * r_max);
-  expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol, what + " history",
-               force_scale);
-  expect_close({&a.u_p}, {&b.u_p}, tol, what + " plastic overlap");
-  EXPECT_EQ(a.active, b.active) << what;
   EXPECT_EQ(oa.deferred.size(), 0u) << what;
-  EXPECT_NEAR(sa.force_sum, sb.force_sum, tol * sb.force_sum) << what;
-  EXPECT_EQ(sa.in_contact, sb.in_contact) << what;
+  expect_same_contacts(a, b, sa, sb, tol, force_scale, what);
   return {sa, sb, force_scale};
 }
 
@@ -273,11 +285,6 @@ TEST_P(ContactSimd, EveryIsaAndFeatureSetMatchesScalar) {
         const auto [sa, sb, scale] =
             expect_contacts_match_scalar(base, t.contact[prec][f], ref.contact[prec][f], prec, f, n,
                                          n, /*history_scale=*/true, what);
-        const double tol = prec == 0 ? 1e-12 : k_float_tolerance;
-        EXPECT_EQ(sa.sliding, sb.sliding) << what;
-        EXPECT_NEAR(sa.slip_work, sb.slip_work, tol * std::abs(sb.slip_work) + 1e-300) << what;
-        EXPECT_NEAR(sa.plastic_work, sb.plastic_work, tol * std::abs(sb.plastic_work) + 1e-300)
-            << what;
         if (n >= 1000 && f == 7) {
           EXPECT_GT(sb.in_contact, n / 2) << "the scene must exercise contacts";
           EXPECT_GT(sb.sliding, 0u);
@@ -389,19 +396,7 @@ TEST_P(BondSimd, EveryIsaAndFeatureSetMatchesScalarIncludingBreaks) {
         // sliding contact's F_s = mu F_n carries the normal force's error, K e d), statistics.
         const double fs_scale =
             std::max(max_abs({&b.fs_x, &b.fs_y, &b.fs_z}), max_abs({&ob.c[0], &ob.c[1], &ob.c[2]}));
-        expect_close({&a.fs_x, &a.fs_y, &a.fs_z}, {&b.fs_x, &b.fs_y, &b.fs_z}, tol,
-                     what + " contact history", fs_scale);
-        expect_close({&a.u_p}, {&b.u_p}, tol, what + " contact plastic overlap");
-        EXPECT_EQ(a.active, b.active) << what;
-        EXPECT_EQ(sa.contact.in_contact, sb.contact.in_contact) << what;
-        EXPECT_EQ(sa.contact.sliding, sb.contact.sliding) << what;
-        EXPECT_NEAR(sa.contact.force_sum, sb.contact.force_sum, tol * sb.contact.force_sum) << what;
-        EXPECT_NEAR(sa.contact.slip_work, sb.contact.slip_work,
-                    tol * std::abs(sb.contact.slip_work) + 1e-300)
-            << what;
-        EXPECT_NEAR(sa.contact.plastic_work, sb.contact.plastic_work,
-                    tol * std::abs(sb.contact.plastic_work) + 1e-300)
-            << what;
+        expect_same_contacts(a, b, sa.contact, sb.contact, tol, fs_scale, what + " contact");
         if (n >= 1000 && prec == 0) {
           if (f & 2) {  // periodic: the scene's pairs across a face are not apart
             EXPECT_GT(sb.contact.in_contact, n / 2) << what << ": the bonded pairs must touch";
